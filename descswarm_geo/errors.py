@@ -1,0 +1,43 @@
+"""Exception hierarchy of descswarm_geo.
+
+Every error the package raises on purpose derives from :class:`DescswarmError`
+and from the builtin that matches its meaning, so ``except ValueError`` keeps
+working for callers who do not know this package.
+"""
+
+__all__ = [
+    "DescswarmError",
+    "GeometryError",
+    "ConfigError",
+    "MapError",
+    "ResourceError",
+    "GainWarning",
+]
+
+
+class DescswarmError(Exception):
+    """Base class of every error raised on purpose by descswarm_geo."""
+
+
+class GeometryError(DescswarmError, ValueError):
+    """An obstacle's geometry is invalid or unusable for the operation asked."""
+
+
+class ConfigError(DescswarmError, ValueError):
+    """A parameter breaks a rule of the method (e.g. ``0 <= r < R``)."""
+
+
+class MapError(DescswarmError, ValueError):
+    """A map file (or a file it refers to) is malformed.
+
+    The message starts with the file and the key path, e.g.
+    ``maps/x.yaml: agents[3].descriptor.sigma: must be > 0, got -1``.
+    """
+
+
+class ResourceError(DescswarmError, MemoryError):
+    """A request would need more memory than the machine has."""
+
+
+class GainWarning(UserWarning):
+    """The controller gains fall outside what the stability argument covers."""

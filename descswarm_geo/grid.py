@@ -1,0 +1,187 @@
+"""The discretised domain Q and its integration rule.
+
+Normative conventions (issue 2):
+
+* the domain is the box ``bounds = [[lo...], [hi...]]`` with 2 or 3 axes;
+* with resolution ``h``, axis ``a`` has ``n_a = max(1, round((hi_a - lo_a) / h))``
+  cells of width ``step_a = (hi_a - lo_a) / n_a``;
+* cell centres are ``lo_a + (k + 1/2) step_a``, ``k = 0 .. n_a - 1``;
+* every integral over Q is ``sum_c integrand(c) * sigma(c) * dV`` with
+  ``dV = prod_a step_a``.
+
+Grid quantities are flat arrays of shape ``(G,)`` with ``G = prod n_a``; the
+flat index is the C-order ravel of the multi-index ``(i_0, i_1[, i_2])`` where
+axis 0 is x.  Reshape with :attr:`Grid.shape` only to plot.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import ConfigError
+
+__all__ = ["Grid", "Window"]
+
+
+@dataclass(frozen=True, eq=False)
+class Window:
+    """A box of grid cells, the part of the grid around one agent.
+
+    Attributes
+    ----------
+    start, stop : tuple of int
+        Per-axis cell index range ``[start_a, stop_a)``.
+    index : ndarray of shape (W,)
+        Flat grid indices of the window's cells (C order over the box).
+    points : ndarray of shape (W, m)
+        Centres of those cells.
+    """
+
+    start: tuple
+    stop: tuple
+    index: np.ndarray
+    points: np.ndarray
+
+    @property
+    def size(self) -> int:
+        return int(self.index.shape[0])
+
+
+@dataclass(frozen=True, eq=False)
+class Grid:
+    """A regular grid of cells over the box ``[lo, hi]``.
+
+    Parameters
+    ----------
+    lo, hi : array_like of shape (m,)
+        Lower and upper corners of the domain, ``m`` in {2, 3}, ``lo < hi``.
+    resolution : float
+        Requested cell width h > 0; the actual step per axis follows the
+        normative rule in the module docstring.
+
+    Examples
+    --------
+    >>> g = Grid.from_bounds([[0, 0], [2, 1]], 0.5)
+    >>> g.shape, g.size, float(g.dV)
+    ((4, 2), 8, 0.25)
+    >>> g.centres()[:2].tolist()
+    [[0.25, 0.25], [0.25, 0.75]]
+    """
+
+    lo: np.ndarray
+    hi: np.ndarray
+    resolution: float
+    shape: tuple = field(init=False)
+    step: np.ndarray = field(init=False)
+
+    def __post_init__(self):
+        lo = np.asarray(self.lo, dtype=float).reshape(-1)
+        hi = np.asarray(self.hi, dtype=float).reshape(-1)
+        h = float(self.resolution)
+        if lo.shape != hi.shape or lo.shape[0] not in (2, 3):
+            raise ConfigError(
+                f"bounds: need [[lo...], [hi...]] with 2 or 3 numbers each, got {lo.tolist()} "
+                f"and {hi.tolist()}"
+            )
+        if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
+            raise ConfigError(f"bounds: must be finite, got {lo.tolist()}, {hi.tolist()}")
+        if not np.all(hi > lo):
+            raise ConfigError(f"bounds: need lo < hi on every axis, got {lo.tolist()}, {hi.tolist()}")
+        if not (np.isfinite(h) and h > 0):
+            raise ConfigError(f"resolution: must be > 0, got {self.resolution}")
+        n = np.maximum(1, np.round((hi - lo) / h)).astype(np.int64)
+        object.__setattr__(self, "lo", lo)
+        object.__setattr__(self, "hi", hi)
+        object.__setattr__(self, "resolution", h)
+        object.__setattr__(self, "shape", tuple(int(v) for v in n))
+        object.__setattr__(self, "step", (hi - lo) / n)
+
+    @classmethod
+    def from_bounds(cls, bounds, resolution) -> "Grid":
+        """Build from ``bounds = [[lo...], [hi...]]`` and a resolution."""
+        b = np.asarray(bounds, dtype=float)
+        if b.ndim != 2 or b.shape[0] != 2:
+            raise ConfigError(f"bounds: need [[lo...], [hi...]], got {np.asarray(bounds).tolist()}")
+        return cls(b[0], b[1], resolution)
+
+    # ------------------------------------------------------------------ sizes
+    @property
+    def dim(self) -> int:
+        """Number of axes m."""
+        return len(self.shape)
+
+    @property
+    def size(self) -> int:
+        """Number of cells G."""
+        return int(np.prod(self.shape))
+
+    @property
+    def dV(self) -> float:
+        """Cell volume (area in 2-D)."""
+        return float(np.prod(self.step))
+
+    @property
+    def bounds(self) -> np.ndarray:
+        """``(2, m)`` array ``[lo, hi]``."""
+        return np.stack([self.lo, self.hi])
+
+    def axis_centres(self, axis: int) -> np.ndarray:
+        """Cell centres along one axis, shape ``(n_axis,)``."""
+        return self.lo[axis] + (np.arange(self.shape[axis]) + 0.5) * self.step[axis]
+
+    def centres(self) -> np.ndarray:
+        """All cell centres, shape ``(G, m)``, in flat-index order."""
+        axes = [self.axis_centres(a) for a in range(self.dim)]
+        mesh = np.meshgrid(*axes, indexing="ij")
+        return np.stack([g.reshape(-1) for g in mesh], axis=1)
+
+    # ------------------------------------------------------------- locating
+    def cell_index(self, points) -> np.ndarray:
+        """Multi-index ``(N, m)`` of the cells holding ``points`` (clipped to the grid)."""
+        p = np.atleast_2d(np.asarray(points, dtype=float))
+        k = np.floor((p - self.lo) / self.step).astype(np.int64)
+        return np.clip(k, 0, np.asarray(self.shape) - 1)
+
+    def flat_index(self, multi) -> np.ndarray:
+        """Flat indices ``(N,)`` of multi-indices ``(N, m)``."""
+        multi = np.asarray(multi, dtype=np.int64)
+        return np.ravel_multi_index(tuple(multi.T), self.shape)
+
+    def index_range(self, lo, hi) -> tuple:
+        """Per-axis index ranges of the cells whose centres lie in ``[lo, hi]``.
+
+        Returns ``(start, stop)`` tuples (``stop`` exclusive, possibly empty).
+        """
+        lo = np.asarray(lo, dtype=float)
+        hi = np.asarray(hi, dtype=float)
+        start = np.ceil((lo - self.lo) / self.step - 0.5).astype(np.int64)
+        stop = np.floor((hi - self.lo) / self.step - 0.5).astype(np.int64) + 1
+        n = np.asarray(self.shape)
+        start = np.clip(start, 0, n)
+        stop = np.clip(stop, 0, n)
+        stop = np.maximum(stop, start)
+        return tuple(int(v) for v in start), tuple(int(v) for v in stop)
+
+    def box(self, start, stop) -> Window:
+        """The window of cells with multi-index in ``[start, stop)``."""
+        axes_idx = [np.arange(s, e) for s, e in zip(start, stop)]
+        mesh = np.meshgrid(*axes_idx, indexing="ij")
+        multi = np.stack([g.reshape(-1) for g in mesh], axis=1)
+        if multi.shape[0]:
+            index = np.ravel_multi_index(tuple(multi.T), self.shape)
+        else:
+            index = np.zeros(0, dtype=np.int64)
+        points = self.lo + (multi + 0.5) * self.step
+        return Window(tuple(start), tuple(stop), index.astype(np.int64), points)
+
+    def window(self, center, radius) -> Window:
+        """Cells whose centres lie in the axis-aligned box ``center +- radius``."""
+        c = np.asarray(center, dtype=float)[: self.dim]
+        start, stop = self.index_range(c - radius, c + radius)
+        return self.box(start, stop)
+
+    def memory_estimate(self, fields: int = 12, bytes_per_value: int = 8) -> int:
+        """Rough bytes needed for ``fields`` dense float fields on this grid."""
+        return int(self.size) * int(fields) * int(bytes_per_value)
