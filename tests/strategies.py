@@ -3,3 +3,100 @@
 Coordinates are drawn in metres from sensible ranges, vertex angles in whole
 degrees.  Each backend's strategies live in their own section below.
 """
+
+
+# ---- 2-D polygons
+import numpy as _np
+import shapely as _shapely
+from hypothesis import strategies as _hyp
+
+_PLANAR_HALF_WIDTH = 50.0  # coordinates in [-50, 50] m
+
+
+def _centimetres(lo, hi):
+    """Floats in ``[lo, hi]`` metres on a 0.01 m lattice."""
+    return _hyp.integers(round(lo * 100), round(hi * 100)).map(lambda c: c / 100.0)
+
+
+@_hyp.composite
+def _star(draw, *, max_radius=20.0, min_vertices=3, max_vertices=12, center=None):
+    """``(center, ring)``: a star-shaped ring ``(n, 2)`` around ``center``.
+
+    Vertex angles are distinct whole degrees with every gap (wrap-around
+    included) in ``[1, 179]`` degrees, so the ring is simple and star-shaped
+    with respect to ``center``; radii are in ``[0.5, max_radius]`` m.
+    """
+    if center is None:
+        m = _PLANAR_HALF_WIDTH - max_radius
+        center = (draw(_centimetres(-m, m)), draw(_centimetres(-m, m)))
+    n = draw(_hyp.integers(min_vertices, max_vertices))
+    base = [(i * 360) // n for i in range(n)]
+    # jitter small enough that gaps stay in [1, 179] degrees
+    jit = min((179 - -(-360 // n)) // 2, ((360 // n) - 1) // 2)
+    offset = draw(_hyp.integers(0, 359))
+    jitters = draw(_hyp.lists(_hyp.integers(-jit, jit), min_size=n, max_size=n))
+    deg = _np.sort([(a + j + offset) % 360 for a, j in zip(base, jitters)])
+    radii = _np.array(draw(_hyp.lists(_centimetres(0.5, max_radius), min_size=n, max_size=n)))
+    t = _np.radians(deg)
+    ring = _np.column_stack([center[0] + radii * _np.cos(t), center[1] + radii * _np.sin(t)])
+    return _np.asarray(center, dtype=float), ring
+
+
+def star_polygons(*, max_radius=20.0):
+    """Simple, generally non-convex star-shaped polygons (3 to 12 vertices)."""
+    return _star(max_radius=max_radius).map(lambda cr: _shapely.Polygon(cr[1]))
+
+
+def convex_polygons(*, max_radius=20.0):
+    """Convex polygons: hulls of star-shaped vertex sets."""
+    return _star(max_radius=max_radius).map(lambda cr: _shapely.Polygon(cr[1]).convex_hull)
+
+
+@_hyp.composite
+def holed_polygons(draw, *, max_radius=20.0):
+    """Star-shaped polygons with one hole: the shell scaled by 20..80 % about its centre."""
+    center, ring = draw(_star(max_radius=max_radius))
+    s = draw(_hyp.integers(20, 80)) / 100.0
+    return _shapely.Polygon(ring, [center + s * (ring - center)])
+
+
+@_hyp.composite
+def multipolygons(draw, *, max_radius=10.0):
+    """MultiPolygons of 2 or 3 disjoint pieces (star, convex or holed) spaced along x."""
+    n = draw(_hyp.integers(2, 3))
+    spacing = 2 * max_radius + 1.0
+    x0 = draw(_centimetres(-_PLANAR_HALF_WIDTH + max_radius,
+                           _PLANAR_HALF_WIDTH - max_radius - (n - 1) * spacing))
+    m = _PLANAR_HALF_WIDTH - max_radius
+    pieces = []
+    for j in range(n):
+        center = (x0 + j * spacing, draw(_centimetres(-m, m)))
+        _, ring = draw(_star(max_radius=max_radius, center=center))
+        kind = draw(_hyp.sampled_from(["star", "convex", "holed"]))
+        if kind == "star":
+            pieces.append(_shapely.Polygon(ring))
+        elif kind == "convex":
+            pieces.append(_shapely.Polygon(ring).convex_hull)
+        else:
+            c = _np.asarray(center)
+            pieces.append(_shapely.Polygon(ring, [c + 0.5 * (ring - c)]))
+    return _shapely.MultiPolygon(pieces)
+
+
+def polygons():
+    """Any valid planar obstacle: convex, non-convex, holed or multi-part."""
+    return _hyp.one_of(convex_polygons(), star_polygons(), holed_polygons(), multipolygons())
+
+
+def polygon_lists(min_size=1, max_size=3):
+    """Lists of obstacles drawn independently (so they often overlap)."""
+    return _hyp.lists(polygons(), min_size=min_size, max_size=max_size)
+
+
+def planar_points(min_size=1, max_size=30):
+    """``(N, 2)`` points in ``[-50, 50]^2`` m on a 0.01 m lattice."""
+    xy = _hyp.tuples(_centimetres(-_PLANAR_HALF_WIDTH, _PLANAR_HALF_WIDTH),
+                    _centimetres(-_PLANAR_HALF_WIDTH, _PLANAR_HALF_WIDTH))
+    return _hyp.lists(xy, min_size=min_size, max_size=max_size).map(
+        lambda rows: _np.array(rows, dtype=float).reshape(-1, 2)
+    )
