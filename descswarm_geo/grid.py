@@ -156,11 +156,10 @@ class Grid:
         """
         lo = np.asarray(lo, dtype=float)
         hi = np.asarray(hi, dtype=float)
-        start = np.ceil((lo - self.lo) / self.step - 0.5).astype(np.int64)
-        stop = np.floor((hi - self.lo) / self.step - 0.5).astype(np.int64) + 1
         n = np.asarray(self.shape)
-        start = np.clip(start, 0, n)
-        stop = np.clip(stop, 0, n)
+        # clip in floating point first: infinite radii select the whole axis
+        start = np.clip(np.ceil((lo - self.lo) / self.step - 0.5), 0, n).astype(np.int64)
+        stop = np.clip(np.floor((hi - self.lo) / self.step - 0.5) + 1, 0, n).astype(np.int64)
         stop = np.maximum(stop, start)
         return tuple(int(v) for v in start), tuple(int(v) for v in stop)
 

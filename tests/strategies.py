@@ -5,6 +5,29 @@ degrees.  Each backend's strategies live in their own section below.
 """
 
 
+# ---- swarms (agent states, descriptors)
+import math as _math
+
+from hypothesis import strategies as _st
+
+
+def headings():
+    """Headings in whole degrees, returned in radians."""
+    return _st.integers(-180, 180).map(lambda deg: _math.radians(deg))
+
+
+def agent_states(n_agents, lo, hi, *, margin=0.0):
+    """``(N, m + 1)`` states with positions in ``[lo + margin, hi - margin]`` (metres, 0.01 m steps)."""
+    lo = [float(v) + margin for v in lo]
+    hi = [float(v) - margin for v in hi]
+
+    def coord(a, b):
+        return _st.integers(int(round(a * 100)), int(round(b * 100))).map(lambda c: c / 100.0)
+
+    agent = _st.tuples(*[coord(a, b) for a, b in zip(lo, hi)], headings())
+    return _st.lists(agent, min_size=n_agents, max_size=n_agents)
+
+
 # ---- 2-D polygons
 import numpy as _np
 import shapely as _shapely

@@ -1,0 +1,312 @@
+"""Controller: eqs. 8-10, 12-15, 19-21, gradient directions and Proposition 1."""
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+from discs import Discs
+from hypothesis import given
+from strategies import agent_states
+
+from descswarm_geo import ConfigError, GainWarning, Grid
+from descswarm_geo.controller import (
+    CollisionTerm,
+    Controller,
+    ObstacleTerm,
+    Weight,
+    barrier,
+    collision_potential,
+    gain_matrix,
+    weight,
+)
+from descswarm_geo.descriptors import Gaussian, Sigmoid, SigmoidFOV
+
+GRID = Grid.from_bounds([[0, 0], [12, 8]], 0.2)
+DESCS = [
+    Gaussian(peak=1.0, sigma=0.9),
+    Sigmoid(peak=1.0, range=1.2, steepness=4.0),
+    SigmoidFOV(peak=1.0, range=2.0, steepness=4.0, fov=math.radians(90), angular_steepness=6.0),
+]
+OBST = Discs([[6.0, 4.0], [9.5, 2.0]], [1.2, 0.8])
+
+
+def fd_grad(fun, p, eps=1e-5):
+    g = np.zeros_like(p)
+    for idx in np.ndindex(p.shape):
+        pp = p.copy()
+        pp[idx] += eps
+        pm = p.copy()
+        pm[idx] -= eps
+        g[idx] = (fun(pp) - fun(pm)) / (2 * eps)
+    return g
+
+
+# ----------------------------------------------------------------- barrier
+def test_barrier_shape_eq9():
+    """h = M on [0, r], decreasing on (r, R), zero with zero slope beyond R (eq. 9)."""
+    x = np.linspace(0, 10, 2001)
+    v, s = barrier(x, r=1.0, R=4.0, M=50.0)
+    assert np.all(v[x <= 1.0] == 50.0) and np.all(s[x <= 1.0] == 0.0)
+    assert np.all(v[x >= 4.0] == 0.0) and np.all(s[x >= 4.0] == 0.0)
+    assert np.all(np.diff(v) <= 1e-12)
+    assert np.all(s <= 0)
+    # slope is the derivative of the value where uncapped
+    mid = (v < 50.0) & (x > 1.0) & (x < 4.0)
+    num = np.gradient(v, x)
+    assert np.allclose(s[mid][2:-2], num[mid][2:-2], rtol=2e-2, atol=1e-3)
+
+
+def test_collision_potential_eq20():
+    """f = M outside (r, d), repulsive on (r, R), zero on [R, D], attractive on (D, d) (eq. 20)."""
+    x = np.linspace(0, 12, 4801)
+    v, s = collision_potential(x, r=0.3, R=1.0, D=4.0, d=8.0, M=100.0)
+    assert np.all(v[(x <= 0.3) | (x >= 8.0)] == 100.0)
+    flat = (x >= 1.0) & (x <= 4.0)
+    assert np.all(v[flat] == 0.0) and np.all(s[flat] == 0.0)
+    rep = (x > 0.3) & (x < 1.0) & (v < 100)
+    att = (x > 4.0) & (x < 8.0) & (v < 100)
+    assert np.all(s[rep] < 0) and np.all(s[att] > 0)
+
+
+def test_weights_eqs12_15():
+    """quadratic, positive and clipped weights and their derivatives."""
+    e = np.array([-20.0, -5.0, 0.0, 3.0])
+    g = np.array([-10.0, -10.0, 0.0, 0.0])
+    f, fe = weight(e, g, "quadratic")
+    assert f.tolist() == [400, 25, 0, 9] and fe.tolist() == [-40, -10, 0, 6]
+    f, fe = weight(e, g, "positive")
+    assert f.tolist() == [0, 0, 0, 9] and fe.tolist() == [0, 0, 0, 6]
+    f, fe = weight(e, g, "clipped")
+    assert f.tolist() == [100, 25, 0, 9] and fe.tolist() == [0, -10, 0, 6]
+
+
+# -------------------------------------------------------------- gradients
+def _controller(kind, *, obstacle=True, collision=None, descs=DESCS, grid=GRID, obstacles=OBST):
+    return Controller(
+        grid,
+        descs,
+        beta=1.0,
+        weight=Weight(kind, floor=3.0),
+        obstacle=ObstacleTerm(r=0.3, R=2.0, M=20.0) if obstacle else None,
+        collision=collision,
+        obstacles=obstacles,
+    )
+
+
+@pytest.mark.parametrize("kind", ["quadratic", "clipped"])
+@given(states=agent_states(3, [0, 0], [12, 8], margin=0.5))
+def test_task_and_obstacle_terms_are_minus_grad_Jdf(kind, states):
+    """u_task + u_obs = -dJ_df/dp by central differences (eq. 10), heading included."""
+    # the field-of-view descriptor is discontinuous at rho = 0 (the angle is
+    # undefined there), so keep agents off cell centres
+    p = np.array(states) + [0.0037, 0.0041, 0.0]
+    c = _controller(kind)
+    # stay clear of the measure-zero set where a nearest point is not unique
+    # (agent at a disc centre) and of the barrier's cap kink
+    d = OBST.signed_distance(p[:, :2])
+    if np.any(d < 0.4):
+        return
+    dstar = np.ones(GRID.size)
+    t = c.evaluate(p, dstar)
+    num = -fd_grad(lambda q: c.evaluate(q, dstar).J_df, p)
+    scale = max(1.0, np.abs(num).max())
+    assert np.allclose(t.u_task + t.u_obs, num, atol=2e-5 * scale, rtol=1e-4)
+
+
+@given(states=agent_states(4, [0, 0], [12, 8]))
+def test_collision_term_is_minus_alpha_grad_Jca(states):
+    """u_ca = -alpha dJ_ca/dp (eqs. 19-21)."""
+    p = np.array(states)
+    col = CollisionTerm(omega=2.0, r=0.3, R=1.0, D=3.0, d=6.0, M=100.0)
+    c = Controller(GRID, [Gaussian(sigma=1.0)] * 4, beta=0.5, collision=col)
+    u, _ = c.collision_terms(p[:, :2])
+    num = fd_grad(lambda q: c.collision_terms(q[:, :2])[1], p, eps=1e-6)
+    assert c.alpha == pytest.approx(1.0)
+    assert np.allclose(u, -c.alpha * num, atol=1e-4 * max(1, np.abs(num).max()))
+    assert np.all(u[:, 2] == 0)
+
+
+def test_collision_repulsive_inside_R_attractive_beyond_D():
+    """u_ca pushes apart for x < R and pulls together for D < x < d."""
+    col = CollisionTerm(omega=1.0, r=0.3, R=1.0, D=3.0, d=6.0, M=100.0)
+    c = Controller(GRID, [Gaussian()] * 2, collision=col)
+    for x, sign in [(0.6, -1), (0.9, -1), (4.0, 1), (5.5, 1), (2.0, 0)]:
+        p = np.array([[5.0, 4.0], [5.0 + x, 4.0]])
+        u, _ = c.collision_terms(p)
+        along = u[0, 0]  # agent 0 moves towards agent 1 iff along > 0
+        assert np.sign(along) == sign, (x, u)
+        assert u[1, 0] == pytest.approx(-u[0, 0])
+
+
+@pytest.mark.parametrize("kind", ["quadratic", "clipped"])
+def test_obstacle_term_points_away_proposition4(kind):
+    """With f_e <= 0 on the obstacle's cells, u_obs is along S p - c, away from the obstacle."""
+    c = Controller(GRID, [Gaussian(sigma=0.5)], weight=Weight(kind, floor=1e6),
+                   obstacle=ObstacleTerm(r=0.3, R=2.0, M=1e4), obstacles=OBST)
+    for pos in ([6.0, 6.0], [7.7, 4.0], [4.2, 3.0], [6.3, 1.9]):
+        p = np.array([[*pos, 0.0]])
+        dstar = np.zeros(GRID.size)  # no demand: e <= 0 everywhere
+        t = c.evaluate(p, dstar)
+        pairs = t.pairs
+        assert len(pairs)
+        away = p[0, :2] - pairs.point[pairs.obstacle == 0][0]
+        assert np.all(t.e <= 0)
+        v = t.u_obs[0, :2]
+        assert np.linalg.norm(v) > 0
+        cosang = v @ away / (np.linalg.norm(v) * np.linalg.norm(away))
+        assert cosang == pytest.approx(1.0, abs=1e-9)
+
+
+def test_clipped_weight_switches_obstacle_term_off_quadratic_does_not():
+    """Clipped weight (eq. 15): once d_obs exceeds floor - D the repulsion vanishes;
+    with the quadratic weight (eq. 12) it keeps growing as the agent nears r."""
+    d_c = 1.0  # distance from the obstacle boundary, inside R
+    radii = []
+    for kind in ("clipped", "quadratic"):
+        c = Controller(
+            GRID,
+            [Gaussian(sigma=0.5)],
+            weight=Weight(kind, floor=3.0),
+            obstacle=ObstacleTerm(r=0.3, R=2.0, M=1e4),
+            obstacles=Discs([[6.0, 4.0]], [1.2]),
+        )
+        norms = []
+        for dist in (1.5, d_c, 0.6, 0.45):  # h stays below its cap M here
+            p = np.array([[6.0 + 1.2 + dist, 4.0, 0.0]])
+            t = c.evaluate(p, np.zeros(GRID.size))
+            norms.append(np.linalg.norm(t.u_obs[0]))
+        radii.append(norms)
+    clipped, quad = radii
+    assert np.all(np.diff(quad) > 0)  # grows as the agent approaches
+    assert clipped[-1] == 0.0 and clipped[0] > 0  # switched off near the barrier
+
+
+# ------------------------------------------------------- Proposition 1
+@given(states=agent_states(3, [0, 0], [12, 8], margin=0.5))
+def test_small_step_does_not_increase_J_proposition1(states):
+    """Static task, alpha = omega beta: a small Euler step of u does not increase J."""
+    p = np.array(states) + [0.0037, 0.0041, 0.0]
+    if np.any(OBST.signed_distance(p[:, :2]) < 0.4):
+        return
+    col = CollisionTerm(omega=0.5, r=0.1, R=0.5, D=4.0, d=20.0, M=100.0)
+    c = Controller(GRID, DESCS, beta=0.7, weight=Weight("quadratic"),
+                   obstacle=ObstacleTerm(r=0.3, R=2.0, M=20.0), collision=col, obstacles=OBST)
+    dstar = np.ones(GRID.size)
+    t = c.evaluate(p, dstar)
+    speed2 = float(np.sum(t.u**2))
+    dt = 1e-4 / max(1.0, math.sqrt(speed2))
+    J1 = c.evaluate(p + dt * t.u, dstar).J
+    # first order: J1 - J0 = -dt |u|^2 / beta + O(dt^2)
+    assert J1 <= t.J + 1e-12 * abs(t.J)
+    assert J1 - t.J == pytest.approx(-dt * speed2 / c.beta, rel=0.05, abs=1e-9)
+
+
+# ------------------------------------------------------------- windows
+def test_window_truncation_within_1e6_of_full_grid():
+    """Windowed descriptors change every control term by < 1e-6 relative."""
+    rng = np.random.default_rng(3)
+    grid = Grid.from_bounds([[0, 0], [30, 20]], 0.1)
+    descs = DESCS * 3
+    p = np.column_stack([rng.uniform(2, 28, 9), rng.uniform(2, 18, 9), rng.uniform(-3, 3, 9)])
+    obst = Discs([[15.0, 10.0], [5.0, 5.0]], [2.0, 1.0])
+    col = CollisionTerm(omega=1.0, r=0.2, R=1.0, D=4.0, d=12.0)
+    kw = dict(weight=Weight("clipped", floor=2.0), obstacle=ObstacleTerm(0.2, 3.0, 30.0),
+              collision=col, obstacles=obst)
+    fast = Controller(grid, descs, **kw)
+    full = Controller(grid, descs, window_tol=0.0, **kw)
+    dstar = np.full(grid.size, 1.5)
+    a, b = fast.evaluate(p, dstar), full.evaluate(p, dstar)
+    assert max(w.size for w in fast.windows(p)) < grid.size / 2
+    for name in ("u_task", "u_obs", "u_ca", "u"):
+        x, y = getattr(a, name), getattr(b, name)
+        assert np.abs(x - y).max() <= 1e-6 * max(np.abs(y).max(), 1e-300), name
+    for name in ("J_df", "J_ca", "J"):
+        assert abs(getattr(a, name) - getattr(b, name)) <= 1e-6 * abs(getattr(b, name)), name
+
+
+# ---------------------------------------------------------- obstacles
+def test_dstar_zero_on_obstacle_cells_and_dobs_on_masks():
+    """d* = 0 on known obstacle cells; d_obs lives on the masks (eq. 8)."""
+    c = _controller("clipped")
+    p = np.array([[6.0, 6.0, 0.0], [2.0, 2.0, 0.0], [9.5, 3.5, 0.0]])
+    t = c.evaluate(p, np.ones(GRID.size))
+    inside = OBST.contains(GRID.centres())
+    assert np.all(t.dstar[inside] == 0) and np.all(t.dstar[~inside] == 1)
+    assert np.all(t.d_obs[~inside] == 0) and np.any(t.d_obs[inside] > 0)
+
+
+def test_agent_inside_obstacle_gets_full_barrier_and_no_push():
+    """x_ik = 0 inside: h = M on the obstacle's cells and u_obs from it is zero."""
+    c = _controller("clipped", descs=[Gaussian(sigma=0.5)])
+    t = c.evaluate(np.array([[6.0, 4.5, 0.0]]), np.ones(GRID.size))
+    inside = OBST.masks(GRID).toarray()[0] > 0
+    assert np.allclose(t.d_obs[inside], 20.0)
+    assert np.all(t.u_obs == 0)
+
+
+# -------------------------------------------------------------- config
+@pytest.mark.parametrize(
+    "make, text",
+    [
+        (lambda: ObstacleTerm(r=2.0, R=1.0), "0 <= r < R"),
+        (lambda: ObstacleTerm(r=-1.0, R=1.0), "obstacle.r: must be >= 0"),
+        (lambda: ObstacleTerm(r=0.1, R=1.0, M=0), "obstacle.M: must be > 0"),
+        (lambda: CollisionTerm(r=0.3, R=1.0, D=0.5, d=8.0), "0 <= r < R <= D < d"),
+        (lambda: CollisionTerm(r=0.3, R=1.0, D=4.0, d=4.0), "0 <= r < R <= D < d"),
+        (lambda: CollisionTerm(omega=0.0), "collision.omega: must be > 0"),
+        (lambda: CollisionTerm(alpha=-1.0), "collision.alpha: must be > 0"),
+        (lambda: Weight("cubic"), "weight.kind"),
+        (lambda: Weight("clipped", floor=-1), "weight.floor"),
+        (lambda: Controller(GRID, [Gaussian()], beta=0.0), "beta: must be > 0"),
+        (lambda: Gaussian(sigma=-1), "sigma: must be > 0"),
+        (lambda: SigmoidFOV(fov=0.0), "fov"),
+    ],
+)
+def test_config_errors_name_the_rule(make, text):
+    with pytest.raises(ConfigError, match=text.replace("(", r"\(").replace(")", r"\)")):
+        make()
+
+
+def test_states_shape_error():
+    c = _controller("clipped")
+    with pytest.raises(ConfigError, match=r"states: expected shape \(3, 3\)"):
+        c.evaluate(np.zeros((2, 3)), np.ones(GRID.size))
+
+
+def test_gain_matrix_never_positive_definite():
+    """det W-bar = -(alpha - omega beta)^2 / 4 <= 0 for every choice of gains."""
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        a, b, w = rng.uniform(0.01, 10, 3)
+        W, eig = gain_matrix(a, b, w)
+        assert np.linalg.det(W) == pytest.approx(-((a - w * b) ** 2) / 4, abs=1e-9 * (1 + a * a + w * w * b * b))
+        assert eig.min() <= 1e-12
+    W, eig = gain_matrix(2.0, 1.0, 2.0)
+    assert eig.min() == pytest.approx(0.0, abs=1e-12)
+
+
+def test_alpha_defaults_to_omega_beta_and_other_alpha_warns():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        c = Controller(GRID, [Gaussian()], beta=2.0, collision=CollisionTerm(omega=0.5))
+    assert c.alpha == 1.0 and c.gain_warning is None
+    with pytest.warns(GainWarning, match="eigenvalues"):
+        c = Controller(GRID, [Gaussian()], beta=2.0, collision=CollisionTerm(omega=0.5, alpha=3.0))
+    assert "Lyapunov" in c.gain_warning
+
+
+def test_3d_controller_gradient():
+    """In 3-D, u_task + u_obs = -dJ_df/dp including the yaw column."""
+    grid = Grid.from_bounds([[0, 0, 0], [6, 6, 4]], 0.25)
+    descs = [Gaussian(sigma=0.8), SigmoidFOV(range=1.5, steepness=4.0, fov=math.radians(100),
+                                             angular_steepness=5.0)]
+    obst = Discs([[3.0, 3.0, 2.0]], [0.8])
+    c = Controller(grid, descs, weight=Weight("quadratic"), obstacle=ObstacleTerm(0.2, 1.5, 10.0),
+                   obstacles=obst)
+    p = np.array([[1.5, 2.0, 2.0, 0.3], [4.2, 3.9, 1.6, 2.5]])
+    dstar = np.ones(grid.size)
+    t = c.evaluate(p, dstar)
+    num = -fd_grad(lambda q: c.evaluate(q, dstar).J_df, p)
+    assert np.allclose(t.u_task + t.u_obs, num, atol=1e-5 * np.abs(num).max())
+    assert abs(t.u_task[1, 3]) > 0  # the field-of-view agent turns
