@@ -60,15 +60,15 @@ from .errors import ConfigError, GainWarning
 from .geometry.base import NearestPoints, ObstacleSet, empty_nearest
 
 __all__ = [
-    "ObstacleTerm",
     "CollisionTerm",
-    "Weight",
-    "Terms",
     "Controller",
+    "ObstacleTerm",
+    "Terms",
+    "Weight",
     "barrier",
     "collision_potential",
-    "weight",
     "gain_matrix",
+    "weight",
 ]
 
 

@@ -33,7 +33,7 @@ from scipy.special import expit
 
 from .errors import ConfigError
 
-__all__ = ["Descriptor", "Gaussian", "Sigmoid", "SigmoidFOV", "LevelSet", "state_dim", "wrap_angle"]
+__all__ = ["Descriptor", "Gaussian", "LevelSet", "Sigmoid", "SigmoidFOV", "state_dim", "wrap_angle"]
 
 
 def state_dim(m: int) -> int:

@@ -99,7 +99,7 @@ class Grid:
         object.__setattr__(self, "step", (hi - lo) / n)
 
     @classmethod
-    def from_bounds(cls, bounds, resolution) -> "Grid":
+    def from_bounds(cls, bounds, resolution) -> Grid:
         """Build from ``bounds = [[lo...], [hi...]]`` and a resolution."""
         b = np.asarray(bounds, dtype=float)
         if b.ndim != 2 or b.shape[0] != 2:

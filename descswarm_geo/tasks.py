@@ -24,7 +24,7 @@ import numpy as np
 
 from .errors import ConfigError
 
-__all__ = ["Task", "StaticTask", "EffectiveTask", "DynamicTask", "make_task"]
+__all__ = ["DynamicTask", "EffectiveTask", "StaticTask", "Task", "make_task"]
 
 
 def _demand(demand):

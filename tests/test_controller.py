@@ -211,8 +211,8 @@ def test_window_truncation_within_1e6_of_full_grid():
     p = np.column_stack([rng.uniform(2, 28, 9), rng.uniform(2, 18, 9), rng.uniform(-3, 3, 9)])
     obst = Discs([[15.0, 10.0], [5.0, 5.0]], [2.0, 1.0])
     col = CollisionTerm(omega=1.0, r=0.2, R=1.0, D=4.0, d=12.0)
-    kw = dict(weight=Weight("clipped", floor=2.0), obstacle=ObstacleTerm(0.2, 3.0, 30.0),
-              collision=col, obstacles=obst)
+    kw = {"weight": Weight("clipped", floor=2.0), "obstacle": ObstacleTerm(0.2, 3.0, 30.0),
+              "collision": col, "obstacles": obst}
     fast = Controller(grid, descs, **kw)
     full = Controller(grid, descs, window_tol=0.0, **kw)
     dstar = np.full(grid.size, 1.5)

@@ -57,7 +57,7 @@ def test_gradient_matches_finite_differences_3d(desc):
     for _ in range(5):
         state = np.concatenate([rng.uniform(-2, 2, 3), rng.uniform(-np.pi, np.pi, 1)])
         pts = rng.uniform(-4, 4, (80, 3))
-        v, g = desc.value_grad(state, pts)
+        _v, g = desc.value_grad(state, pts)
         assert g.shape == (80, 4)
         assert np.allclose(g, fd(desc, state, pts), atol=1e-6, rtol=1e-5)
 
@@ -88,7 +88,7 @@ def test_support_radius_bounds_value(desc):
     r = desc.support_radius(tol)
     ang = np.linspace(0, 2 * np.pi, 64)
     pts = np.column_stack([r * np.cos(ang), r * np.sin(ang)])
-    v, g = desc.value_grad(np.zeros(3), pts)
+    v, _g = desc.value_grad(np.zeros(3), pts)
     assert v.max() <= tol * desc.peak
     assert math.isinf(desc.support_radius(0.0))
 
