@@ -1,0 +1,120 @@
+"""Mission metrics, the content of ``metrics.json``.
+
+All safety figures are measured against the *true* obstacles, known or not,
+at every recorded state.
+"""
+
+from __future__ import annotations
+
+import math
+import platform
+
+import numpy as np
+from scipy.spatial import ConvexHull, QhullError, cKDTree
+
+__all__ = ["compute_metrics", "pair_distance_range", "versions"]
+
+
+def versions() -> dict:
+    """Versions of Python and of the libraries a result depends on."""
+    from importlib import metadata
+
+    out = {"python": platform.python_version()}
+    for dist in ("descswarm_geo", "numpy", "scipy", "shapely", "trimesh", "python-fcl"):
+        try:
+            out[dist] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            out[dist] = None
+    return out
+
+
+def _diameter(pos):
+    if pos.shape[0] > 64:
+        try:
+            pos = pos[ConvexHull(pos).vertices]
+        except QhullError:  # degenerate (collinear) sets: fall back to all points
+            pass
+    diff = pos[:, None, :] - pos[None, :, :]
+    return float(np.sqrt(np.max(np.einsum("ijk,ijk->ij", diff, diff))))
+
+
+def pair_distance_range(p) -> tuple:
+    """Smallest and largest distance between two agents over all states.
+
+    Parameters
+    ----------
+    p : ndarray of shape (T, N, m)
+        Positions.
+
+    Returns
+    -------
+    (min, max) : tuple of float
+        ``(inf, 0)`` when there are fewer than two agents.
+    """
+    T, N = p.shape[:2]
+    if N < 2:
+        return math.inf, 0.0
+    lo, hi = math.inf, 0.0
+    for k in range(T):
+        pos = p[k]
+        d, _ = cKDTree(pos).query(pos, k=2)
+        lo = min(lo, float(d[:, 1].min()))
+        hi = max(hi, _diameter(pos))
+    return lo, hi
+
+
+def _num(x):
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def compute_metrics(result, *, wall_time_s, guard_interventions, deadlock, deadlock_step, stopped,
+                    gain_warning=None, sensor=None) -> dict:
+    """The metrics of a finished run (see ``docs/outputs.md`` for each key)."""
+    sc = result.scenario
+    m = sc.grid.dim
+    T, N = result.p.shape[:2]
+    pos = result.p[:, :, :m]
+    flat = pos.reshape(-1, m)
+    obstacles = sc.obstacles
+    if obstacles is not None and len(obstacles) and flat.shape[0]:
+        sd = obstacles.signed_distance(flat)
+        min_obstacle = float(sd.min())
+        collisions = int(np.count_nonzero(sd <= 0.0))
+    else:
+        min_obstacle, collisions = math.inf, 0
+    lo, hi = pair_distance_range(pos)
+    steps = T - 1
+    metrics = {
+        "name": sc.name,
+        "steps": steps,
+        "t_final": float(result.t[-1]),
+        "J_initial": float(result.J[0]),
+        "J_final": float(result.J[-1]),
+        "J_df_final": float(result.J_df[-1]),
+        "J_ca_final": float(result.J_ca[-1]),
+        "min_obstacle_distance": _num(min_obstacle),
+        "collisions": collisions,
+        "min_pair_distance": _num(lo),
+        "max_pair_distance": _num(hi) if N > 1 else None,
+        "guard_interventions": int(guard_interventions),
+        "deadlock": bool(deadlock),
+        "deadlock_step": deadlock_step,
+        "stopped": stopped,
+        "interrupted": bool(result.interrupted),
+        "coverage_fraction": None,
+        "gain_warning": gain_warning,
+        "wall_time_s": float(wall_time_s),
+        "steps_per_s": float(steps / wall_time_s) if wall_time_s > 0 else None,
+        "versions": versions(),
+    }
+    if result.task_state is not None:
+        demand = sc.task.demand_field(sc.grid)
+        free = np.ones(sc.grid.size, dtype=bool)
+        if obstacles is not None and len(obstacles):
+            free[obstacles.masks(sc.grid).indices] = False
+        ok = (result.task_state >= demand) & free
+        metrics["coverage_fraction"] = float(ok.sum() / max(1, free.sum()))
+    if sensor is not None:
+        metrics.update(sensor.metrics(result))
+    return metrics

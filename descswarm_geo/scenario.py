@@ -1,0 +1,161 @@
+"""A mission, fully built: the grid, the true obstacles, the swarm, the task and
+every parameter, as :func:`descswarm_geo.mapfile.load_map` makes it from a map
+file (or as a user builds it in Python).
+
+The scenario holds objects, not file text; ``resolved`` keeps the map with
+every default filled in, which is what ``resolved.yaml`` records.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from .controller import CollisionTerm, Controller, ObstacleTerm, Weight
+from .errors import ConfigError
+
+__all__ = ["Scenario", "Sensing", "SimulationSettings", "StopWhen"]
+
+
+@dataclass(frozen=True)
+class StopWhen:
+    """Early-stop rules.
+
+    ``cost_below``: stop once J < value.  ``speed_below``: stop once every
+    agent's position speed stays below the value for ``patience`` steps.
+    """
+
+    cost_below: float | None = None
+    speed_below: float | None = None
+    patience: int = 20
+
+
+@dataclass(frozen=True)
+class SimulationSettings:
+    """Explicit Euler integration of the single-integrator swarm.
+
+    ``max_speed`` caps the norm of the position part of each agent's velocity;
+    ``guard`` enables the safety guard of :mod:`descswarm_geo.simulation`.
+    """
+
+    dt: float = 0.01
+    steps: int = 2000
+    max_speed: float | None = None
+    guard: bool = True
+    stop_when: StopWhen = field(default_factory=StopWhen)
+    #: speed under which all agents count as still for deadlock detection
+    #: (None: 1e-3 times the largest speed seen so far)
+    deadlock_speed: float | None = None
+
+    def __post_init__(self):
+        if not (math.isfinite(self.dt) and self.dt > 0):
+            raise ConfigError(f"simulation.dt: must be > 0, got {self.dt}")
+        if int(self.steps) != self.steps or self.steps < 0:
+            raise ConfigError(f"simulation.steps: must be an integer >= 0, got {self.steps}")
+        if self.max_speed is not None and not self.max_speed > 0:
+            raise ConfigError(f"simulation.max_speed: must be > 0 or null, got {self.max_speed}")
+
+
+@dataclass(frozen=True)
+class Sensing:
+    """Sensor model (Section II-E): obstacles become known when seen.
+
+    ``threshold`` is tau of the super-level set ``{d_i >= tau}``; ``known``
+    gives per obstacle whether it is known at the start.
+    """
+
+    detection: bool = False
+    threshold: float = 0.5
+    occlusion: bool = False
+
+
+@dataclass(eq=False)
+class Scenario:
+    """Everything a :class:`~descswarm_geo.simulation.Simulation` needs.
+
+    Attributes
+    ----------
+    grid : Grid
+    obstacles : ObstacleSet
+        The true obstacles (all of them, known or not).
+    descriptors : list of Descriptor, length N
+    initial_states : ndarray of shape (N, n)
+    task : Task
+    beta : float
+    weight : Weight
+    obstacle_term : ObstacleTerm or None
+    collision_term : CollisionTerm or None
+    importance : float or ndarray of shape (G,)
+    sensing : Sensing
+    known : ndarray of shape (K,), bool
+        Which obstacles are known at t = 0.
+    simulation : SimulationSettings
+    name : str
+    source : str or None
+        The map file it came from.
+    resolved : dict
+        The map with every default filled in.
+    """
+
+    grid: object
+    obstacles: object
+    descriptors: list
+    initial_states: np.ndarray
+    task: object
+    beta: float = 1.0
+    weight: Weight = field(default_factory=Weight)
+    obstacle_term: ObstacleTerm | None = None
+    collision_term: CollisionTerm | None = None
+    importance: object = 1.0
+    sensing: Sensing = field(default_factory=Sensing)
+    known: np.ndarray | None = None
+    simulation: SimulationSettings = field(default_factory=SimulationSettings)
+    name: str = "mission"
+    source: str | None = None
+    resolved: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        self.initial_states = np.asarray(self.initial_states, dtype=float)
+        N = len(self.descriptors)
+        n = self.grid.dim + 1
+        if self.initial_states.shape != (N, n):
+            raise ConfigError(
+                f"initial_states: expected ({N}, {n}) for {N} agents in {self.grid.dim}-D, "
+                f"got {self.initial_states.shape}"
+            )
+        K = len(self.obstacles) if self.obstacles is not None else 0
+        if self.known is None:
+            self.known = np.full(K, not self.sensing.detection)
+        self.known = np.asarray(self.known, dtype=bool)
+        if self.known.shape != (K,):
+            raise ConfigError(f"known: expected {K} flags, got {self.known.shape}")
+
+    @property
+    def dim(self) -> int:
+        return self.grid.dim
+
+    @property
+    def n_agents(self) -> int:
+        return len(self.descriptors)
+
+    def controller(self, obstacles=None, **kw) -> Controller:
+        """A controller for this scenario, acting on ``obstacles`` (the known set)."""
+        return Controller(
+            self.grid,
+            self.descriptors,
+            beta=self.beta,
+            weight=self.weight,
+            obstacle=self.obstacle_term,
+            collision=self.collision_term,
+            obstacles=obstacles,
+            importance=self.importance,
+            **kw,
+        )
+
+    def with_settings(self, **changes) -> Scenario:
+        """A copy with some simulation settings changed (e.g. ``steps=100``)."""
+        new = replace(self.simulation, **changes)
+        out = replace(self, simulation=new)
+        return out

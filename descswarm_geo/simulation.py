@@ -1,0 +1,377 @@
+"""Mission runner: single-integrator agents, explicit Euler, a safety guard.
+
+At every recorded index k the controller is evaluated at state k, the speed
+cap and the guard turn its velocity into the applied one ``u_k``, and
+``p_{k+1} = p_k + dt u_k`` (headings wrapped to (-pi, pi]).  The task state
+advances with the same step: ``Z_{k+1} = task.advance(Z_k, D_k, dt)``.
+
+The safety guard
+----------------
+The paper's guarantees hold in continuous time; with a finite dt an agent can
+jump past the barrier.  With ``guard`` on, every agent's step is shortened
+(never redirected, never teleported) so that
+
+* no recorded position comes within the obstacle term's ``r`` of a *known*
+  obstacle, and no step is longer than that ``r``: since both ends of a step
+  are at least r away, a step of length at most r cannot cross an obstacle
+  in between;
+* no two recorded positions come within the collision term's ``r`` of each
+  other.
+
+An agent that would break a rule has its step halved until the rules hold
+(at most 30 times, then it stays where it is, which is safe because the
+previous state was).  Each agent-step shortened counts as one intervention,
+reported as ``guard_interventions``.  The guard does not use ``u_obs``, so it
+also holds with the clipped weight, where ``u_obs`` switches off near the
+barrier (see ``docs/theory.md``).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .descriptors import wrap_angle
+from .errors import ConfigError
+
+__all__ = ["Progress", "Result", "Simulation"]
+
+
+class Progress:
+    """A one-line progress bar on stderr: step, steps per second, current J."""
+
+    def __init__(self, total, *, enabled=True, stream=None, label="run"):
+        self.total = total
+        self.enabled = enabled
+        self.stream = stream or sys.stderr
+        self.label = label
+        self.t0 = time.perf_counter()
+        self._last = 0.0
+
+    def update(self, k, J, *, force=False):
+        if not self.enabled:
+            return
+        now = time.perf_counter()
+        if not force and now - self._last < 0.2:
+            return
+        self._last = now
+        rate = k / max(now - self.t0, 1e-9)
+        frac = k / self.total if self.total else 1.0
+        width = 24
+        bar = "#" * int(round(width * frac)) + "-" * (width - int(round(width * frac)))
+        self.stream.write(f"\r{self.label} [{bar}] {k}/{self.total}  {rate:7.1f} steps/s  J={J:.6g}  ")
+        self.stream.flush()
+
+    def close(self, k, J):
+        if self.enabled:
+            self.update(k, J, force=True)
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+@dataclass(eq=False)
+class Result:
+    """A recorded mission.  T = number of recorded states (steps + 1).
+
+    Attributes
+    ----------
+    t : ndarray of shape (T,)
+    p : ndarray of shape (T, N, n)
+        States, position then heading (radians).
+    u_task, u_obs : ndarray of shape (T, N, n)
+        The bracket terms of eq. 10 before beta, at state k.
+    u_ca : ndarray of shape (T, N, n)
+        Eq. 21 with alpha, at state k.
+    u : ndarray of shape (T, N, n)
+        Applied velocity at state k (after max_speed and guard).
+    J_df, J_ca, J : ndarray of shape (T,)
+    detected : ndarray of shape (T, K) or None
+        Known fraction of each obstacle (detection on).
+    task_state : ndarray of shape (G,) or None
+        Final accumulated coverage Z (effective / dynamic tasks).
+    metrics : dict
+    scenario : Scenario
+    interrupted : bool
+        True when the run was stopped by Ctrl-C (the arrays hold what was
+        simulated).
+    """
+
+    t: np.ndarray
+    p: np.ndarray
+    u_task: np.ndarray
+    u_obs: np.ndarray
+    u_ca: np.ndarray
+    u: np.ndarray
+    J_df: np.ndarray
+    J_ca: np.ndarray
+    J: np.ndarray
+    scenario: object
+    detected: np.ndarray | None = None
+    task_state: np.ndarray | None = None
+    final_dstar: np.ndarray | None = None
+    final_coverage: np.ndarray | None = None
+    metrics: dict = field(default_factory=dict)
+    interrupted: bool = False
+    known_geometry: object = None
+
+    @property
+    def steps(self) -> int:
+        return int(self.t.shape[0]) - 1
+
+    def save(self, out_dir, *, plots=True, animate=False, quiet=True):
+        """Write ``trajectory.npz``, ``metrics.json``, ``resolved.yaml`` and figures."""
+        from .results import save_result
+
+        return save_result(self, out_dir, plots=plots, animate=animate, quiet=quiet)
+
+
+class Simulation:
+    """Steps a :class:`~descswarm_geo.scenario.Scenario` forward in time.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from descswarm_geo import Grid
+    >>> from descswarm_geo.descriptors import Gaussian
+    >>> from descswarm_geo.scenario import Scenario, SimulationSettings
+    >>> from descswarm_geo.tasks import StaticTask
+    >>> from descswarm_geo.geometry.planar import PolygonObstacles
+    >>> sc = Scenario(Grid.from_bounds([[0, 0], [10, 10]], 0.25), PolygonObstacles([]),
+    ...               [Gaussian(sigma=1.0)], np.array([[2.0, 5.0, 0.0]]), StaticTask(1.0),
+    ...               simulation=SimulationSettings(dt=0.05, steps=20))
+    >>> res = Simulation(sc).run(progress=False)
+    >>> res.p.shape, bool(res.J[-1] <= res.J[0])
+    ((21, 1, 3), True)
+    """
+
+    def __init__(self, scenario, *, sensor=None):
+        self.scenario = sc = scenario
+        self.settings = sc.simulation
+        self.grid = sc.grid
+        self.m = sc.grid.dim
+        self.sensor = sensor
+        if sensor is None and sc.sensing.detection:
+            from .sensing import make_sensor
+
+            self.sensor = make_sensor(sc)
+        known = self._known_obstacles()
+        self.controller = sc.controller(known)
+        self.state = sc.initial_states.copy()
+        self.task_state = sc.task.initial_state(sc.grid)
+        self.t = 0.0
+        self.k = 0
+        self.guard_interventions = 0
+        self._max_speed_seen = 0.0
+        self._still_steps = 0
+        self._terms = self._evaluate()
+
+    # ----------------------------------------------------------- geometry
+    def _known_obstacles(self):
+        sc = self.scenario
+        if self.sensor is not None:
+            return self.sensor.known_obstacles()
+        if sc.obstacles is None or len(sc.obstacles) == 0:
+            return sc.obstacles
+        if np.all(sc.known):
+            return sc.obstacles
+        return sc.obstacles.subset(np.flatnonzero(sc.known))
+
+    @property
+    def known_obstacles(self):
+        """The obstacle set the controller currently acts on."""
+        return self.controller.obstacles
+
+    def _evaluate(self):
+        dstar = self.scenario.task.target(self.grid, self.task_state)
+        return self.controller.evaluate(self.state, dstar)
+
+    # -------------------------------------------------------------- guard
+    def _cap(self, u):
+        u = u.copy()
+        vmax = self.settings.max_speed
+        if vmax is not None:
+            speed = np.linalg.norm(u[:, : self.m], axis=1)
+            over = speed > vmax
+            if np.any(over):
+                u[over, : self.m] *= (vmax / speed[over])[:, None]
+        return u
+
+    def _violations(self, pos):
+        """Agents whose candidate positions ``pos`` break a guard rule."""
+        sc = self.scenario
+        bad = np.zeros(pos.shape[0], dtype=bool)
+        known = self.controller.obstacles
+        if sc.obstacle_term is not None and known is not None and len(known):
+            bad |= known.signed_distance(pos) < sc.obstacle_term.r
+        if sc.collision_term is not None and pos.shape[0] > 1:
+            pairs = cKDTree(pos).query_pairs(sc.collision_term.r, output_type="ndarray")
+            if pairs.shape[0]:
+                diff = pos[pairs[:, 0]] - pos[pairs[:, 1]]
+                close = np.einsum("ij,ij->i", diff, diff) < sc.collision_term.r ** 2
+                bad[pairs[close].reshape(-1)] = True
+        return bad
+
+    def _guard(self, u):
+        """Shorten steps so the guard's rules hold; returns the applied velocity."""
+        sc = self.scenario
+        dt = self.settings.dt
+        if not self.settings.guard or (sc.obstacle_term is None and sc.collision_term is None):
+            return u
+        m = self.m
+        scale = np.ones(u.shape[0])
+        if sc.obstacle_term is not None and sc.obstacle_term.r > 0:
+            step = np.linalg.norm(u[:, :m], axis=1) * dt
+            long = step > sc.obstacle_term.r
+            scale[long] = sc.obstacle_term.r / step[long]
+        halvings = np.zeros(u.shape[0], dtype=int)
+        base = self.state[:, :m]
+        for _ in range(31 * u.shape[0] + 1):
+            bad = self._violations(base + dt * scale[:, None] * u[:, :m])
+            if not np.any(bad):
+                break
+            halvings[bad] += 1
+            scale[bad] = np.where(halvings[bad] > 30, 0.0, scale[bad] * 0.5)
+        else:  # pragma: no cover - every violator reaches scale 0 before this
+            raise RuntimeError("guard did not converge")
+        changed = scale < 1.0
+        self.guard_interventions += int(np.count_nonzero(changed))
+        out = u.copy()
+        out[:, :m] *= scale[:, None]
+        return out
+
+    def applied_velocity(self, terms=None):
+        """The velocity applied at the current state: cap, then guard."""
+        terms = terms or self._terms
+        return self._guard(self._cap(terms.u))
+
+    # --------------------------------------------------------------- step
+    def step(self, u=None):
+        """Advance one explicit Euler step; returns the new controller terms."""
+        if u is None:
+            u = self.applied_velocity()
+        dt = self.settings.dt
+        D = self._terms.D
+        new = self.state + dt * u
+        new[:, self.m] = wrap_angle(new[:, self.m])
+        self.state = new
+        if self.task_state is not None:
+            self.task_state = self.scenario.task.advance(self.task_state, D, dt)
+        self.t += dt
+        self.k += 1
+        if self.sensor is not None and self.sensor.update(self.state):
+            self.controller.set_obstacles(self.sensor.known_obstacles(), masks=self.sensor.known_masks())
+        self._terms = self._evaluate()
+        return self._terms
+
+    # ---------------------------------------------------------------- run
+    def run(self, steps=None, progress=True) -> Result:
+        """Run ``steps`` steps (default: the scenario's) and record everything.
+
+        Ctrl-C stops the run cleanly: the result holds the states simulated so
+        far and ``interrupted`` is True.
+        """
+        steps = self.settings.steps if steps is None else int(steps)
+        if steps < 0:
+            raise ConfigError(f"steps: must be >= 0, got {steps}")
+        N, n = self.state.shape
+        T = steps + 1
+        K = len(self.scenario.obstacles) if self.scenario.obstacles is not None else 0
+        rec = {key: np.zeros((T, N, n)) for key in ("p", "u_task", "u_obs", "u_ca", "u")}
+        costs = {key: np.zeros(T) for key in ("J_df", "J_ca", "J")}
+        t = np.zeros(T)
+        detected = np.zeros((T, K)) if self.sensor is not None else None
+        stop = self.settings.stop_when
+        bar = Progress(steps, enabled=progress, label=self.scenario.name)
+        wall0 = time.perf_counter()
+        interrupted = False
+        stopped = "steps"
+        deadlock = False
+        deadlock_step = None
+        k = 0
+        last_full = -1
+        try:
+            while True:
+                terms = self._terms
+                u = self.applied_velocity(terms)
+                rec["p"][k] = self.state
+                rec["u_task"][k] = terms.u_task
+                rec["u_obs"][k] = terms.u_obs
+                rec["u_ca"][k] = terms.u_ca
+                rec["u"][k] = u
+                costs["J_df"][k] = terms.J_df
+                costs["J_ca"][k] = terms.J_ca
+                costs["J"][k] = terms.J
+                t[k] = self.t
+                if detected is not None:
+                    detected[k] = self.sensor.fractions()
+                speed = float(np.max(np.linalg.norm(u[:, : self.m], axis=1))) if N else 0.0
+                self._max_speed_seen = max(self._max_speed_seen, speed)
+                still_tol = self.settings.deadlock_speed
+                if still_tol is None:
+                    still_tol = stop.speed_below if stop.speed_below is not None else 1e-3 * self._max_speed_seen
+                self._still_steps = self._still_steps + 1 if speed <= still_tol else 0
+                cost_tol = stop.cost_below if stop.cost_below is not None else 1e-3 * costs["J"][0]
+                if (
+                    not deadlock
+                    and k > 0
+                    and self._still_steps >= stop.patience
+                    and terms.J > cost_tol
+                ):
+                    deadlock = True
+                    deadlock_step = k - stop.patience + 1
+                last_full = k
+                bar.update(k, terms.J)
+                if k >= steps:
+                    break
+                if stop.cost_below is not None and terms.J < stop.cost_below:
+                    stopped = "cost_below"
+                    break
+                if stop.speed_below is not None and self._still_steps >= stop.patience:
+                    stopped = "speed_below"
+                    break
+                self.step(u)
+                k += 1
+        except KeyboardInterrupt:
+            interrupted = True
+            stopped = "interrupted"
+            # keep only the fully recorded states
+            k = max(last_full, 0)
+        wall = time.perf_counter() - wall0
+        bar.close(k, costs["J"][k])
+        T = k + 1
+        result = Result(
+            t=t[:T].copy(),
+            p=rec["p"][:T].copy(),
+            u_task=rec["u_task"][:T].copy(),
+            u_obs=rec["u_obs"][:T].copy(),
+            u_ca=rec["u_ca"][:T].copy(),
+            u=rec["u"][:T].copy(),
+            J_df=costs["J_df"][:T].copy(),
+            J_ca=costs["J_ca"][:T].copy(),
+            J=costs["J"][:T].copy(),
+            scenario=self.scenario,
+            detected=None if detected is None else detected[:T].copy(),
+            task_state=None if self.task_state is None else self.task_state.copy(),
+            final_dstar=self._terms.dstar.copy(),
+            final_coverage=self._terms.D.copy(),
+            interrupted=interrupted,
+            known_geometry=None if self.sensor is None else self.sensor.known_geometry(),
+        )
+        from .metrics import compute_metrics
+
+        result.metrics = compute_metrics(
+            result,
+            wall_time_s=wall,
+            guard_interventions=self.guard_interventions,
+            deadlock=deadlock,
+            deadlock_step=deadlock_step,
+            stopped=stopped,
+            gain_warning=self.controller.gain_warning,
+            sensor=self.sensor,
+        )
+        return result
+
