@@ -150,7 +150,7 @@ def _ring_problem(geom) -> str | None:
     """First ring of ``geom`` with fewer than 3 distinct points, described, or None."""
     parts = shapely.get_parts(geom)
     for p, part in enumerate(parts):
-        prefix = f"part {p} " if len(parts) > 1 or geom.geom_type == "MultiPolygon" else ""
+        prefix = f"part {p} " if geom.geom_type == "MultiPolygon" else ""
         for j, ring in enumerate(shapely.get_rings(part)):
             coords = shapely.get_coordinates(ring)[:-1]
             n = len(np.unique(coords, axis=0))
