@@ -1,0 +1,862 @@
+"""3-D obstacles from closed triangle meshes (trimesh + python-fcl).
+
+Each obstacle is a :class:`trimesh.Trimesh` whose vertices have been merged by
+position.  For inside/outside queries it must be *watertight* and
+consistently wound (a closed, orientable surface); inverted meshes are turned
+outward on construction.
+
+How each query is answered, and which library convention is converted:
+
+* **Nearest points** c_i^k and unsigned distances come from FCL distance
+  queries of a radius-0 sphere against a BVH of the mesh.  The binding has
+  traps, each handled here (and covered by a test):
+
+  - nearest points come back in the *mesh's local frame*: the BVH is built
+    from world coordinates and kept at the identity transform;
+  - a reused ``fcl.DistanceResult`` only ever lowers ``min_distance`` and keeps
+    the old points (a stale minimum): every query gets a fresh result;
+  - ``nearest_points`` follow FCL's internal order (mesh first), not the
+    argument order: the point on the mesh is found from ``result.o1/o2``;
+  - touching or penetrating queries return distance 0 (or a denormal) with
+    garbage points: results closer than ``1e-6 * scale`` to the surface, or
+    inconsistent ones, are recomputed exactly with
+    :func:`trimesh.proximity.closest_point`;
+  - ``DistanceRequest.gjk_solver_type`` is silently ignored by the binding (it
+    is passed positionally into FCL's ``rel_err`` slot), so it is never set;
+  - a new ``fcl.CollisionObject`` leaks a few dozen bytes in the binding, so one
+    query object per obstacle set is moved with ``setTranslation``.
+
+* **Sign** (FCL distances are unsigned): the generalized winding number
+  ``w(p) = (1/4 pi) sum_f Omega_f(p)`` (Van Oosterom-Strackee solid angles),
+  exact for a closed surface away from it; ``|w| > 1/2`` means inside.  Only
+  points inside the obstacle's bounding box are tested; all others are
+  outside.
+* **On the surface**: points within ``tol = 1e-12 * max(1, max |coordinate|)``
+  of a surface have distance exactly 0 and belong to the closed obstacle.
+* **Masks**: an exact ray-crossing count along the grid's z columns in float64
+  (not embree, which is float32 and skips hits within an offset), with
+  columns that pass within ``tol`` of a projected triangle edge or vertex
+  re-evaluated point by point with the winding number; cell centres within
+  ``tol`` of a face count as inside.  Not ``voxelized().fill()``, which
+  over-fills.
+
+Sign convention, as everywhere in descswarm_geo: signed distance > 0 outside,
+0 on the boundary, < 0 inside.  The objects keep per-instance FCL state and
+are not thread safe.
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+
+import fcl
+import numpy as np
+import trimesh
+
+from ..errors import ConfigError, GeometryError
+from .base import NearestPoints, ObstacleSet, empty_nearest
+
+__all__ = ["MeshObstacles", "box", "load_mesh", "sphere"]
+
+#: points within this distance, relative to max(1, max |coordinate|) of a mesh,
+#: lie on its surface
+_REL_TOL = 1e-12
+#: FCL results closer than this (relative) to the surface are recomputed exactly
+_FCL_RECHECK = 1e-6
+#: an FCL nearest point is trusted only if | |p - c| - d | is below this (relative)
+_FCL_CONSISTENT = 1e-10
+#: elements per vectorised block (bounds temporary memory to a few tens of MB)
+_CHUNK = 1 << 18
+
+_REPAIR_HINT = (
+    "repair it first, e.g. trimesh.repair.fill_holes(mesh), trimesh.repair.fix_winding(mesh), "
+    "trimesh.repair.fix_normals(mesh), or use mesh.convex_hull; or build with "
+    "require_watertight=False for surface-only use (unsigned distances, no masks)"
+)
+
+
+# --------------------------------------------------------------------- helpers
+def _as_points(points, name: str = "points") -> np.ndarray:
+    """Validate query points as a float ``(N, 3)`` array (empty input allowed)."""
+    try:
+        p = np.asarray(points, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{name}: expected an array of shape (N, 3), got {type(points).__name__}") from None
+    if p.size == 0:
+        return np.zeros((0, 3))
+    if p.ndim != 2 or p.shape[1] != 3:
+        raise ConfigError(f"{name}: expected an array of shape (N, 3), got shape {p.shape}")
+    if not np.all(np.isfinite(p)):
+        bad = int(np.count_nonzero(~np.isfinite(p).all(axis=1)))
+        raise ConfigError(f"{name}: coordinates must be finite, got {bad} row(s) with nan or inf")
+    return p
+
+
+def _as_vector3(value, name: str) -> np.ndarray:
+    try:
+        v = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{name}: expected 3 numbers, got {value!r}") from None
+    if v.shape != (3,) or not np.all(np.isfinite(v)):
+        raise ConfigError(f"{name}: expected 3 finite numbers, got {np.asarray(value).tolist()!r}")
+    return v
+
+
+def _check_within(within) -> float:
+    try:
+        R = float(within)
+    except (TypeError, ValueError):
+        raise ConfigError(f"within: expected a number > 0, got {within!r}") from None
+    if not R > 0:
+        raise ConfigError(f"within: must be > 0, got {within!r}")
+    return R
+
+
+def _expand(counts: np.ndarray):
+    """Enumerate ``(owner, local)`` for ``counts[o]`` items per owner ``o``."""
+    counts = np.asarray(counts, dtype=np.int64)
+    owner = np.repeat(np.arange(len(counts)), counts)
+    first = np.cumsum(counts) - counts
+    local = np.arange(int(counts.sum()), dtype=np.int64) - first[owner]
+    return owner, local
+
+
+def _chunks(counts: np.ndarray):
+    """Split owners into consecutive slices holding about ``_CHUNK`` items each."""
+    counts = np.asarray(counts, dtype=np.int64)
+    if len(counts) == 0:
+        return
+    group = (np.cumsum(counts) - counts) // _CHUNK
+    cuts = np.flatnonzero(np.diff(group)) + 1
+    bounds = np.concatenate([[0], cuts, [len(counts)]])
+    for s, e in itertools.pairwise(bounds):
+        yield slice(int(s), int(e))
+
+
+def _winding_number(triangles: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Generalized winding number of a triangle surface at points.
+
+    Parameters
+    ----------
+    triangles : ndarray of shape (F, 3, 3)
+        Triangle corners.
+    points : ndarray of shape (N, 3)
+        Query points.
+
+    Returns
+    -------
+    ndarray of shape (N,)
+        ``(1/4 pi) sum_f Omega_f``, with the signed solid angle ``Omega_f`` of
+        Van Oosterom and Strackee (1983).  For a closed outward surface it is
+        1 inside and 0 outside (an integer away from the surface).
+    """
+    n, F = len(points), len(triangles)
+    out = np.zeros(n)
+    if n == 0 or F == 0:
+        return out
+    A, B, C = triangles[:, 0], triangles[:, 1], triangles[:, 2]
+    step = max(1, _CHUNK // F)
+    for s in range(0, n, step):
+        p = points[s : s + step, None, :]
+        a, b, c = A - p, B - p, C - p
+        la = np.sqrt(np.einsum("mfi,mfi->mf", a, a))
+        lb = np.sqrt(np.einsum("mfi,mfi->mf", b, b))
+        lc = np.sqrt(np.einsum("mfi,mfi->mf", c, c))
+        det = np.einsum("mfi,mfi->mf", a, np.cross(b, c))
+        den = (
+            la * lb * lc
+            + np.einsum("mfi,mfi->mf", a, b) * lc
+            + np.einsum("mfi,mfi->mf", b, c) * la
+            + np.einsum("mfi,mfi->mf", c, a) * lb
+        )
+        out[s : s + step] = np.arctan2(det, den).sum(axis=1)
+    return out / (2.0 * np.pi)
+
+
+def _mesh_point(result, mesh_geometry):
+    """The nearest point on the mesh from an ``fcl.DistanceResult``.
+
+    FCL orders ``nearest_points`` as it dispatched the pair (BVH first for
+    sphere-mesh), not as the arguments were given; ``result.o1``/``o2`` say
+    which geometry each point belongs to.  Returns ``None`` when the result
+    names neither.
+    """
+    if result.o1 is mesh_geometry:
+        return result.nearest_points[0]
+    if result.o2 is mesh_geometry:
+        return result.nearest_points[1]
+    return None
+
+
+def _open_edges(mesh: trimesh.Trimesh) -> int:
+    return len(trimesh.grouping.group_rows(mesh.edges_sorted, require_count=1))
+
+
+def _prepare(mesh, label: str, require_watertight: bool) -> trimesh.Trimesh:
+    """Positions-only copy with merged vertices, checked (and turned outward)."""
+    if not isinstance(mesh, trimesh.Trimesh):
+        raise GeometryError(f"{label}: expected a trimesh.Trimesh, got {type(mesh).__name__}")
+    vertices = np.asarray(mesh.vertices, dtype=float)
+    faces = np.asarray(mesh.faces, dtype=np.int64)
+    if len(faces) == 0:
+        raise GeometryError(f"{label}: mesh has no triangles")
+    if not np.all(np.isfinite(vertices)):
+        raise GeometryError(f"{label}: vertex coordinates must be finite")
+    # positions only: normals and uv would keep coincident vertices apart
+    m = trimesh.Trimesh(vertices=vertices.copy(), faces=faces.copy(), process=False)
+    m.merge_vertices(merge_tex=True, merge_norm=True)
+    m.remove_unreferenced_vertices()
+    if not require_watertight:
+        return m
+    if not m.is_watertight:
+        raise GeometryError(
+            f"{label}: mesh is not watertight after merging vertices by position "
+            f"({_open_edges(m)} open edges, {len(m.faces)} faces), so inside/outside is "
+            f"undefined; {_REPAIR_HINT}"
+        )
+    if not m.is_winding_consistent:
+        raise GeometryError(
+            f"{label}: mesh is watertight but its faces are not consistently wound, so "
+            f"inside/outside is undefined; {_REPAIR_HINT}"
+        )
+    volume = m.volume
+    if volume < 0:
+        m.invert()
+        volume = -volume
+    if not volume > 0:
+        raise GeometryError(f"{label}: closed mesh encloses no volume (got {volume}); {_REPAIR_HINT}")
+    return m
+
+
+class _Crossings:
+    """Exact crossing tests of vertical (z) rays with the triangles of one mesh.
+
+    A ray through ``(x, y)`` crosses triangle t robustly when its distance to
+    each of t's projected edge lines is > ``tol`` and it lies on the inner side
+    of all three; it is *near* t (ambiguous: it may graze an edge or vertex)
+    when some distance is <= ``tol``.  A 2-D bucket index over the projected
+    triangle boxes (inflated by ``tol``) finds the candidates of a ray.
+    """
+
+    def __init__(self, triangles: np.ndarray, tol: float):
+        self.tol = tol
+        tri = triangles
+        self.a = tri[:, 0]
+        self.tmin, self.tmax = tri.min(axis=1), tri.max(axis=1)
+        self.start = tri[:, :, :2]  # (F, 3, 2): A, B, C
+        self.edge = np.roll(tri, -1, axis=1)[:, :, :2] - self.start  # AB, BC, CA
+        self.length = np.sqrt(np.einsum("fei,fei->fe", self.edge, self.edge))
+        normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        self.zsign = np.sign(normal[:, 2]).astype(np.int64)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            # unit normal oriented upwards (n_z >= 0), so height > 0 means above
+            self.up = normal * (self.zsign / np.linalg.norm(normal, axis=1))[:, None]
+        self._index = None
+
+    def edge_test(self, q: np.ndarray, t: np.ndarray):
+        """``near, inside`` (both ``(n,)`` bool) for rays at ``q (n, 2)`` and triangles ``t``."""
+        rel = q[:, None, :] - self.start[t]
+        edge = self.edge[t]
+        cross = edge[:, :, 0] * rel[:, :, 1] - edge[:, :, 1] * rel[:, :, 0]
+        L = self.length[t]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            line = np.where(L > self.tol, np.abs(cross) / L, np.sqrt(np.einsum("nei,nei->ne", rel, rel)))
+        near = np.any(line <= self.tol, axis=1)
+        z = self.zsign[t]
+        inside = ~near & (z != 0) & np.all(np.sign(cross) == z[:, None], axis=1)
+        return near, inside
+
+    def height(self, p: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """Signed distance ``(n,)`` of points ``p (n, 3)`` above the planes of triangles ``t``."""
+        return np.einsum("ni,ni->n", self.up[t], p - self.a[t])
+
+    def _build_index(self):
+        tol = self.tol
+        lo = self.tmin[:, :2].min(axis=0) - tol
+        hi = self.tmax[:, :2].max(axis=0) + tol
+        F = len(self.a)
+        ext = self.tmax[:, :2] - self.tmin[:, :2]
+        h = float(np.median(ext.max(axis=1)))
+        area = float(np.prod(hi - lo))
+        h = max(h, np.sqrt(area / (4.0 * F)), float((hi - lo).max()) / 4096.0, tol)
+        shape = np.maximum(1, np.ceil((hi - lo) / h)).astype(np.int64)
+        b0 = np.clip(np.floor((self.tmin[:, :2] - tol - lo) / h), 0, shape - 1).astype(np.int64)
+        b1 = np.clip(np.floor((self.tmax[:, :2] + tol - lo) / h), 0, shape - 1).astype(np.int64)
+        nb = b1 - b0 + 1
+        owner, local = _expand(nb[:, 0] * nb[:, 1])
+        bucket = (b0[owner, 0] + local // nb[owner, 1]) * shape[1] + b0[owner, 1] + local % nb[owner, 1]
+        order = np.argsort(bucket, kind="stable")
+        indptr = np.zeros(int(shape.prod()) + 1, dtype=np.int64)
+        np.add.at(indptr, bucket + 1, 1)
+        self._index = (lo, h, shape, np.cumsum(indptr), owner[order])
+
+    def candidates(self, q: np.ndarray):
+        """Yield ``(ray, triangle)`` index pairs, in blocks, for rays at ``q (n, 2)``."""
+        if self._index is None:
+            self._build_index()
+        lo, h, shape, indptr, tris = self._index
+        b = np.floor((q - lo) / h)
+        valid = np.all((b >= 0) & (b < shape), axis=1)
+        bucket = np.where(valid, (b[:, 0] * shape[1] + b[:, 1]), 0).astype(np.int64)
+        counts = np.where(valid, indptr[bucket + 1] - indptr[bucket], 0)
+        for part in _chunks(counts):
+            owner, local = _expand(counts[part])
+            ray = owner + part.start
+            yield ray, tris[indptr[bucket[ray]] + local]
+
+
+# --------------------------------------------------------------- constructors
+def sphere(center, radius, *, subdivisions: int = 3) -> trimesh.Trimesh:
+    """An icosphere mesh (vertices on the sphere, so slightly inside it).
+
+    Parameters
+    ----------
+    center : array_like of shape (3,)
+        Centre in metres.
+    radius : float
+        Radius > 0 in metres.
+    subdivisions : int, optional
+        Icosahedron subdivisions in 0 .. 6; ``20 * 4**subdivisions`` faces.
+
+    Returns
+    -------
+    trimesh.Trimesh
+        Watertight, outward facing.
+
+    Examples
+    --------
+    >>> m = sphere([0, 0, 1], 0.5, subdivisions=2)
+    >>> len(m.faces), bool(m.is_watertight)
+    (320, True)
+    """
+    c = _as_vector3(center, "center")
+    r = float(radius)
+    if not (np.isfinite(r) and r > 0):
+        raise ConfigError(f"radius: must be a finite number > 0, got {radius!r}")
+    if int(subdivisions) != subdivisions or not 0 <= subdivisions <= 6:
+        raise ConfigError(f"subdivisions: must be an integer in 0 .. 6, got {subdivisions!r}")
+    m = trimesh.creation.icosphere(subdivisions=int(subdivisions), radius=r)
+    m.apply_translation(c)
+    return m
+
+
+def box(lo, hi) -> trimesh.Trimesh:
+    """An axis-aligned box mesh ``[lo, hi]`` (12 triangles).
+
+    Parameters
+    ----------
+    lo, hi : array_like of shape (3,)
+        Opposite corners in metres, ``lo < hi`` on every axis.
+
+    Returns
+    -------
+    trimesh.Trimesh
+        Watertight, outward facing.
+
+    Examples
+    --------
+    >>> m = box([0, 0, 0], [2, 1, 1])
+    >>> float(m.volume), m.bounds.tolist()
+    (2.0, [[0.0, 0.0, 0.0], [2.0, 1.0, 1.0]])
+    """
+    lo = _as_vector3(lo, "lo")
+    hi = _as_vector3(hi, "hi")
+    if not np.all(hi > lo):
+        raise ConfigError(f"box: need lo < hi on every axis, got lo={lo.tolist()}, hi={hi.tolist()}")
+    return trimesh.creation.box(bounds=np.stack([lo, hi]))
+
+
+def load_mesh(path, *, scale: float = 1.0, translate=(0.0, 0.0, 0.0)) -> trimesh.Trimesh:
+    """Load one triangle mesh from an STL (binary or ASCII), OBJ or PLY file.
+
+    Scenes and multi-object files are concatenated into one mesh (transforms
+    applied); vertices are merged by position, ignoring normals and texture
+    coordinates, so e.g. an OBJ cube with per-corner normals becomes
+    watertight.  Binary STL files whose header starts with ``solid`` load
+    correctly (trimesh checks the size against the triangle count).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file.
+    scale : float, optional
+        Factor > 0 applied to the coordinates first (e.g. 0.001 for mm to m).
+    translate : array_like of shape (3,), optional
+        Offset in metres added after scaling.
+
+    Returns
+    -------
+    trimesh.Trimesh
+        World coordinates ``scale * v + translate``.  Watertightness is not
+        checked here; :class:`MeshObstacles` does that.
+
+    Raises
+    ------
+    GeometryError
+        The file is missing, unreadable, or holds no triangles; the message
+        starts with the path.
+    """
+    name = os.fspath(path)
+    s = float(scale)
+    if not (np.isfinite(s) and s > 0):
+        raise ConfigError(f"{name}: scale: must be a finite number > 0, got {scale!r}")
+    t = _as_vector3(translate, f"{name}: translate")
+    if not os.path.isfile(name):
+        raise GeometryError(f"{name}: no such file")
+    try:
+        loaded = trimesh.load_mesh(name, process=False)
+    except Exception as exc:  # trimesh raises many types for bad files
+        raise GeometryError(f"{name}: could not be read as a mesh ({type(exc).__name__}: {exc})") from exc
+    if not isinstance(loaded, trimesh.Trimesh):
+        raise GeometryError(f"{name}: expected a triangle mesh, got {type(loaded).__name__}")
+    faces = np.asarray(loaded.faces)
+    if faces.ndim != 2 or len(faces) == 0:
+        raise GeometryError(f"{name}: file holds no triangles")
+    vertices = np.asarray(loaded.vertices, dtype=float)
+    if not np.all(np.isfinite(vertices)):
+        raise GeometryError(f"{name}: vertex coordinates must be finite")
+    mesh = trimesh.Trimesh(vertices=vertices * s + t, faces=faces.copy(), process=False)
+    mesh.merge_vertices(merge_tex=True, merge_norm=True)
+    mesh.remove_unreferenced_vertices()
+    mesh.metadata["file_name"] = os.path.basename(name)
+    return mesh
+
+
+# ---------------------------------------------------------------- the backend
+class MeshObstacles(ObstacleSet):
+    """K closed triangle-mesh obstacles in 3-D.
+
+    Parameters
+    ----------
+    meshes : sequence of trimesh.Trimesh
+        The obstacles, in world coordinates (metres).  They are copied with
+        vertices merged by position; the inputs are not modified.
+    names : sequence of str, optional
+        One name per mesh (default ``mesh0``, ``mesh1``, ...), used in error
+        messages.
+    require_watertight : bool, optional
+        If True (default) every mesh must be watertight and consistently
+        wound after merging, or :class:`GeometryError` is raised naming it and
+        suggesting repairs.  If False the meshes are used as *surfaces*:
+        :meth:`nearest` and :meth:`signed_distance` return unsigned distances
+        (>= 0, also for watertight meshes) and :meth:`contains`,
+        :meth:`masks` and :meth:`measures` raise :class:`GeometryError`.
+
+    Notes
+    -----
+    A point within ``1e-12 * max(1, max |coordinate of the mesh's box|)`` of a
+    surface lies on it: distance 0, contained.  See the module docstring for
+    how FCL's conventions are converted.
+
+    Examples
+    --------
+    >>> obs = MeshObstacles([box([0, 0, 0], [1, 1, 1])], ["crate"])
+    >>> res = obs.nearest(np.array([[0.5, 0.5, 2.0], [0.5, 0.5, 0.75]]), within=1.5)
+    >>> res.agent.tolist(), res.distance.tolist(), res.point[1].tolist()
+    ([0, 1], [1.0, -0.25], [0.5, 0.5, 1.0])
+    >>> obs.contains(np.array([[0.5, 0.5, 1.0], [2.0, 0.0, 0.0]])).tolist()
+    [True, False]
+    """
+
+    dim = 3
+
+    def __init__(self, meshes, names=None, *, require_watertight: bool = True):
+        if isinstance(meshes, trimesh.Trimesh):
+            raise GeometryError("meshes: expected a sequence of trimesh.Trimesh, got one Trimesh; wrap it in a list")
+        meshes = list(meshes)
+        if names is None:
+            names = [f"mesh{k}" for k in range(len(meshes))]
+        else:
+            names = list(names)
+            if len(names) != len(meshes):
+                raise ConfigError(f"names: expected {len(meshes)} names, one per mesh, got {len(names)}")
+            for k, n in enumerate(names):
+                if not isinstance(n, str):
+                    raise ConfigError(f"names[{k}]: expected a str, got {type(n).__name__}")
+        self._names = tuple(names)
+        self._solid = bool(require_watertight)
+        self._meshes = tuple(
+            _prepare(m, f"obstacle {n!r} (index {k})", self._solid) for k, (m, n) in enumerate(zip(meshes, names))
+        )
+        K = len(self._meshes)
+        self._triangles = [np.ascontiguousarray(m.triangles, dtype=float) for m in self._meshes]
+        if K:
+            self._lo = np.stack([m.bounds[0] for m in self._meshes]).astype(float)
+            self._hi = np.stack([m.bounds[1] for m in self._meshes]).astype(float)
+        else:
+            self._lo = np.zeros((0, 3))
+            self._hi = np.zeros((0, 3))
+        scale = np.maximum(1.0, np.abs(np.concatenate([self._lo, self._hi], axis=1)).max(axis=1, initial=0.0))
+        self._tol = _REL_TOL * scale
+        self._recheck = _FCL_RECHECK * scale
+        self._consistent = _FCL_CONSISTENT * scale
+        self._bvh = [None] * K
+        self._crossings = [None] * K
+        self._query = None
+        self._request = fcl.DistanceRequest(enable_nearest_points=True)
+
+    # ------------------------------------------------------------ properties
+    @property
+    def names(self) -> tuple:
+        """Names of the obstacles, ``(K,)`` strings."""
+        return self._names
+
+    @property
+    def solid(self) -> bool:
+        """True if inside/outside is defined (built with ``require_watertight=True``)."""
+        return self._solid
+
+    @property
+    def meshes(self) -> tuple:
+        """Copies of the prepared meshes (merged, outward), ``(K,)``."""
+        return tuple(m.copy() for m in self._meshes)
+
+    def __repr__(self) -> str:
+        kind = "solid" if self._solid else "surface-only"
+        return f"MeshObstacles({len(self)} {kind} meshes: {', '.join(self._names)})"
+
+    # ------------------------------------------------------------ FCL layer
+    def _fcl_mesh(self, k: int):
+        """(geometry, object) of mesh k, built on first use, identity transform."""
+        if self._bvh[k] is None:
+            m = self._meshes[k]
+            geom = fcl.BVHModel()
+            geom.beginModel(len(m.vertices), len(m.faces))
+            geom.addSubModel(np.asarray(m.vertices, dtype=float), np.asarray(m.faces, dtype=np.int64))
+            geom.endModel()
+            # world coordinates in the BVH, identity pose: FCL reports mesh
+            # points in the mesh's local frame, which is then the world frame
+            self._bvh[k] = (geom, fcl.CollisionObject(geom, fcl.Transform()))
+        return self._bvh[k]
+
+    def _query_object(self):
+        if self._query is None:
+            self._query = fcl.CollisionObject(fcl.Sphere(0.0), fcl.Transform())
+        return self._query
+
+    def _closest(self, k: int, points: np.ndarray):
+        """Nearest surface points ``(n, 3)`` and unsigned distances ``(n,)`` to mesh k."""
+        n = len(points)
+        c = np.full((n, 3), np.nan)
+        d = np.full(n, np.nan)
+        if n == 0:
+            return c, d
+        geom, obj = self._fcl_mesh(k)
+        query = self._query_object()
+        request = self._request
+        for j in range(n):
+            query.setTranslation(points[j])
+            result = fcl.DistanceResult()  # fresh: a reused result keeps a stale minimum
+            dj = fcl.distance(query, obj, request, result)
+            cj = _mesh_point(result, geom)
+            if cj is not None:
+                c[j] = cj
+                d[j] = dj
+        with np.errstate(invalid="ignore", over="ignore"):
+            gap = np.abs(np.linalg.norm(points - c, axis=1) - d)
+            redo = ~(d > self._recheck[k]) | ~(gap <= self._consistent[k])
+        if redo.any():
+            # touching/penetrating (or otherwise unusable) FCL answers: exact scan
+            cc, dd, _ = trimesh.proximity.closest_point(self._meshes[k], points[redo])
+            c[redo] = cc
+            d[redo] = dd
+        return c, d
+
+    # ------------------------------------------------------------ internals
+    def _box_gap(self, p: np.ndarray) -> np.ndarray:
+        """Distance ``(N, K)`` from points to the obstacles' bounding boxes (0 inside)."""
+        gap = np.maximum(np.maximum(self._lo[None] - p[:, None], p[:, None] - self._hi[None]), 0.0)
+        return np.sqrt(np.einsum("nki,nki->nk", gap, gap))
+
+    def _in_box(self, k: int, p: np.ndarray) -> np.ndarray:
+        t = self._tol[k]
+        return np.all((p >= self._lo[k] - t) & (p <= self._hi[k] + t), axis=1)
+
+    def _evaluate(self, p: np.ndarray, agent: np.ndarray, obstacle: np.ndarray):
+        """Nearest points and (signed if solid) distances of the given pairs."""
+        P = len(agent)
+        c = np.empty((P, 3))
+        d = np.empty(P)
+        for k in np.unique(obstacle):
+            sel = np.flatnonzero(obstacle == k)
+            q = p[agent[sel]]
+            ck, dk = self._closest(int(k), q)
+            on = dk <= self._tol[k]
+            dk[on] = 0.0
+            if self._solid:
+                test = self._in_box(int(k), q) & ~on  # outside the box means outside
+                if test.any():
+                    idx = np.flatnonzero(test)
+                    idx = idx[self._inside(int(k), q[idx], distance=dk[idx])]
+                    dk[idx] = -dk[idx]
+            c[sel] = ck
+            d[sel] = dk
+        return c, d
+
+    def _crossing(self, k: int) -> _Crossings:
+        if self._crossings[k] is None:
+            self._crossings[k] = _Crossings(self._triangles[k], float(self._tol[k]))
+        return self._crossings[k]
+
+    def _inside(self, k: int, p: np.ndarray, distance=None) -> np.ndarray:
+        """``(n,)`` bool: points in the closed region of mesh k.
+
+        Counts the oriented crossings of the upward ray from each point
+        (winding number along the ray); a point within tol of a crossed
+        triangle's plane is on the surface.  Rays that pass within tol of a
+        projected edge or vertex are decided exactly instead: distance <= tol
+        (``distance``, if given, are the unsigned distances), else the
+        generalized winding number.
+        """
+        n = len(p)
+        if n == 0:
+            return np.zeros(0, dtype=bool)
+        cr = self._crossing(k)
+        tol = cr.tol
+        wind = np.zeros(n, dtype=np.int64)
+        on = np.zeros(n, dtype=bool)
+        ambiguous = np.zeros(n, dtype=bool)
+        for ray, t in cr.candidates(p[:, :2]):
+            near, cross = cr.edge_test(p[ray, :2], t)
+            ambiguous[ray[near]] = True
+            ray, t = ray[cross], t[cross]
+            h = cr.height(p[ray], t)
+            on[ray[np.abs(h) <= tol]] = True
+            below = h < -tol  # the triangle is crossed above the point
+            np.add.at(wind, ray[below], cr.zsign[t[below]])
+        # a grazing ray may miss or double a crossing: its count is not used
+        out = on | (~ambiguous & (wind != 0))
+        redo = np.flatnonzero(ambiguous & ~on)
+        if len(redo):
+            d = self._closest(k, p[redo])[1] if distance is None else np.asarray(distance)[redo]
+            ok = d <= tol
+            rest = redo[~ok]
+            out[redo[ok]] = True
+            if len(rest):
+                out[rest] = np.abs(_winding_number(self._triangles[k], p[rest])) > 0.5
+        return out
+
+    def _require_solid(self, what: str):
+        if not self._solid:
+            raise GeometryError(
+                f"{what}: needs inside/outside, but these obstacles were built with "
+                f"require_watertight=False (surfaces only); repair the meshes (e.g. "
+                f"trimesh.repair.fill_holes, fix_winding, fix_normals, mesh.convex_hull) and "
+                f"build with require_watertight=True"
+            )
+
+    # --------------------------------------------------------- the interface
+    def nearest(self, points, *, within: float) -> NearestPoints:
+        """Nearest surface points c_i^k and signed distances of pairs within ``within``.
+
+        Parameters
+        ----------
+        points : ndarray of shape (N, 3)
+            Agent positions.
+        within : float
+            Influence distance R > 0 (``inf`` allowed); pairs with signed
+            distance < R are returned, so points inside an obstacle always are.
+
+        Returns
+        -------
+        NearestPoints
+            ``point`` is the closest point of obstacle k's surface (also for
+            agents inside it); ``distance`` is > 0 outside, 0 on the surface,
+            < 0 inside (unsigned if built with ``require_watertight=False``).
+            Pairs are sorted by (agent, obstacle).
+
+        Examples
+        --------
+        >>> obs = MeshObstacles([box([0, 0, 0], [1, 1, 1]), box([3, 0, 0], [4, 1, 1])])
+        >>> res = obs.nearest(np.array([[1.5, 0.5, 0.5]]), within=1.0)
+        >>> res.obstacle.tolist(), res.distance.tolist()
+        ([0], [0.5])
+        """
+        p = _as_points(points)
+        R = _check_within(within)
+        if len(p) == 0 or len(self) == 0:
+            return empty_nearest(3)
+        # AABB cull, vectorised: the box distance is a lower bound of the distance
+        agent, obstacle = np.nonzero(self._box_gap(p) < R)  # row-major: sorted by (agent, obstacle)
+        if len(agent) == 0:
+            return empty_nearest(3)
+        c, d = self._evaluate(p, agent, obstacle)
+        keep = d < R
+        return NearestPoints(
+            agent[keep].astype(np.intp), obstacle[keep].astype(np.intp), c[keep], d[keep]
+        )
+
+    def signed_distance(self, points) -> np.ndarray:
+        """Signed distance ``(N,)`` from each point to the nearest obstacle.
+
+        Minimum over obstacles of the per-obstacle signed distance (> 0
+        outside all, 0 on a surface, < 0 inside one); unsigned when built with
+        ``require_watertight=False``; ``+inf`` when the set is empty.
+
+        Examples
+        --------
+        >>> obs = MeshObstacles([box([0, 0, 0], [1, 1, 1])])
+        >>> obs.signed_distance(np.array([[0.5, 0.5, 3.0], [0.5, 0.5, 0.5]])).tolist()
+        [2.0, -0.5]
+        """
+        p = _as_points(points)
+        out = np.full(len(p), np.inf)
+        if len(p) == 0 or len(self) == 0:
+            return out
+        lower = self._box_gap(p)
+        # every box holds surface points, so its farthest corner bounds the distance
+        far = np.maximum(np.abs(p[:, None] - self._lo[None]), np.abs(p[:, None] - self._hi[None]))
+        upper = np.sqrt(np.einsum("nki,nki->nk", far, far)).min(axis=1)
+        agent, obstacle = np.nonzero(lower <= upper[:, None])
+        _, d = self._evaluate(p, agent, obstacle)
+        np.minimum.at(out, agent, d)
+        return out
+
+    def contains(self, points) -> np.ndarray:
+        """``(N,)`` bool: the point lies in the closed region of some obstacle.
+
+        Points within the surface tolerance count as contained.
+        """
+        self._require_solid("contains")
+        p = _as_points(points)
+        out = np.zeros(len(p), dtype=bool)
+        for k in range(len(self)):
+            idx = np.flatnonzero(self._in_box(k, p) & ~out)
+            if len(idx):
+                out[idx] = self._inside(k, p[idx])
+        return out
+
+    def masks(self, grid):
+        """Rasterised obstacle masks Q_obs^k on a 3-D ``grid``.
+
+        Parameters
+        ----------
+        grid : descswarm_geo.grid.Grid
+            A 3-D grid.
+
+        Returns
+        -------
+        scipy.sparse.csr_array of shape (K, G), float64
+            Entry (k, c) is 1 iff the centre of cell c lies in the closed
+            region of obstacle k (it agrees with :meth:`contains` at the cell
+            centres).  Overlapping obstacles share cells.
+
+        Examples
+        --------
+        >>> from descswarm_geo.grid import Grid
+        >>> obs = MeshObstacles([box([0, 0, 0], [1, 1, 1])])
+        >>> M = obs.masks(Grid([0, 0, 0], [2, 2, 2], 0.5))
+        >>> M.shape, float(M.sum())
+        ((1, 64), 8.0)
+        """
+        from scipy import sparse
+
+        self._require_solid("masks")
+        if getattr(grid, "dim", None) != 3:
+            raise GeometryError(
+                f"masks: mesh obstacles need a 3-D grid, got {getattr(grid, 'dim', type(grid).__name__)}-D"
+            )
+        rows, cols = [], []
+        for k in range(len(self)):
+            cells = self._mask_cells(k, grid)
+            rows.append(np.full(len(cells), k, dtype=np.int64))
+            cols.append(cells)
+        K, G = len(self), grid.size
+        if K:
+            rows = np.concatenate(rows)
+            cols = np.concatenate(cols)
+        else:
+            rows = cols = np.zeros(0, dtype=np.int64)
+        M = sparse.csr_array((np.ones(len(rows)), (rows, cols)), shape=(K, G), dtype=np.float64)
+        M.sum_duplicates()
+        M.sort_indices()
+        return M
+
+    def measures(self) -> np.ndarray:
+        """Volume of each obstacle ``(K,)`` in cubic metres."""
+        self._require_solid("measures")
+        return np.array([float(m.volume) for m in self._meshes], dtype=float)
+
+    def bounds(self) -> np.ndarray:
+        """``(K, 2, 3)`` axis-aligned bounding boxes ``[lo, hi]`` per obstacle."""
+        return np.stack([self._lo, self._hi], axis=1) if len(self) else np.zeros((0, 2, 3))
+
+    # --------------------------------------------------------------- masks
+    def _mask_cells(self, k: int, grid) -> np.ndarray:
+        """Flat grid indices of cells whose centre lies in closed mesh k.
+
+        The same crossing count as :meth:`_inside`, once per z column of cells
+        in the mesh's box: each crossed triangle adds its orientation to every
+        cell above its plane (by more than tol); cells within tol of the plane
+        are on the surface.  Columns that pass within tol of a projected edge
+        or vertex are ambiguous and their cells are decided by
+        :meth:`_inside` point by point.
+        """
+        tol = self._tol[k]
+        lo, hi = self._lo[k], self._hi[k]
+        starts, centres = [], []
+        for a in range(3):
+            cen = grid.axis_centres(a)
+            s = int(np.searchsorted(cen, lo[a] - tol, side="left"))
+            e = int(np.searchsorted(cen, hi[a] + tol, side="right"))
+            starts.append(s)
+            centres.append(cen[s:e])
+        xs, ys, zs = centres
+        nx, ny, nz = len(xs), len(ys), len(zs)
+        if nx * ny * nz == 0:
+            return np.zeros(0, dtype=np.int64)
+
+        cr = self._crossing(k)
+        i0 = np.searchsorted(xs, cr.tmin[:, 0] - tol, side="left")
+        i1 = np.searchsorted(xs, cr.tmax[:, 0] + tol, side="right")
+        j0 = np.searchsorted(ys, cr.tmin[:, 1] - tol, side="left")
+        j1 = np.searchsorted(ys, cr.tmax[:, 1] + tol, side="right")
+        nj = j1 - j0
+        counts = (i1 - i0) * nj
+
+        ambiguous = np.zeros(nx * ny, dtype=bool)
+        on = np.zeros(nx * ny * nz, dtype=bool)
+        wind = np.zeros((nx * ny, nz + 1), dtype=np.int64)
+        for part in _chunks(counts):
+            owner, local = _expand(counts[part])
+            t = owner + part.start
+            ii = i0[t] + local // nj[t]
+            jj = j0[t] + local % nj[t]
+            col = ii * ny + jj
+            q = np.stack([xs[ii], ys[jj]], axis=1)
+            near, cross = cr.edge_test(q, t)
+            ambiguous[col[near]] = True
+            if not cross.any():
+                continue
+            t, col, q = t[cross], col[cross], q[cross]
+            # only cells within the triangle's z extent need the plane test
+            kz0 = np.searchsorted(zs, cr.tmin[t, 2] - tol, side="left")
+            kz1 = np.searchsorted(zs, cr.tmax[t, 2] + tol, side="right")
+            span = kz1 - kz0
+            above = np.zeros(len(t), dtype=np.int64)
+            for sub in _chunks(span):
+                o, m = _expand(span[sub])
+                o = o + sub.start
+                kz = kz0[o] + m
+                h = cr.height(np.column_stack([q[o], zs[kz]]), t[o])
+                hit = np.abs(h) <= tol
+                on[col[o[hit]] * nz + kz[hit]] = True
+                np.add.at(above, o, h > tol)
+            # cells from index kz1 - above upwards lie above the crossing, and
+            # crossing a face upwards changes the winding number by -sign(n_z)
+            np.add.at(wind, (col, kz1 - above), -cr.zsign[t])
+        inside = (np.cumsum(wind, axis=1)[:, :nz] != 0).reshape(-1) | on
+
+        amb = np.flatnonzero(ambiguous)
+        if len(amb):
+            ai, aj = np.divmod(amb, ny)
+            pts = np.column_stack([np.repeat(xs[ai], nz), np.repeat(ys[aj], nz), np.tile(zs, len(amb))])
+            flat = (amb[:, None] * nz + np.arange(nz)[None]).reshape(-1)
+            inside[flat] = self._inside(k, pts)
+
+        cells = np.flatnonzero(inside)
+        ci, rem = np.divmod(cells, ny * nz)
+        cj, ck = np.divmod(rem, nz)
+        _, Ny, Nz = grid.shape
+        return ((starts[0] + ci) * Ny + (starts[1] + cj)) * Nz + (starts[2] + ck)
