@@ -123,3 +123,31 @@ def planar_points(min_size=1, max_size=30):
     return _hyp.lists(xy, min_size=min_size, max_size=max_size).map(
         lambda rows: _np.array(rows, dtype=float).reshape(-1, 2)
     )
+
+
+# ---- rasters
+from hypothesis.extra import numpy as _hnp
+
+#: Cell sides of real occupancy maps (SLAM maps are 0.05 m, MovingAI 1 m).
+RASTER_RESOLUTIONS = (0.05, 0.1, 0.25, 0.5, 1.0)
+
+
+@_hyp.composite
+def occupancy_grids(draw, max_rows=10, max_cols=10):
+    """``(H, W)`` bool occupancy grids, row 0 = top, 1 <= H, W <= 10.
+
+    Densities vary from sparse to nearly full, so isolated cells, corner
+    contacts, holes and pinched holes all turn up.
+    """
+    shape = draw(_hyp.tuples(_hyp.integers(1, max_rows), _hyp.integers(1, max_cols)))
+    density = draw(_hyp.sampled_from([0.15, 0.4, 0.6, 0.85]))
+    return draw(_hnp.arrays(bool, shape, elements=_hyp.floats(0, 1).map(lambda u: u < density)))
+
+
+def raster_placements():
+    """``(resolution, (x0, y0), yaw)``: a cell side from :data:`RASTER_RESOLUTIONS`,
+    an origin in ``[-20, 20]^2`` m on a 0.01 m lattice, and a yaw in whole degrees
+    (radians)."""
+    origin = _hyp.tuples(_centimetres(-20.0, 20.0), _centimetres(-20.0, 20.0))
+    yaw = _hyp.integers(-180, 180).map(lambda deg: _math.radians(deg))
+    return _hyp.tuples(_hyp.sampled_from(RASTER_RESOLUTIONS), origin, yaw)

@@ -18,9 +18,11 @@ __all__ = ["head", "kind", "number", "read_bytes"]
 def head(path, where) -> str:
     """Prefix of every error message about ``path`` read for ``where``."""
     path = str(path)
-    if where is None or str(where) == path:
+    if where is None:
         return path
-    return f"{where}: {path}"
+    where = str(where)
+    # Callers often name the file already ("x.yaml: obstacles[3].occupancy (ros/map.yaml)").
+    return where if path in where else f"{where}: {path}"
 
 
 def read_bytes(path: Path, prefix: str) -> bytes:
