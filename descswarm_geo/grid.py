@@ -157,9 +157,12 @@ class Grid:
         lo = np.asarray(lo, dtype=float)
         hi = np.asarray(hi, dtype=float)
         n = np.asarray(self.shape)
-        # clip in floating point first: infinite radii select the whole axis
-        start = np.clip(np.ceil((lo - self.lo) / self.step - 0.5), 0, n).astype(np.int64)
-        stop = np.clip(np.floor((hi - self.lo) / self.step - 0.5) + 1, 0, n).astype(np.int64)
+        # clip in floating point first: infinite radii select the whole axis.
+        # A centre exactly on the range edge must count despite rounding, so
+        # the range is widened by 1e-9 of a cell (callers re-test membership).
+        eps = 1e-9
+        start = np.clip(np.ceil((lo - self.lo) / self.step - 0.5 - eps), 0, n).astype(np.int64)
+        stop = np.clip(np.floor((hi - self.lo) / self.step - 0.5 + eps) + 1, 0, n).astype(np.int64)
         stop = np.maximum(stop, start)
         return tuple(int(v) for v in start), tuple(int(v) for v in stop)
 

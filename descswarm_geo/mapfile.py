@@ -284,10 +284,11 @@ def _obstacles(ctx, raw_list, dim, resolved):
     except GeometryError as exc:
         msg = str(exc)
         where = "obstacles"
-        for k, n in enumerate(names):
-            if f"'{n}'" in msg or f"obstacle {k} " in msg or f"obstacles[{k}]" in msg:
-                where = f"obstacles[{entry_of[k]}]"
-                break
+        import re
+
+        found = re.match(r"obstacle (\d+) \(", msg)
+        if found and int(found.group(1)) < len(entry_of):
+            where = f"obstacles[{entry_of[int(found.group(1))]}]"
         ctx.fail(where, msg)
     return obs, known
 
@@ -304,7 +305,7 @@ def _descriptor(ctx, path, d):
         "sigmoid_fov": (("range", "steepness", "fov_deg", "angular_steepness"), ("peak",)),
     }
     t = d.get("type")
-    if t not in kinds:
+    if not isinstance(t, str) or t not in kinds:
         ctx.fail(_join(path, "type"), f"expected one of {sorted(kinds)}, got {_show(t)}")
     req, opt = kinds[t]
     _keys(ctx, path, d, required=("type",) + req, optional=opt)
@@ -489,6 +490,16 @@ def available_memory() -> int:
         return 1 << 62
 
 
+def _check_memory(file, grid, need, what=""):
+    have = available_memory()
+    if need > have:
+        raise ResourceError(
+            f"{file}: domain: the grid of {' x '.join(map(str, grid.shape))} cells{what} needs about "
+            f"{need / 2**30:.1f} GiB, more than the {have / 2**30:.1f} GiB available; coarsen "
+            "domain.resolution or shorten the run"
+        )
+
+
 def load_map(path, overrides=None, *, seed=None, check_memory=True):
     """Read a map file and build its :class:`~descswarm_geo.scenario.Scenario`.
 
@@ -502,6 +513,10 @@ def load_map(path, overrides=None, *, seed=None, check_memory=True):
     seed : int, optional
         Re-draws every ``random`` agent placement (combined with each entry's
         own seed).
+    check_memory : bool
+        Refuse a mission whose fields and records would not fit in the
+        available memory.  A grid whose fields alone cannot fit is always
+        refused (:class:`~descswarm_geo.errors.ResourceError`).
 
     Raises
     ------
@@ -572,6 +587,8 @@ def load_map(path, overrides=None, *, seed=None, check_memory=True):
         importance = _num(ctx, "domain.importance", dom.get("importance", 1.0), positive=True)
         grid = Grid(lo, hi, res)
         dim = grid.dim
+        # refuse a grid whose dense fields cannot fit before anything allocates them
+        _check_memory(file, grid, memory_estimate(grid, 0, 0, dim + 1))
         resolved["domain"] = {"bounds": [lo.tolist(), hi.tolist()], "resolution": res, "importance": importance}
 
         # -------------------------------------------------------- controller
@@ -676,14 +693,8 @@ def load_map(path, overrides=None, *, seed=None, check_memory=True):
                     ("version", "name", "domain", "obstacles", "task", "agents", "controller", "sensing",
                      "simulation")}
         if check_memory:
-            need = memory_estimate(grid, len(descs), steps, dim + 1)
-            have = available_memory()
-            if need > have:
-                raise ResourceError(
-                    f"{file}: domain: the grid of {grid.shape} cells with {len(descs)} agents over "
-                    f"{steps} steps needs about {need / 2**30:.1f} GiB, more than the "
-                    f"{have / 2**30:.1f} GiB available; coarsen domain.resolution or shorten the run"
-                )
+            _check_memory(file, grid, memory_estimate(grid, len(descs), steps, dim + 1),
+                          f" with {len(descs)} agents over {steps} steps")
         return Scenario(
             grid=grid, obstacles=obstacles, descriptors=descs, initial_states=states, task=task,
             beta=beta, weight=weight, obstacle_term=obstacle_term, collision_term=collision_term,
@@ -730,6 +741,13 @@ def _split_path(key):
     return parts
 
 
+def _format_path(parts):
+    out = ""
+    for p in parts:
+        out += f"[{p}]" if isinstance(p, int) else (f".{p}" if out else p)
+    return out
+
+
 def apply_overrides(raw: dict, overrides, *, file="<map>") -> dict:
     """A copy of ``raw`` with key-path overrides applied (missing mappings are created)."""
     if isinstance(overrides, (list, tuple)):
@@ -743,7 +761,7 @@ def apply_overrides(raw: dict, overrides, *, file="<map>") -> dict:
         node = out
         for j, part in enumerate(parts):
             last = j == len(parts) - 1
-            where = key if last else ".".join(str(p) for p in parts[: j + 1])
+            where = key if last else _format_path(parts[: j + 1])
             if isinstance(part, int):
                 if not isinstance(node, list) or part >= len(node) or part < 0:
                     raise MapError(f"{file}: {where}: no such list entry")

@@ -1,0 +1,235 @@
+"""The ``descswarm`` command.
+
+Sub-commands: ``run``, ``validate``, ``info``, ``plot``, ``schema``, ``bench``,
+``sweep`` and ``sweep-report``.  ``descswarm COMMAND --help`` lists the
+options of each.
+
+Exit codes: 0 success; 2 the input is wrong (the message says what and where);
+3 the request was refused for lack of memory; 130 interrupted by Ctrl-C (what
+was simulated is saved); 1 an unexpected internal error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+import warnings
+from pathlib import Path
+
+from .errors import DescswarmError, ResourceError
+
+__all__ = ["main"]
+
+EXIT_OK, EXIT_INTERNAL, EXIT_INPUT, EXIT_RESOURCE, EXIT_INTERRUPT = 0, 1, 2, 3, 130
+
+
+def _err(msg):
+    print(f"descswarm: error: {msg}", file=sys.stderr)
+
+
+def _cmd_run(args):
+    from .mapfile import load_map, parse_overrides
+    from .simulation import Simulation
+
+    overrides = parse_overrides(args.set)
+    if args.steps is not None:
+        overrides["simulation.steps"] = args.steps
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        sc = load_map(args.map, overrides, seed=args.seed)
+        sim = Simulation(sc)
+    for w in caught:
+        print(f"descswarm: warning: {w.message}", file=sys.stderr)
+    out = Path(args.out) if args.out else Path("runs") / f"{sc.name}-{time.strftime('%Y%m%d-%H%M%S')}"
+    if not args.quiet:
+        print(f"{sc.name}: {sc.n_agents} agents, {len(sc.obstacles)} obstacles, grid {sc.grid.shape}, "
+              f"{sc.simulation.steps} steps of dt = {sc.simulation.dt:g}", file=sys.stderr)
+    result = sim.run(progress=not args.quiet)
+    files = result.save(out, plots=not args.no_plots, animate=args.animate)
+    m = result.metrics
+    if not args.quiet:
+        for f in files:
+            print(f"  wrote {f}", file=sys.stderr)
+    summary = {k: m.get(k) for k in ("steps", "J_initial", "J_final", "min_obstacle_distance", "collisions",
+                                      "min_pair_distance", "guard_interventions", "deadlock", "steps_per_s")}
+    print(json.dumps(summary))
+    if result.interrupted:
+        print(f"descswarm: interrupted after {m['steps']} steps; saved what was simulated to {out}",
+              file=sys.stderr)
+        return EXIT_INTERRUPT
+    return EXIT_OK
+
+
+def _cmd_validate(args):
+    from .mapfile import load_map
+
+    ok = True
+    for path in args.maps:
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                sc = load_map(path, check_memory=False)
+            print(f"{path}: ok ({sc.n_agents} agents, {len(sc.obstacles)} obstacles, {sc.dim}-D)")
+        except DescswarmError as exc:
+            ok = False
+            print(str(exc), file=sys.stderr)
+    return EXIT_OK if ok else EXIT_INPUT
+
+
+def _cmd_info(args):
+    from .mapfile import available_memory, load_map, memory_estimate
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        sc = load_map(args.map, check_memory=False)
+    g = sc.grid
+    need = memory_estimate(g, sc.n_agents, sc.simulation.steps, g.dim + 1)
+    info = {
+        "name": sc.name,
+        "dimension": g.dim,
+        "grid": list(g.shape),
+        "cells": g.size,
+        "cell_size": g.step.tolist(),
+        "bounds": g.bounds.tolist(),
+        "obstacles": len(sc.obstacles),
+        "obstacle_measure": float(sc.obstacles.measures().sum()) if len(sc.obstacles) else 0.0,
+        "agents": sc.n_agents,
+        "task": sc.task.kind,
+        "steps": sc.simulation.steps,
+        "dt": sc.simulation.dt,
+        "memory_estimate_bytes": need,
+        "memory_available_bytes": available_memory(),
+    }
+    if args.json:
+        print(json.dumps(info, indent=2))
+    else:
+        for k, v in info.items():
+            if k.endswith("_bytes"):
+                v = f"{v / 2**20:.1f} MiB"
+            print(f"{k:>22}: {v}")
+    return EXIT_OK
+
+
+def _cmd_plot(args):
+    from .plotting import plot_saved_run
+
+    for f in plot_saved_run(args.run_dir, animate=args.animate):
+        print(f"wrote {f}", file=sys.stderr)
+    return EXIT_OK
+
+
+def _cmd_schema(args):
+    from .schema import json_schema
+
+    text = json.dumps(json_schema(), indent=2)
+    if args.out:
+        from .results import atomic_write
+
+        with atomic_write(args.out, "w") as fh:
+            fh.write(text + "\n")
+    else:
+        print(text)
+    return EXIT_OK
+
+
+def _cmd_bench(args):
+    from .bench import main as bench_main
+
+    return bench_main(args)
+
+
+def _cmd_sweep(args):
+    from .sweep import cli_sweep
+
+    return cli_sweep(args)
+
+
+def _cmd_sweep_report(args):
+    from .sweep import cli_report
+
+    return cli_report(args)
+
+
+def build_parser():
+    p = argparse.ArgumentParser(prog="descswarm", description="Swarm coverage control with obstacle and "
+                                "collision avoidance on real geometry (descriptor functions).")
+    from . import __version__
+
+    p.add_argument("--version", action="version", version=f"descswarm_geo {__version__}")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    r = sub.add_parser("run", help="run a mission and write trajectories, metrics and figures")
+    r.add_argument("map", help="map file (YAML)")
+    r.add_argument("--out", help="output directory (default runs/<name>-<timestamp>)")
+    r.add_argument("--steps", type=int, help="number of steps (overrides simulation.steps)")
+    r.add_argument("--set", action="append", default=[], metavar="KEY.PATH=VALUE",
+                   help="override a map key, e.g. --set controller.beta=2 (repeatable)")
+    r.add_argument("--seed", type=int, help="re-draw random agent placements with this seed")
+    r.add_argument("--no-plots", action="store_true", help="do not draw mission.png and cost.png")
+    r.add_argument("--animate", action="store_true", help="also write mission.gif")
+    r.add_argument("--quiet", action="store_true", help="no progress bar or file list")
+    r.set_defaults(func=_cmd_run)
+
+    v = sub.add_parser("validate", help="check map files; exit 2 and print the errors if any")
+    v.add_argument("maps", nargs="+")
+    v.set_defaults(func=_cmd_validate)
+
+    i = sub.add_parser("info", help="grid size, obstacles and a memory estimate of a map")
+    i.add_argument("map")
+    i.add_argument("--json", action="store_true")
+    i.set_defaults(func=_cmd_info)
+
+    pl = sub.add_parser("plot", help="redraw the figures of a run directory from its saved files")
+    pl.add_argument("run_dir")
+    pl.add_argument("--animate", action="store_true")
+    pl.set_defaults(func=_cmd_plot)
+
+    s = sub.add_parser("schema", help="print the JSON Schema of the map format")
+    s.add_argument("--out", help="write it to this file instead")
+    s.set_defaults(func=_cmd_schema)
+
+    b = sub.add_parser("bench", help="benchmark the fast path against the naive full-grid evaluation")
+    b.add_argument("--scenarios", default="all", help="comma-separated names, or 'all'")
+    b.add_argument("--steps", type=int, default=None, help="steps per scenario")
+    b.add_argument("--out", default="bench.json", help="JSON output file")
+    b.add_argument("--quick", action="store_true", help="small sizes (for a smoke test)")
+    b.set_defaults(func=_cmd_bench)
+
+    sw = sub.add_parser("sweep", help="parameter sweep / Monte Carlo study on Dask")
+    sw.add_argument("map")
+    sw.add_argument("--set", action="append", default=[], metavar="KEY.PATH=V1,V2|LO:HI:N")
+    sw.add_argument("--seeds", default=None, help="e.g. 0..99 or 1,2,3")
+    sw.add_argument("--out", required=True)
+    sw.add_argument("--workers", type=int, default=None)
+    sw.add_argument("--scheduler", default=None, help="address of a running Dask scheduler")
+    sw.add_argument("--steps", type=int, default=None)
+    sw.add_argument("--keep-trajectories", action="store_true")
+    sw.add_argument("--quiet", action="store_true")
+    sw.set_defaults(func=_cmd_sweep)
+
+    sr = sub.add_parser("sweep-report", help="summarise a sweep directory and plot metrics")
+    sr.add_argument("dir")
+    sr.set_defaults(func=_cmd_sweep_report)
+    return p
+
+
+def main(argv=None):
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except ResourceError as exc:
+        _err(str(exc))
+        return EXIT_RESOURCE
+    except (DescswarmError, FileNotFoundError) as exc:
+        _err(str(exc))
+        return EXIT_INPUT
+    except KeyboardInterrupt:
+        _err("interrupted")
+        return EXIT_INTERRUPT
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
