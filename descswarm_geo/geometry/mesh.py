@@ -412,7 +412,7 @@ def load_mesh(path, *, scale: float = 1.0, translate=(0.0, 0.0, 0.0)) -> trimesh
         raise GeometryError(f"{name}: expected a triangle mesh, got {type(loaded).__name__}")
     faces = np.asarray(loaded.faces)
     if faces.ndim != 2 or len(faces) == 0:
-        raise GeometryError(f"{name}: file holds no triangles")
+        raise GeometryError(f"{name}: no triangles found (empty, point-only or not a mesh file)")
     vertices = np.asarray(loaded.vertices, dtype=float)
     if not np.all(np.isfinite(vertices)):
         raise GeometryError(f"{name}: vertex coordinates must be finite")
