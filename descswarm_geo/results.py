@@ -66,10 +66,23 @@ def write_npz(path, arrays: dict):
         fh.write(buf.getvalue())
 
 
+def plain(obj):
+    """``obj`` with numpy scalars and arrays turned into Python numbers and lists."""
+    if isinstance(obj, dict):
+        return {k: plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [plain(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, np.generic):
+        return obj.item()
+    return obj
+
+
 def write_yaml(path, obj):
     import yaml
 
-    text = yaml.safe_dump(obj, sort_keys=False, default_flow_style=None)
+    text = yaml.safe_dump(plain(obj), sort_keys=False, default_flow_style=None)
     with atomic_write(path, "w") as fh:
         fh.write(text)
 

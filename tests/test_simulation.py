@@ -1,0 +1,143 @@
+"""Mission runner: recording, guard, speed cap, early stop, deadlock, interrupts, run files."""
+
+import copy
+import json
+
+import numpy as np
+import pytest
+import yaml
+from test_mapfile import BASE
+
+from descswarm_geo.mapfile import apply_overrides, load_map
+from descswarm_geo.results import atomic_write, load_run
+from descswarm_geo.simulation import Simulation
+
+QUICK = apply_overrides(BASE, {"simulation.steps": 30, "simulation.dt": 0.05, "domain.resolution": 0.25})
+
+
+def scenario(tmp_path, data=QUICK, **over):
+    p = tmp_path / "m.yaml"
+    p.write_text(yaml.safe_dump(apply_overrides(data, over)))
+    return load_map(p)
+
+
+def test_recorded_terms_match_fresh_evaluation(tmp_path):
+    """Terms at index k are those of a fresh controller evaluation at state k."""
+    sc = scenario(tmp_path)
+    res = Simulation(sc).run(progress=False)
+    T = res.steps + 1
+    assert res.p.shape == (T, sc.n_agents, 3) and res.J.shape == (T,)
+    ctrl = sc.controller(sc.obstacles)
+    z = sc.task.initial_state(sc.grid)
+    for k in range(T):
+        t = ctrl.evaluate(res.p[k], sc.task.target(sc.grid, z))
+        for name in ("u_task", "u_obs", "u_ca"):
+            assert np.allclose(getattr(res, name)[k], getattr(t, name), rtol=1e-10, atol=1e-12), (k, name)
+        assert res.J[k] == pytest.approx(t.J, rel=1e-12)
+        if k + 1 < T:  # explicit Euler with the applied velocity
+            z = sc.task.advance(z, t.D, sc.simulation.dt)
+            nxt = res.p[k] + sc.simulation.dt * res.u[k]
+            assert np.allclose(res.p[k + 1][:, :2], nxt[:, :2])
+    assert np.allclose(res.task_state, z)
+
+
+def test_guard_keeps_agents_r_away_even_when_dt_is_huge(tmp_path):
+    """With a large dt an unguarded agent jumps into the obstacle; the guard stops it at r."""
+    data = copy.deepcopy(QUICK)
+    data["obstacles"] = [{"box": {"min": [6, 0], "max": [7, 10]}}]
+    data["agents"] = [{"position": [4.0, 5.0], "descriptor": {"type": "gaussian", "sigma": 1.0}}]
+    data["task"] = {"type": "static", "demand": [{"box": {"min": [7, 0], "max": [20, 10]}, "value": 5.0}]}
+    data["controller"]["collision"] = None
+    data["controller"]["obstacle"] = {"r": 0.5, "R": 1.0, "M": 5.0}
+    data["simulation"].update(dt=2.0, steps=40)
+    res_off = Simulation(scenario(tmp_path, data, **{"simulation.guard": False})).run(progress=False)
+    res_on = Simulation(scenario(tmp_path, data)).run(progress=False)
+    assert res_off.metrics["min_obstacle_distance"] < 0.5
+    assert res_on.metrics["min_obstacle_distance"] >= 0.5 - 1e-12
+    assert res_on.metrics["guard_interventions"] > 0
+    step = np.linalg.norm(np.diff(res_on.p[:, 0, :2], axis=0), axis=1)
+    assert step.max() <= 0.5 + 1e-12  # no step longer than r
+
+
+def test_guard_keeps_agents_apart(tmp_path):
+    data = copy.deepcopy(QUICK)
+    data["obstacles"] = []
+    data["agents"] = [
+        {"position": [4.0, 5.0], "descriptor": {"type": "gaussian", "sigma": 1.0}},
+        {"position": [6.0, 5.0], "descriptor": {"type": "gaussian", "sigma": 1.0}},
+    ]
+    data["task"] = {"type": "static", "demand": [{"circle": {"center": [5, 5], "radius": 0.6}, "value": 30.0}]}
+    data["controller"]["collision"] = {"omega": 1e-6, "r": 0.8, "R": 0.9, "D": 10.0, "d": 30.0, "M": 1.0}
+    data["simulation"].update(dt=0.2, steps=60)
+    res = Simulation(scenario(tmp_path, data)).run(progress=False)
+    assert res.metrics["min_pair_distance"] >= 0.8 - 1e-12
+    assert res.metrics["guard_interventions"] > 0
+
+
+def test_max_speed_caps_position_velocity(tmp_path):
+    res = Simulation(scenario(tmp_path, **{"simulation.max_speed": 0.05})).run(progress=False)
+    assert np.linalg.norm(res.u[:, :, :2], axis=2).max() <= 0.05 * (1 + 1e-12)
+
+
+def test_stop_when_cost_below_stops_early(tmp_path):
+    sc = scenario(tmp_path)
+    J0 = Simulation(sc).run(steps=0, progress=False).J[0]
+    res = Simulation(scenario(tmp_path, **{"simulation.stop_when": {"cost_below": float(J0 * 0.999)}})).run(progress=False)
+    assert res.metrics["stopped"] == "cost_below" and res.steps < 30
+
+
+def test_deadlock_reported_when_still_and_cost_high(tmp_path):
+    """One agent pressed against a wall with the demand behind it: still, J high (Fig. 5)."""
+    data = copy.deepcopy(QUICK)
+    data["obstacles"] = [{"box": {"min": [6, 0], "max": [7, 10]}}]
+    data["agents"] = [{"position": [5.0, 5.0], "descriptor": {"type": "gaussian", "sigma": 1.0}}]
+    data["task"] = {"type": "static", "demand": [{"box": {"min": [7, 0], "max": [20, 10]}, "value": 1.0}]}
+    data["controller"]["collision"] = None
+    data["controller"]["weight"] = {"kind": "quadratic"}
+    data["controller"]["obstacle"] = {"r": 0.3, "R": 1.5, "M": 100.0}
+    data["simulation"].update(dt=0.05, steps=400, stop_when={"speed_below": 1e-4, "patience": 20})
+    res = Simulation(scenario(tmp_path, data)).run(progress=False)
+    assert res.metrics["deadlock"] is True and res.metrics["stopped"] == "speed_below"
+    assert res.J[-1] > 0.5 * res.J[0]
+
+
+def test_keyboard_interrupt_keeps_what_was_simulated(tmp_path, monkeypatch):
+    sc = scenario(tmp_path)
+    sim = Simulation(sc)
+    real = sim.step
+    calls = {"n": 0}
+
+    def flaky(u=None):
+        calls["n"] += 1
+        if calls["n"] == 7:
+            raise KeyboardInterrupt
+        return real(u)
+
+    monkeypatch.setattr(sim, "step", flaky)
+    res = sim.run(progress=False)
+    assert res.interrupted and res.steps == 6 and res.metrics["stopped"] == "interrupted"
+    out = tmp_path / "run"
+    res.save(out, plots=False)
+    data = load_run(out)
+    assert data["arrays"]["p"].shape[0] == 7 and data["metrics"]["interrupted"] is True
+
+
+def test_run_files_and_atomic_write(tmp_path):
+    res = Simulation(scenario(tmp_path)).run(progress=False)
+    out = tmp_path / "run"
+    res.save(out, plots=False)
+    data = load_run(out)
+    for key in ("t", "p", "u_task", "u_obs", "u_ca", "u", "J_df", "J_ca", "J"):
+        assert np.array_equal(data["arrays"][key], getattr(res, key))
+    assert data["metrics"]["steps"] == 30 and "versions" in data["metrics"]
+    json.dumps(data["metrics"])
+    assert load_map(out / "resolved.yaml").n_agents == res.scenario.n_agents
+    # an exception while writing leaves the previous file intact and no temp file
+    target = out / "metrics.json"
+    before = target.read_text()
+    with pytest.raises(RuntimeError):
+        with atomic_write(target, "w") as fh:
+            fh.write("{ half")
+            raise RuntimeError("disk on fire")
+    assert target.read_text() == before
+    assert not [p for p in out.iterdir() if p.name.startswith(".")]
