@@ -136,7 +136,9 @@ class VectorMap:
     names : tuple of str
         Per obstacle: the feature's ``properties.name``, else its
         ``properties.id``, else its top-level ``id``, else its key path
-        (``features[3]``); made unique by appending ``#2``, ``#3``, ...
+        (``features[3]``); ``[k]`` is appended for member k of a
+        GeometryCollection with several members; repeats are made unique by
+        appending ``#2``, ``#3``, ...
     properties : tuple of dict
         Per obstacle: the feature's ``properties`` (``{}`` if none), e.g. to
         drop a ``building_outline`` that encloses the other obstacles.
@@ -332,6 +334,8 @@ def _collect(obj, key, prefix, found, skipped, properties, name):
             if candidate is not None and str(candidate).strip():
                 label = str(candidate)
                 break
+        if label is None:
+            label = key or "feature"
         geometry = obj.get("geometry", None)
         if geometry is None:
             skipped["null"] = skipped.get("null", 0) + 1

@@ -62,6 +62,14 @@ __all__ = ["read_pgm_ascii", "read_ros_map"]
 
 _MODES = ("trinary", "scale", "raw")
 _REQUIRED = ("image", "resolution", "origin", "negate", "occupied_thresh", "free_thresh")
+_MAGIC = (
+    (b"\x89PNG", "PNG"),
+    (b"P5", "binary PGM"),
+    (b"P6", "binary PPM"),
+    (b"BM", "BMP"),
+    (b"\xff\xd8", "JPEG"),
+)
+_COMMENT = re.compile(rb"#[^\r\n]*")
 
 
 def read_ros_map(yaml_path, *, where=None, simplify=True) -> RasterMap:
@@ -201,6 +209,8 @@ def _classify(shade, alpha, *, mode, negate, occ_th, free_th):
 def _read_shade(path: Path, prefix: str):
     """Brightness in [0, 1] (mean of colour channels) and alpha (or None)."""
     data = read_bytes(path, prefix)
+    if not data:
+        raise MapError(f"{prefix}: image file is empty")
     if data[:2] == b"P2":
         values, maxval = read_pgm_ascii(data, prefix=prefix)
         return values / float(maxval), None
@@ -210,9 +220,12 @@ def _read_shade(path: Path, prefix: str):
         img = Image.open(io.BytesIO(data))
         img.load()
     except UnidentifiedImageError:
+        known = next((name for magic, name in _MAGIC if data.startswith(magic)), None)
+        if known is not None:
+            raise MapError(f"{prefix}: cannot decode image: truncated or corrupt {known}") from None
         raise MapError(
-            f"{prefix}: not an image Pillow can read (magic bytes {data[:4]!r}); "
-            "expected PGM (P5 or P2) or PNG"
+            f"{prefix}: not an image: expected PGM (magic P5 or P2) or PNG, "
+            f"got magic bytes {data[:4]!r}"
         ) from None
     except (OSError, ValueError, SyntaxError, EOFError) as exc:
         raise MapError(f"{prefix}: cannot decode image ({exc})") from None
@@ -243,9 +256,6 @@ def _read_shade(path: Path, prefix: str):
             raise MapError(f"{prefix}: integer image values outside 0..65535")
         return array / 65535.0, None
     raise MapError(f"{prefix}: unsupported image mode {mode!r} (expected grey, RGB or RGBA)")
-
-
-_COMMENT = re.compile(rb"#[^\r\n]*")
 
 
 def read_pgm_ascii(data: bytes, *, prefix: str = "<pgm>"):
