@@ -1,0 +1,95 @@
+"""The descswarm command: run, validate, info, schema; exit codes; light imports."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import jsonschema
+import numpy as np
+import pytest
+import yaml
+from test_mapfile import BASE
+
+from descswarm_geo.cli import main
+from descswarm_geo.mapfile import apply_overrides
+from descswarm_geo.schema import json_schema
+
+ROOT = Path(__file__).resolve().parents[1]
+QUICK = apply_overrides(BASE, {"simulation.steps": 8, "domain.resolution": 0.5})
+
+
+@pytest.fixture
+def quick_map(tmp_path):
+    p = tmp_path / "quick.yaml"
+    p.write_text(yaml.safe_dump(QUICK))
+    return p
+
+
+def test_run_writes_outputs_and_summary(quick_map, tmp_path, capsys):
+    out = tmp_path / "run"
+    code = main(["run", str(quick_map), "--out", str(out), "--no-plots", "--quiet", "--steps", "5",
+                 "--set", "controller.beta=2"])
+    assert code == 0
+    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert summary["steps"] == 5
+    with np.load(out / "trajectory.npz") as data:
+        assert data["p"].shape == (6, 6, 3)
+    resolved = yaml.safe_load((out / "resolved.yaml").read_text())
+    assert resolved["controller"]["beta"] == 2 and resolved["simulation"]["steps"] == 5
+    assert json.loads((out / "metrics.json").read_text())["steps"] == 5
+
+
+def test_bad_map_exits_2_with_file_and_key(tmp_path, capsys):
+    p = tmp_path / "bad.yaml"
+    p.write_text(yaml.safe_dump(apply_overrides(QUICK, {"agents[0].descriptor.sigma": -1})))
+    assert main(["run", str(p), "--out", str(tmp_path / "r"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert f"{p}: agents[0].descriptor.sigma: must be > 0, got -1" in err
+    assert "Traceback" not in err
+    assert not (tmp_path / "r").exists()
+    assert main(["validate", str(p)]) == 2
+
+
+def test_validate_and_info(quick_map, capsys):
+    assert main(["validate", str(quick_map)]) == 0
+    assert "ok" in capsys.readouterr().out
+    assert main(["info", str(quick_map), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["grid"] == [40, 20] and info["agents"] == 6 and info["memory_estimate_bytes"] > 0
+
+
+def test_huge_grid_is_refused_with_estimate(tmp_path, capsys):
+    p = tmp_path / "huge.yaml"
+    p.write_text(yaml.safe_dump(apply_overrides(QUICK, {"domain.resolution": 1e-5})))
+    assert main(["validate", str(p)]) == 2
+    code = main(["run", str(p), "--quiet", "--no-plots", "--out", str(tmp_path / "r")])
+    assert code == 3
+    assert "GiB" in capsys.readouterr().err
+
+
+def test_schema_accepts_every_shipped_map_and_rejects_a_typo(capsys):
+    assert main(["schema"]) == 0
+    schema = json.loads(capsys.readouterr().out)
+    assert schema == json.loads(json.dumps(json_schema()))
+    jsonschema.Draft202012Validator.check_schema(schema)
+    maps = sorted((ROOT / "maps").glob("*.yaml")) + []
+    for p in maps:
+        jsonschema.validate(yaml.safe_load(p.read_text()), schema)
+    jsonschema.validate(QUICK, schema)
+    with pytest.raises(jsonschema.ValidationError):
+        jsonschema.validate(apply_overrides(QUICK, {"controller.betta": 1}), schema)
+
+
+def test_import_is_light():
+    """``import descswarm_geo`` loads none of the heavy dependencies."""
+    code = ("import sys, descswarm_geo, descswarm_geo.controller; "
+            "heavy = [m for m in ('matplotlib', 'shapely', 'trimesh', 'fcl', 'dask', 'numba') if m in sys.modules]; "
+            "print(heavy)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"
+
+
+def test_console_script_help():
+    out = subprocess.run([sys.executable, "-m", "descswarm_geo.cli", "--help"], capture_output=True, text=True)
+    assert out.returncode == 0 and "validate" in out.stdout
