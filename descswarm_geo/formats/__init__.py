@@ -13,7 +13,10 @@ the map's extent, ready for the 2-D obstacle backend:
 Every malformed input raises :class:`~descswarm_geo.errors.MapError` whose
 message starts with ``where`` and the file read, then the key path inside
 that file: ``maps/x.yaml: obstacles[3].occupancy: ros/map.yaml: resolution:
-must be > 0, got -0.05``.
+must be > 0, got -0.05``.  The file is not repeated when ``where`` already
+names it; without ``where`` the message starts with the file.  Bad keyword
+arguments of the Python API itself (not of a file) raise ``ValueError`` /
+:class:`~descswarm_geo.errors.ConfigError`.
 """
 
 from .geojson import TangentPlane, VectorMap, read_geojson

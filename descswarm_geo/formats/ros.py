@@ -83,7 +83,7 @@ def read_ros_map(yaml_path, *, where=None, simplify=True) -> RasterMap:
         Prefix of error messages (the caller's file and key path, e.g.
         ``"maps/x.yaml: obstacles[3].occupancy"``); default: ``yaml_path``.
         Messages read ``<where>: <yaml_path>: <key>: <what was expected>, got
-        <what came>``.
+        <what came>`` (``<yaml_path>`` is left out if ``where`` contains it).
     simplify : bool
         Simplify the polygons by at most half a cell (default), see
         :func:`~descswarm_geo.formats.raster.occupancy_to_polygons`.
