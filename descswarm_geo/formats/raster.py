@@ -280,9 +280,13 @@ def occupancy_to_polygons(
     -----
     The boundary of every region is traced from its cell edges (an edge
     between an occupied and a free cell, oriented with the occupied cell on
-    its left); vertices where two regions meet diagonally turn left, so the
-    rings are simple.  Cost is linear in the number of cells plus a Python
-    loop over ring corners; a 1536 x 1504 map takes well under a second.
+    its left), keeping only the corners; at a vertex where two occupied cells
+    meet diagonally the trace keeps them apart if they belong to different
+    regions and keeps the two free cells apart otherwise, so every ring is
+    simple.  All of it is vectorised (numpy, scipy.sparse.csgraph, shapely):
+    cost is linear in the number of cells plus O(C log C) in the number C of
+    ring corners.  A 1536 x 1504 map of rooms takes about 0.3 s, the 566 x 608
+    willow SLAM map about 20 ms.
 
     Examples
     --------
