@@ -891,3 +891,91 @@ def _animation_3d(fig, view):
         ax.set_title(_title(view, s), fontsize=10)
 
     return update
+
+
+# ------------------------------------------------------------- run files
+def _known_from_json(known, dim):
+    """Per-obstacle known parts (2-D shapely geometries) from ``known.json`` content."""
+    if known is None or dim != 2:
+        return None
+    import shapely.geometry
+
+    parts = known.get("parts") if isinstance(known, dict) else known
+    if parts is None:
+        return None
+    return [None if g is None else shapely.geometry.shape(g) for g in parts]
+
+
+def _view(scenario, arrays, *, known=None, collision_omega=None):
+    sc = scenario
+    omega = collision_omega if collision_omega is not None else (
+        sc.collision_term.omega if sc.collision_term is not None else 1.0)
+    return MissionView(
+        grid=sc.grid,
+        obstacles=sc.obstacles,
+        t=arrays["t"],
+        p=arrays["p"],
+        J_df=arrays.get("J_df"),
+        J_ca=arrays.get("J_ca"),
+        J=arrays.get("J"),
+        omega=omega,
+        descriptors=tuple(sc.descriptors),
+        threshold=sc.sensing.threshold if sc.sensing.detection else None,
+        known=_known_from_json(known, sc.grid.dim),
+        dstar_final=arrays.get("final_dstar"),
+        coverage_final=arrays.get("final_coverage"),
+        name=sc.name,
+        detected=arrays.get("detected"),
+    )
+
+
+def plot_run(result, out_dir, *, plots=True, animate=False):
+    """Draw ``mission.png`` and ``cost.png`` (and ``mission.gif``) for a finished run.
+
+    Returns the list of files written.
+    """
+    from pathlib import Path
+
+    from .results import trajectory_arrays
+
+    out = Path(out_dir)
+    view = _view(result.scenario, trajectory_arrays(result), known=result.known_geometry)
+    return _draw_all(view, out, plots=plots, animate=animate)
+
+
+def _draw_all(view, out, *, plots, animate):
+    from .results import atomic_write
+
+    written = []
+    jobs = []
+    if plots:
+        jobs += [(plot_mission, "mission.png"), (plot_cost, "cost.png")]
+    if animate:
+        jobs.append((animate_mission, "mission.gif"))
+    for fn, name in jobs:
+        target = out / name
+        # draw to a temporary name, then rename: never a half-written figure
+        tmp = out / f".{target.stem}.partial{target.suffix}"
+        fn(view, tmp)
+        with atomic_write(target, "wb") as fh:
+            fh.write(tmp.read_bytes())
+        tmp.unlink()
+        written.append(target)
+    return written
+
+
+def plot_saved_run(run_dir, *, animate=False):
+    """Redraw the figures of a run directory from its saved files (``descswarm plot``)."""
+    from pathlib import Path
+
+    from .errors import MapError
+    from .mapfile import load_map
+    from .results import load_run
+
+    run = load_run(run_dir)
+    out = Path(run_dir)
+    if not (out / "resolved.yaml").exists():
+        raise MapError(f"{out}: no resolved.yaml to rebuild the map from")
+    sc = load_map(out / "resolved.yaml", check_memory=False)
+    view = _view(sc, run["arrays"], known=run["known"])
+    return _draw_all(view, out, plots=True, animate=animate)

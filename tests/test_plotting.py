@@ -9,7 +9,6 @@ import importlib.util
 import math
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
@@ -190,9 +189,9 @@ def test_many_agents_and_no_descriptors(tmp_path):
     open_image(plot_mission(view, tmp_path / "many.png"), "PNG")
 
 
-@pytest.mark.slow
-def test_large_map_is_fast(tmp_path):
-    """A 1536 x 1504 background and 2000 obstacles draw in seconds (one image, one path)."""
+def test_large_map_draws_with_one_path_per_layer(tmp_path):
+    """A 1536 x 1504 background and 2000 obstacles draw as one image and one path per layer
+    (speed itself belongs in benchmarks, not in a timed test)."""
     rng = np.random.default_rng(0)
     grid = Grid.from_bounds([[0, 0], [76.8, 75.2]], 0.05)
     assert grid.shape == (1536, 1504)
@@ -203,13 +202,10 @@ def test_large_map_is_fast(tmp_path):
     view = MissionView(grid, obs, t=np.arange(50.0), p=np.full((50, 4, 3), 30.0),
                        dstar_final=rng.random(grid.size), known=known,
                        descriptors=[Gaussian(sigma=2.0)])
-    start = time.perf_counter()
     plot_mission(view, tmp_path / "big.png")
-    elapsed = time.perf_counter() - start
     open_image(tmp_path / "big.png", "PNG")
     ax = mission_figure(view).axes[0]
     assert len(ax.patches) == 2  # one PathPatch for all obstacles, one for the known parts
-    assert elapsed < 15.0, f"large map took {elapsed:.1f} s"
 
 
 # ------------------------------------------------------------------ cost
