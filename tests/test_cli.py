@@ -93,3 +93,16 @@ def test_import_is_light():
 def test_console_script_help():
     out = subprocess.run([sys.executable, "-m", "descswarm_geo.cli", "--help"], capture_output=True, text=True)
     assert out.returncode == 0 and "validate" in out.stdout
+
+
+def test_run_with_figures_then_replot(quick_map, tmp_path):
+    out = tmp_path / "run"
+    assert main(["run", str(quick_map), "--out", str(out), "--quiet", "--steps", "3"]) == 0
+    first = (out / "mission.png").stat().st_mtime_ns
+    for name in ("mission.png", "cost.png"):
+        assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    (out / "cost.png").unlink()
+    assert main(["plot", str(out)]) == 0
+    assert (out / "cost.png").exists() and (out / "mission.png").stat().st_mtime_ns >= first
+    assert not [p for p in out.iterdir() if p.name.startswith(".")]
+    assert main(["plot", str(tmp_path)]) == 2  # not a run directory
