@@ -171,6 +171,7 @@ _OBSTACLE_KINDS = ("polygon", "circle", "box", "sphere", "geojson", "occupancy",
 _OBSTACLE_EXTRA = {
     "polygon": ("holes",),
     "movingai": ("cell_size",),
+    "geojson": ("select", "exclude"),
     "mesh": ("scale", "translate"),
 }
 
@@ -205,6 +206,27 @@ def _read_raster(ctx, path, entry):
     return read_movingai(p, cell_size=cell, where=f"{ctx.file}: {_join(path, 'movingai')} ({p})")
 
 
+def _feature_filter(ctx, path, entry, properties):
+    """Which GeoJSON features to keep: ``select`` / ``exclude`` map a property to allowed values."""
+    keep = [True] * len(properties)
+    for key, want in (("select", True), ("exclude", False)):
+        rule = entry.get(key)
+        if rule is None:
+            continue
+        if not isinstance(rule, dict) or not rule:
+            ctx.fail(_join(path, key), f"expected a mapping property: [values...], got {_show(rule)}")
+        for prop, values in rule.items():
+            if not isinstance(values, list):
+                values = [values]
+            for j, props in enumerate(properties):
+                hit = props.get(prop) in values
+                if hit != want:
+                    keep[j] = False
+    if not any(keep):
+        ctx.fail(path, "the select / exclude rules leave no feature")
+    return keep
+
+
 def _obstacles(ctx, raw_list, dim, resolved):
     """Build the true obstacle set; returns (ObstacleSet, known flags or None per obstacle)."""
     if raw_list is None:
@@ -237,7 +259,8 @@ def _obstacles(ctx, raw_list, dim, resolved):
 
                 p = ctx.resolve(_join(path, "geojson"), entry["geojson"])
                 vm = read_geojson(p, where=f"{ctx.file}: {_join(path, 'geojson')} ({p})")
-                new = [(g, f"{name or p.stem}/{n}") for g, n in zip(vm.polygons, vm.names)]
+                keep = _feature_filter(ctx, path, entry, vm.properties)
+                new = [(g, f"{name or p.stem}/{n}") for g, n, k in zip(vm.polygons, vm.names, keep) if k]
                 res_entry["geojson"] = str(p)
             else:
                 rm = _read_raster(ctx, path, entry)

@@ -199,3 +199,16 @@ def test_random_mutations_end_in_a_map_error_naming_a_key(tmp_path_factory, data
             assert str(exc).startswith(str(target) + ": "), str(exc)
     finally:
         target.unlink(missing_ok=True)
+
+
+def test_geojson_select_and_exclude(tmp_path):
+    floor = ROOT / "tests/data/realmaps/floorplans/wrld-indoor-maps-api/examples/westport-house/westport-house-floor-1.geojson"
+    data = {"domain": {"bounds": [[-30, -32], [30, 32]], "resolution": 1.0},
+            "obstacles": [{"geojson": str(floor), "exclude": {"type": ["building_outline"]}}],
+            "agents": [{"position": [29, 31], "descriptor": {"type": "gaussian", "sigma": 1.0}}]}
+    assert len(load_map(write(tmp_path, data)).obstacles) == 87
+    data["obstacles"][0] = {"geojson": str(floor), "select": {"type": "wall"}}
+    assert len(load_map(write(tmp_path, data)).obstacles) == 44
+    data["obstacles"][0] = {"geojson": str(floor), "select": {"type": "roof"}}
+    with pytest.raises(MapError, match=r"obstacles\[0\]: the select / exclude rules leave no feature"):
+        load_map(write(tmp_path, data))
