@@ -310,3 +310,36 @@ def test_3d_controller_gradient():
     num = -fd_grad(lambda q: c.evaluate(q, dstar).J_df, p)
     assert np.allclose(t.u_task + t.u_obs, num, atol=1e-5 * np.abs(num).max())
     assert abs(t.u_task[1, 3]) > 0  # the field-of-view agent turns
+
+
+# ----------------------------------------------- with the real backends
+def test_gradient_with_shapely_polygons_with_holes():
+    """u_task + u_obs = -dJ_df/dp with a non-convex polygon with a hole (shapely backend)."""
+    from descswarm_geo.geometry.planar import PolygonObstacles, from_coords
+
+    poly = from_coords([[5, 2], [9, 2], [9, 6], [7, 4.5], [5, 6]], [[[6, 2.5], [7, 2.5], [7, 3.5], [6, 3.5]]])
+    obst = PolygonObstacles([poly], ["notched"])
+    c = Controller(GRID, DESCS, weight=Weight("quadratic"), obstacle=ObstacleTerm(0.3, 2.0, 50.0),
+                   obstacles=obst)
+    p = np.array([[4.1037, 3.0041, 0.2], [7.0137, 6.1041, -1.0], [10.3037, 4.2041, 2.5]])
+    dstar = np.ones(GRID.size)
+    t = c.evaluate(p, dstar)
+    assert np.count_nonzero(t.u_obs) > 0
+    num = -fd_grad(lambda q: c.evaluate(q, dstar).J_df, p)
+    assert np.allclose(t.u_task + t.u_obs, num, atol=2e-5 * np.abs(num).max(), rtol=1e-4)
+
+
+def test_gradient_with_meshes_3d():
+    """u_task + u_obs = -dJ_df/dp against a trimesh sphere and box (FCL backend)."""
+    from descswarm_geo.geometry import mesh
+
+    obst = mesh.MeshObstacles([mesh.sphere([3, 3, 2], 0.8), mesh.box([0.5, 4.5, 0.5], [1.5, 5.5, 3.5])])
+    grid = Grid.from_bounds([[0, 0, 0], [6, 6, 4]], 0.25)
+    c = Controller(grid, [Gaussian(sigma=0.8)] * 2, weight=Weight("quadratic"),
+                   obstacle=ObstacleTerm(0.2, 1.5, 10.0), obstacles=obst)
+    p = np.array([[1.7037, 2.6041, 2.0, 0.0], [2.2137, 4.9041, 1.7, 0.0]])
+    dstar = np.ones(grid.size)
+    t = c.evaluate(p, dstar)
+    assert np.count_nonzero(t.u_obs) > 0
+    num = -fd_grad(lambda q: c.evaluate(q, dstar).J_df, p)
+    assert np.allclose(t.u_task + t.u_obs, num, atol=1e-5 * np.abs(num).max(), rtol=1e-4)
