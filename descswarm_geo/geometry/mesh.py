@@ -449,6 +449,12 @@ class MeshObstacles(ObstacleSet):
     surface lies on it: distance 0, contained.  See the module docstring for
     how FCL's conventions are converted.
 
+    Meshes should not intersect themselves.  If one mesh holds overlapping
+    closed parts (e.g. a multi-object file concatenated by :func:`load_mesh`),
+    :meth:`contains` and :meth:`masks` give their union (winding number != 0),
+    but :meth:`measures` counts the overlap once per part and nearest points
+    may lie on faces inside the union; pass such parts as separate obstacles.
+
     Examples
     --------
     >>> obs = MeshObstacles([box([0, 0, 0], [1, 1, 1])], ["crate"])
