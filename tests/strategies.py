@@ -151,3 +151,106 @@ def raster_placements():
     origin = _hyp.tuples(_centimetres(-20.0, 20.0), _centimetres(-20.0, 20.0))
     yaw = _hyp.integers(-180, 180).map(lambda deg: _math.radians(deg))
     return _hyp.tuples(_hyp.sampled_from(RASTER_RESOLUTIONS), origin, yaw)
+
+
+# ---- 3-D meshes
+import trimesh as _trimesh
+
+_MESH_HALF_WIDTH = 8.0  # mesh features in [-8, 8] m
+
+
+def _eighths(lo, hi):
+    """Floats in ``[lo, hi]`` metres on a 1/8 m lattice (exact in binary, so
+    faces can coincide with grid cell centres)."""
+    return _hyp.integers(round(lo * 8), round(hi * 8)).map(lambda c: c / 8.0)
+
+
+@_hyp.composite
+def mesh_boxes(draw):
+    """Axis-aligned box meshes, corners on a 1/8 m lattice, sides 0.25 .. 4 m."""
+    lo = [draw(_eighths(-_MESH_HALF_WIDTH, _MESH_HALF_WIDTH - 4)) for _ in range(3)]
+    size = [draw(_eighths(0.25, 4.0)) for _ in range(3)]
+    return _trimesh.creation.box(bounds=_np.array([lo, _np.add(lo, size)]))
+
+
+@_hyp.composite
+def mesh_spheres(draw, *, max_subdivisions=2):
+    """Icospheres: centre on a 0.01 m lattice, radius 0.2 .. 3 m, 80 or 320 faces."""
+    c = [draw(_centimetres(-_MESH_HALF_WIDTH + 3, _MESH_HALF_WIDTH - 3)) for _ in range(3)]
+    r = draw(_centimetres(0.2, 3.0))
+    m = _trimesh.creation.icosphere(subdivisions=draw(_hyp.integers(1, max_subdivisions)), radius=r)
+    m.apply_translation(c)
+    return m
+
+
+def rigid_transforms():
+    """4x4 rigid transforms: whole-degree Euler angles, translation on a 0.01 m lattice."""
+    deg = _hyp.integers(-180, 180)
+    shift = _centimetres(-4.0, 4.0)
+
+    def build(args):
+        (a, b, c), t = args
+        T = _trimesh.transformations.euler_matrix(*_np.radians([a, b, c]))
+        T[:3, 3] = t
+        return T
+
+    return _hyp.tuples(_hyp.tuples(deg, deg, deg), _hyp.tuples(shift, shift, shift)).map(build)
+
+
+@_hyp.composite
+def _l_prism(draw):
+    """A non-convex L-shaped prism (12 vertices) centred near the origin."""
+    a = draw(_centimetres(1.0, 3.0))
+    b = draw(_centimetres(1.0, 3.0))
+    t = draw(_centimetres(0.3, 0.9))
+    h = draw(_centimetres(0.5, 2.0))
+    ring = _np.array([(0, 0), (a, 0), (a, t), (t, t), (t, b), (0, b)], dtype=float)
+    n = len(ring)
+    vertices = _np.vstack([_np.column_stack([ring, _np.zeros(n)]), _np.column_stack([ring, _np.full(n, h)])])
+    # the L is star-shaped from its corner (0, 0): fan-triangulate the caps from it
+    top = [(n, n + i, n + i + 1) for i in range(1, n - 1)]
+    bottom = [(0, i + 1, i) for i in range(1, n - 1)]
+    sides = []
+    for i in range(n):
+        j = (i + 1) % n
+        sides += [(i, j, n + j), (i, n + j, n + i)]
+    m = _trimesh.Trimesh(vertices, _np.array(top + bottom + sides), process=False)
+    m.apply_translation([-a / 2, -b / 2, -h / 2])
+    return m
+
+
+@_hyp.composite
+def transformed_meshes(draw):
+    """Boxes, icospheres or non-convex L-prisms under a rigid transform."""
+    kind = draw(_hyp.sampled_from(["box", "sphere", "l_prism"]))
+    if kind == "box":
+        e = [draw(_centimetres(0.3, 3.0)) for _ in range(3)]
+        m = _trimesh.creation.box(extents=e)
+    elif kind == "sphere":
+        m = _trimesh.creation.icosphere(subdivisions=1, radius=draw(_centimetres(0.3, 2.0)))
+    else:
+        m = draw(_l_prism())
+    m.apply_transform(draw(rigid_transforms()))
+    return m
+
+
+def meshes():
+    """Any closed test mesh: box, icosphere, or a transformed box/sphere/L-prism."""
+    return _hyp.one_of(mesh_boxes(), mesh_spheres(), transformed_meshes())
+
+
+def mesh_lists(min_size=1, max_size=3):
+    """Lists of closed meshes drawn independently (so they may overlap)."""
+    return _hyp.lists(meshes(), min_size=min_size, max_size=max_size)
+
+
+def box_fractions(min_size=1, max_size=20):
+    """``(N, 3)`` positions as fractions of a bounding box, in [-0.5, 1.5] on a 0.01 lattice.
+
+    Map to metres with ``lo + f * (hi - lo)``; fractions in [0, 1] fall inside
+    the box, the rest up to half a box width outside it.
+    """
+    f = _hyp.integers(-50, 150).map(lambda c: c / 100.0)
+    return _hyp.lists(_hyp.tuples(f, f, f), min_size=min_size, max_size=max_size).map(
+        lambda rows: _np.array(rows, dtype=float).reshape(-1, 3)
+    )
