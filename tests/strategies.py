@@ -22,7 +22,7 @@ def agent_states(n_agents, lo, hi, *, margin=0.0):
     hi = [float(v) - margin for v in hi]
 
     def coord(a, b):
-        return _st.integers(int(round(a * 100)), int(round(b * 100))).map(lambda c: c / 100.0)
+        return _st.integers(round(a * 100), round(b * 100)).map(lambda c: c / 100.0)
 
     agent = _st.tuples(*[coord(a, b) for a, b in zip(lo, hi)], headings())
     return _st.lists(agent, min_size=n_agents, max_size=n_agents)
