@@ -5,7 +5,15 @@ et al.
 Heavy dependencies (shapely, trimesh, matplotlib, dask) load only when used.
 """
 
-from .errors import ConfigError, DescswarmError, GainWarning, GeometryError, MapError, ResourceError
+from .errors import (
+    ConfigError,
+    DescswarmError,
+    GainWarning,
+    GeometryError,
+    MapError,
+    ParameterWarning,
+    ResourceError,
+)
 from .grid import Grid
 
 __version__ = "0.1.0"
@@ -16,6 +24,7 @@ __all__ = [
     "GainWarning",
     "GeometryError",
     "MapError",
+    "ParameterWarning",
     "ResourceError",
     "Grid",
     "__version__",

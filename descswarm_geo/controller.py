@@ -56,7 +56,7 @@ import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
 from .descriptors import Descriptor, state_dim
-from .errors import ConfigError, GainWarning
+from .errors import ConfigError, GainWarning, ParameterWarning
 from .geometry.base import NearestPoints, ObstacleSet, empty_nearest
 
 __all__ = [
@@ -97,7 +97,7 @@ class ObstacleTerm:
 
     r: float
     R: float
-    M: float = 50.0
+    M: float = 5.0
 
     def __post_init__(self):
         r = _finite("obstacle.r", self.r, nonneg=True)
@@ -423,6 +423,16 @@ class Controller:
         else:
             self.alpha = 0.0
             self.omega = 0.0
+        self.parameter_warning = None
+        if obstacle is not None and weight.kind == "clipped" and obstacle.M >= weight.floor:
+            self.parameter_warning = (
+                f"controller.obstacle.M = {obstacle.M:g} >= controller.weight.floor = {weight.floor:g}: "
+                "with the clipped weight the obstacle term switches itself off once the barrier "
+                "exceeds floor - D near an agent, so u_obs does not hold agents off obstacles there "
+                "(the safety guard still does); use M < floor or the quadratic weight "
+                "(docs/theory.md, finding 2)"
+            )
+            warnings.warn(self.parameter_warning, ParameterWarning, stacklevel=2)
         self.set_obstacles(obstacles)
 
     # ---------------------------------------------------------- obstacles

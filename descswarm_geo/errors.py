@@ -12,6 +12,7 @@ __all__ = [
     "MapError",
     "ResourceError",
     "GainWarning",
+    "ParameterWarning",
 ]
 
 
@@ -41,3 +42,7 @@ class ResourceError(DescswarmError, MemoryError):
 
 class GainWarning(UserWarning):
     """The controller gains fall outside what the stability argument covers."""
+
+
+class ParameterWarning(UserWarning):
+    """Parameters that run, but defeat part of the method (see ``docs/theory.md``)."""

@@ -629,7 +629,7 @@ def load_map(path, overrides=None, *, seed=None, check_memory=True):
             o = _keys(ctx, "controller.obstacle", con["obstacle"], required=("r", "R"), optional=("M",))
             vals = {k: _num(ctx, f"controller.obstacle.{k}", o[k]) for k in o}
             try:
-                obstacle_term = ObstacleTerm(vals["r"], vals["R"], vals.get("M", 50.0))
+                obstacle_term = ObstacleTerm(vals["r"], vals["R"], vals.get("M", 5.0))
             except ConfigError as exc:
                 ctx.fail("controller.obstacle", str(exc).split(": ", 1)[-1])
         collision_term = None

@@ -36,7 +36,7 @@ agents:
 controller:
   beta: 1.0
   weight: {kind: clipped, floor: 10.0}
-  obstacle: {r: 0.2, R: 1.5, M: 50.0}
+  obstacle: {r: 0.2, R: 1.5, M: 5.0}
 simulation:
   dt: 0.04
   steps: 600

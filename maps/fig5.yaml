@@ -27,7 +27,7 @@ agents:
 controller:
   beta: 1.0
   weight: {kind: clipped, floor: 10.0}
-  obstacle: {r: 0.2, R: 2.0, M: 50.0}
+  obstacle: {r: 0.2, R: 2.0, M: 5.0}
 simulation:
   dt: 0.025
   steps: 400

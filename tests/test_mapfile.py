@@ -36,7 +36,7 @@ BASE = {
          "descriptor": {"type": "sigmoid", "range": 1.5, "steepness": 5.0}},
     ],
     "controller": {"beta": 1.0, "weight": {"kind": "clipped", "floor": 10.0},
-                   "obstacle": {"r": 0.2, "R": 2.0, "M": 50.0},
+                   "obstacle": {"r": 0.2, "R": 2.0, "M": 5.0},
                    "collision": {"omega": 1.0, "r": 0.3, "R": 1.0, "D": 4.0, "d": 8.0, "M": 100.0}},
     "sensing": {"detection": False},
     "simulation": {"dt": 0.01, "steps": 10, "max_speed": None, "guard": True},
