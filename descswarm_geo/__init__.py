@@ -23,9 +23,9 @@ __all__ = [
     "DescswarmError",
     "GainWarning",
     "GeometryError",
+    "Grid",
     "MapError",
     "ParameterWarning",
     "ResourceError",
-    "Grid",
     "__version__",
 ]

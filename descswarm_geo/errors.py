@@ -6,13 +6,13 @@ working for callers who do not know this package.
 """
 
 __all__ = [
-    "DescswarmError",
-    "GeometryError",
     "ConfigError",
-    "MapError",
-    "ResourceError",
+    "DescswarmError",
     "GainWarning",
+    "GeometryError",
+    "MapError",
     "ParameterWarning",
+    "ResourceError",
 ]
 
 
