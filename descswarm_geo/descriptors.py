@@ -237,7 +237,12 @@ class SigmoidFOV(Sigmoid):
 
     At ``rho = 0`` the angle is undefined; we take alpha = 0 there, so the
     value at the agent's own position is ``A sig(k Rs) sig(k_t phi / 2)``
-    and the function is discontinuous at that single point.
+    and the function is discontinuous at that single point.  Near it the
+    angular part of the gradient grows like ``1 / rho`` (the direction to a
+    cell turns fast as the agent passes it), so a cell centre a few
+    millimetres from the agent gives a large, short-lived kick to
+    ``u_task``; it is the true gradient of the discretised cost, and the
+    safety guard bounds its effect on the trajectory.
     """
 
     fov: float = math.pi / 2
