@@ -254,3 +254,50 @@ def box_fractions(min_size=1, max_size=20):
     return _hyp.lists(_hyp.tuples(f, f, f), min_size=min_size, max_size=max_size).map(
         lambda rows: _np.array(rows, dtype=float).reshape(-1, 3)
     )
+
+
+# ---- sensing
+from descswarm_geo.descriptors import Gaussian as _Gaussian
+from descswarm_geo.descriptors import Sigmoid as _Sigmoid
+from descswarm_geo.descriptors import SigmoidFOV as _SigmoidFOV
+
+#: the sensing level the sensing properties use
+SENSING_TAU = 0.5
+
+
+def sensing_descriptors(*, min_range=1.0, max_range=4.0):
+    """Descriptors whose sensed set ``{d >= 0.5}`` is a non-empty disk or sector.
+
+    Gaussian (sigma in ``[min_range, max_range] / 1.18`` m, so the disk
+    radius ``sigma sqrt(2 ln 2)`` lies in the range), sigmoid (range in
+    ``[min_range, max_range]`` m, steepness 3..8 /m) or sigmoid_fov (the
+    same, field of view 40..300 whole degrees, angular steepness 6..20 /rad:
+    ``k Rs >= 3`` and ``k_t fov / 2 >= 2`` keep the peak above 0.5).
+    """
+    lo, hi = float(min_range), float(max_range)
+    gauss = _centimetres(lo / 1.1774, hi / 1.1774).map(lambda s: _Gaussian(peak=1.0, sigma=s))
+    sig = _hyp.tuples(_centimetres(lo, hi), _centimetres(3.0, 8.0)).map(
+        lambda a: _Sigmoid(peak=1.0, range=a[0], steepness=a[1]))
+    fov = _hyp.tuples(_centimetres(lo, hi), _centimetres(3.0, 8.0), _hyp.integers(40, 300),
+                      _centimetres(6.0, 20.0)).map(
+        lambda a: _SigmoidFOV(peak=1.0, range=a[0], steepness=a[1], fov=_math.radians(a[2]),
+                              angular_steepness=a[3]))
+    return _hyp.one_of(gauss, sig, fov)
+
+
+@_hyp.composite
+def agent_walks(draw, *, steps=(3, 12), half_width=_PLANAR_HALF_WIDTH, max_step=3.0):
+    """``(T, 3)`` planar states of one agent on a random walk (m, 0.01 m lattice; whole-degree headings).
+
+    Starts anywhere in ``[-half_width, half_width]^2``; each step moves by up
+    to ``max_step`` m per axis and turns to a fresh whole-degree heading.
+    """
+    T = draw(_hyp.integers(*steps))
+    x = draw(_centimetres(-half_width, half_width))
+    y = draw(_centimetres(-half_width, half_width))
+    rows = []
+    for _ in range(T):
+        rows.append((x, y, draw(headings())))
+        x = min(half_width, max(-half_width, x + draw(_centimetres(-max_step, max_step))))
+        y = min(half_width, max(-half_width, y + draw(_centimetres(-max_step, max_step))))
+    return _np.array(rows, dtype=float)
