@@ -52,3 +52,8 @@ class Discs(ObstacleSet):
 
     def bounds(self):
         return np.stack([self.centers - self.radii[:, None], self.centers + self.radii[:, None]], axis=1)
+
+    def subset(self, indices):
+        idx = np.asarray(indices)
+        idx = np.flatnonzero(idx) if idx.dtype == bool else idx.reshape(-1)
+        return Discs(self.centers[idx].reshape(-1, self.dim), self.radii[idx])

@@ -141,3 +141,22 @@ def test_run_files_and_atomic_write(tmp_path):
             raise RuntimeError("disk on fire")
     assert target.read_text() == before
     assert not [p for p in out.iterdir() if p.name.startswith(".")]
+
+
+def test_unknown_obstacle_is_ignored_by_controller_but_counted_in_3d(tmp_path):
+    """``known: false`` with detection off: the controller never sees it; the metrics do."""
+    data = {
+        "domain": {"bounds": [[0, 0, 0], [8, 4, 4]], "resolution": 0.5},
+        "obstacles": [{"box": {"min": [4, 0, 0], "max": [5, 4, 4]}, "known": False},
+                      {"sphere": {"center": [2, 3, 3], "radius": 0.5}}],
+        "task": {"type": "static", "demand": [{"box": {"min": [5, 0, 0], "max": [8, 4, 4]}, "value": 3.0}]},
+        "agents": [{"position": [3.0, 2.0, 2.0], "descriptor": {"type": "gaussian", "sigma": 0.8}}],
+        "controller": {"obstacle": {"r": 0.2, "R": 1.0, "M": 5.0}},
+        "simulation": {"dt": 0.1, "steps": 60, "guard": False},
+    }
+    p = tmp_path / "m.yaml"
+    p.write_text(yaml.safe_dump(data))
+    sim = Simulation(load_map(p))
+    assert len(sim.known_obstacles) == 1 and sim.known_obstacles.names == ("obstacle_1",)
+    res = sim.run(progress=False)
+    assert res.metrics["collisions"] > 0 and res.metrics["min_obstacle_distance"] < 0

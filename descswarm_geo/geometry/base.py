@@ -119,6 +119,10 @@ class ObstacleSet(ABC):
     def bounds(self) -> np.ndarray:
         """``(K, 2, m)`` axis-aligned bounding boxes ``[lo, hi]`` per obstacle."""
 
+    @abstractmethod
+    def subset(self, indices) -> "ObstacleSet":
+        """The obstacles at ``indices`` (ints, or a (K,) bool mask), as a new set."""
+
 
 def nearest(obstacles: ObstacleSet, points, *, within: float) -> NearestPoints:
     """Nearest points c_i^k of every (agent, obstacle) pair within ``within``.

@@ -788,6 +788,19 @@ class MeshObstacles(ObstacleSet):
         """``(K, 2, 3)`` axis-aligned bounding boxes ``[lo, hi]`` per obstacle."""
         return np.stack([self._lo, self._hi], axis=1) if len(self) else np.zeros((0, 2, 3))
 
+    def subset(self, indices) -> MeshObstacles:
+        """The obstacles at ``indices`` (ints or a (K,) bool mask), in that order, as a new set."""
+        idx = np.asarray(indices)
+        if idx.dtype == bool:
+            if idx.shape != (len(self),):
+                raise ConfigError(f"indices: a bool mask needs shape ({len(self)},), got {idx.shape}")
+            idx = np.flatnonzero(idx)
+        idx = idx.reshape(-1)
+        if idx.size and (not np.issubdtype(idx.dtype, np.integer) or idx.min() < 0 or idx.max() >= len(self)):
+            raise ConfigError(f"indices: expected integers in [0, {len(self)}), got {idx.tolist()}")
+        return MeshObstacles([self._meshes[i] for i in idx], [self._names[i] for i in idx],
+                             require_watertight=self._solid)
+
     # --------------------------------------------------------------- masks
     def _mask_cells(self, k: int, grid) -> np.ndarray:
         """Flat grid indices of cells whose centre lies in closed mesh k.
