@@ -135,10 +135,9 @@ def test_run_files_and_atomic_write(tmp_path):
     # an exception while writing leaves the previous file intact and no temp file
     target = out / "metrics.json"
     before = target.read_text()
-    with pytest.raises(RuntimeError):
-        with atomic_write(target, "w") as fh:
-            fh.write("{ half")
-            raise RuntimeError("disk on fire")
+    with pytest.raises(RuntimeError), atomic_write(target, "w") as fh:
+        fh.write("{ half")
+        raise RuntimeError("disk on fire")
     assert target.read_text() == before
     assert not [p for p in out.iterdir() if p.name.startswith(".")]
 

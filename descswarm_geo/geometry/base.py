@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["NearestPoints", "ObstacleSet", "nearest", "empty_nearest"]
+__all__ = ["NearestPoints", "ObstacleSet", "empty_nearest", "nearest"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -120,7 +120,7 @@ class ObstacleSet(ABC):
         """``(K, 2, m)`` axis-aligned bounding boxes ``[lo, hi]`` per obstacle."""
 
     @abstractmethod
-    def subset(self, indices) -> "ObstacleSet":
+    def subset(self, indices) -> ObstacleSet:
         """The obstacles at ``indices`` (ints, or a (K,) bool mask), as a new set."""
 
 
