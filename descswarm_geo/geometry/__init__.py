@@ -6,7 +6,7 @@ controller, which only needs :mod:`.base`) does not load shapely or trimesh.
 
 from .base import NearestPoints, ObstacleSet, empty_nearest, nearest
 
-__all__ = ["NearestPoints", "ObstacleSet", "empty_nearest", "nearest", "PolygonObstacles", "MeshObstacles"]
+__all__ = ["MeshObstacles", "NearestPoints", "ObstacleSet", "PolygonObstacles", "empty_nearest", "nearest"]
 
 
 def __getattr__(name):
