@@ -357,8 +357,12 @@ def _region_geom(ctx, path, region, dim):
         import shapely
 
         extra = ("holes",) if kind == "polygon" else ()
-        return kind, extra, (lambda g: (lambda pts: shapely.intersects_xy(g, pts[:, 0], pts[:, 1]),
-                                        np.array(g.bounds).reshape(2, 2)))(_shape_2d(ctx, path, region, kind))
+        geom = _shape_2d(ctx, path, region, kind)
+
+        def inside(pts):
+            return shapely.intersects_xy(geom, pts[:, 0], pts[:, 1])
+
+        return kind, extra, (inside, np.array(geom.bounds).reshape(2, 2))
     if kind == "box":
         lo, hi = _box(ctx, path, region, 3)
         return kind, (), ((lambda pts: np.all((pts >= lo) & (pts <= hi), axis=1)), np.stack([lo, hi]))

@@ -43,6 +43,10 @@ def _region(extra=None):
     }
 
 
+def nullable(s):
+    return {"oneOf": [{"type": "null"}, s]}
+
+
 def json_schema() -> dict:
     """The schema as a dict (``descswarm schema`` prints it)."""
     circle, box, sphere = _shapes()
@@ -85,7 +89,6 @@ def json_schema() -> dict:
         ]
     }
     demand = {"oneOf": [_NONNEG, {"type": "array", "minItems": 1, "items": _region({"value": _NONNEG})}]}
-    nullable = lambda s: {"oneOf": [{"type": "null"}, s]}  # noqa: E731
     return {
         "$schema": "https://json-schema.org/draft/2020-12/schema",
         "$id": "https://descswarm-geo.invalid/map-format/v1",

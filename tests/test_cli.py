@@ -91,7 +91,8 @@ def test_import_is_light():
 
 
 def test_console_script_help():
-    out = subprocess.run([sys.executable, "-m", "descswarm_geo.cli", "--help"], capture_output=True, text=True)
+    out = subprocess.run([sys.executable, "-m", "descswarm_geo.cli", "--help"], capture_output=True, text=True,
+                         check=False)
     assert out.returncode == 0 and "validate" in out.stdout
 
 
