@@ -119,9 +119,13 @@ class ObstacleSet(ABC):
     def bounds(self) -> np.ndarray:
         """``(K, 2, m)`` axis-aligned bounding boxes ``[lo, hi]`` per obstacle."""
 
-    @abstractmethod
     def subset(self, indices) -> ObstacleSet:
-        """The obstacles at ``indices`` (ints, or a (K,) bool mask), as a new set."""
+        """The obstacles at ``indices`` (ints, or a (K,) bool mask), as a new set.
+
+        Both backends implement it; derived sets (such as the sensor's known
+        parts) need not.
+        """
+        raise NotImplementedError(f"{type(self).__name__} does not support subset()")
 
 
 def nearest(obstacles: ObstacleSet, points, *, within: float) -> NearestPoints:
