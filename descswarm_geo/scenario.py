@@ -140,9 +140,17 @@ class Scenario:
     def n_agents(self) -> int:
         return len(self.descriptors)
 
-    def controller(self, obstacles=None, **kw) -> Controller:
-        """A controller for this scenario, acting on ``obstacles`` (the known set)."""
-        return Controller(
+    def controller(self, obstacles=None, *, fast=False, **kw) -> Controller:
+        """A controller for this scenario, acting on ``obstacles`` (the known set).
+
+        ``fast=True`` gives a :class:`~descswarm_geo.fast.FastController`
+        (same terms, evaluated incrementally); the default is the exact
+        :class:`~descswarm_geo.controller.Controller`.
+        """
+        cls = Controller
+        if fast:
+            from .fast import FastController as cls
+        return cls(
             self.grid,
             self.descriptors,
             beta=self.beta,

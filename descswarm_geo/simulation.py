@@ -62,7 +62,8 @@ class Progress:
         rate = k / max(now - self.t0, 1e-9)
         frac = k / self.total if self.total else 1.0
         width = 24
-        bar = "#" * int(round(width * frac)) + "-" * (width - int(round(width * frac)))
+        filled = round(width * frac)
+        bar = "#" * filled + "-" * (width - filled)
         self.stream.write(f"\r{self.label} [{bar}] {k}/{self.total}  {rate:7.1f} steps/s  J={J:.6g}  ")
         self.stream.flush()
 
@@ -132,6 +133,17 @@ class Result:
 class Simulation:
     """Steps a :class:`~descswarm_geo.scenario.Scenario` forward in time.
 
+    Parameters
+    ----------
+    scenario : Scenario
+    sensor : Sensor, optional
+        Obstacle detection (built from the scenario's sensing settings by default).
+    fast : bool
+        True (default): the controller is a :class:`~descswarm_geo.fast.FastController`
+        and d* a :class:`~descswarm_geo.fast.TaskTarget`, updated only where they
+        change; False: the exact :class:`~descswarm_geo.controller.Controller`
+        with d* recomputed from the task state on every step.
+
     Examples
     --------
     >>> import numpy as np
@@ -148,7 +160,7 @@ class Simulation:
     ((21, 1, 3), True)
     """
 
-    def __init__(self, scenario, *, sensor=None):
+    def __init__(self, scenario, *, sensor=None, fast=True):
         self.scenario = sc = scenario
         self.settings = sc.simulation
         self.grid = sc.grid
@@ -159,9 +171,15 @@ class Simulation:
 
             self.sensor = make_sensor(sc)
         known = self._known_obstacles()
-        self.controller = sc.controller(known)
+        # fast: incremental FastController, d* kept by a TaskTarget (see descswarm_geo.fast)
+        self.controller = sc.controller(known, fast=fast)
         self.state = sc.initial_states.copy()
         self.task_state = sc.task.initial_state(sc.grid)
+        self._target = None
+        if fast:
+            from .fast import TaskTarget
+
+            self._target = TaskTarget(sc.task, sc.grid, self.task_state)
         self.t = 0.0
         self.k = 0
         self.guard_interventions = 0
@@ -185,7 +203,9 @@ class Simulation:
         """The obstacle set the controller currently acts on."""
         return self.controller.obstacles
 
-    def _evaluate(self):
+    def _evaluate(self, changed=None):
+        if self._target is not None:
+            return self.controller.evaluate(self.state, self._target.dstar, changed=changed)
         dstar = self.scenario.task.target(self.grid, self.task_state)
         return self.controller.evaluate(self.state, dstar)
 
@@ -200,13 +220,25 @@ class Simulation:
                 u[over, : self.m] *= (vmax / speed[over])[:, None]
         return u
 
-    def _violations(self, pos):
-        """Agents whose candidate positions ``pos`` break a guard rule."""
+    def _obstacle_violations(self, pos):
+        """Agents whose positions ``pos`` come within the obstacle term's r of a known obstacle."""
         sc = self.scenario
         bad = np.zeros(pos.shape[0], dtype=bool)
         known = self.controller.obstacles
-        if sc.obstacle_term is not None and known is not None and len(known):
-            bad |= known.signed_distance(pos) < sc.obstacle_term.r
+        if sc.obstacle_term is not None and known is not None and len(known) and pos.shape[0]:
+            r = sc.obstacle_term.r
+            if r > 0:
+                # signed_distance(pos) < r, i.e. some pair with signed distance < r: the same test
+                # on the pairs within r only (a range query instead of every agent's nearest)
+                bad[known.nearest(pos, within=r).agent] = True
+            else:
+                bad = known.signed_distance(pos) < r
+        return bad
+
+    def _collision_violations(self, pos):
+        """Agents whose positions ``pos`` come within the collision term's r of another agent."""
+        sc = self.scenario
+        bad = np.zeros(pos.shape[0], dtype=bool)
         if sc.collision_term is not None and pos.shape[0] > 1:
             pairs = cKDTree(pos).query_pairs(sc.collision_term.r, output_type="ndarray")
             if pairs.shape[0]:
@@ -215,6 +247,10 @@ class Simulation:
                 bad[pairs[close].reshape(-1)] = True
         return bad
 
+    def _violations(self, pos):
+        """Agents whose candidate positions ``pos`` break a guard rule."""
+        return self._obstacle_violations(pos) | self._collision_violations(pos)
+
     def _guard(self, u):
         """Shorten steps so the guard's rules hold; returns the applied velocity."""
         sc = self.scenario
@@ -222,15 +258,35 @@ class Simulation:
         if not self.settings.guard or (sc.obstacle_term is None and sc.collision_term is None):
             return u
         m = self.m
-        scale = np.ones(u.shape[0])
+        N = u.shape[0]
+        scale = np.ones(N)
         if sc.obstacle_term is not None and sc.obstacle_term.r > 0:
             step = np.linalg.norm(u[:, :m], axis=1) * dt
             long = step > sc.obstacle_term.r
             scale[long] = sc.obstacle_term.r / step[long]
-        halvings = np.zeros(u.shape[0], dtype=int)
+        halvings = np.zeros(N, dtype=int)
         base = self.state[:, :m]
-        for _ in range(31 * u.shape[0] + 1):
-            bad = self._violations(base + dt * scale[:, None] * u[:, :m])
+        # An agent's candidate after h halvings is base + dt (scale0 2^-h) u (h <= 30, exact in
+        # binary floating point), or base (h > 30): its obstacle-rule outcome depends on h only,
+        # so it is computed once per level, for all the levels an agent still has, in one query.
+        levels = np.concatenate([scale[:, None] * 0.5 ** np.arange(31), np.zeros((N, 1))], axis=1)
+        known_level = np.zeros((N, 32), dtype=bool)
+        obstacle_bad = np.zeros((N, 32), dtype=bool)
+        for _ in range(31 * N + 1):
+            level = np.minimum(halvings, 31)
+            need = np.flatnonzero(~known_level[np.arange(N), level])
+            if need.size:
+                first = level[need]
+                # all remaining levels of the agents that need one (only level 0 on the first pass)
+                width = 1 if np.all(halvings == 0) else 32
+                ii = np.repeat(need, width)
+                hh = (first[:, None] + np.arange(width)[None, :]).reshape(-1)
+                ok = hh < 32
+                ii, hh = ii[ok], hh[ok]
+                cand = base[ii] + dt * levels[ii, hh][:, None] * u[ii, :m]
+                obstacle_bad[ii, hh] = self._obstacle_violations(cand)
+                known_level[ii, hh] = True
+            bad = obstacle_bad[np.arange(N), level] | self._collision_violations(base + dt * scale[:, None] * u[:, :m])
             if not np.any(bad):
                 break
             halvings[bad] += 1
@@ -254,17 +310,21 @@ class Simulation:
         if u is None:
             u = self.applied_velocity()
         dt = self.settings.dt
-        D = self._terms.D
+        terms = self._terms
         new = self.state + dt * u
         new[:, self.m] = wrap_angle(new[:, self.m])
         self.state = new
-        if self.task_state is not None:
-            self.task_state = self.scenario.task.advance(self.task_state, D, dt)
+        changed = None
+        if self._target is not None:
+            changed = self._target.advance(terms, dt, self.controller.support)
+            self.task_state = self._target.state
+        elif self.task_state is not None:
+            self.task_state = self.scenario.task.advance(self.task_state, terms.D, dt)
         self.t += dt
         self.k += 1
         if self.sensor is not None and self.sensor.update(self.state):
             self.controller.set_obstacles(self.sensor.known_obstacles(), masks=self.sensor.known_masks())
-        self._terms = self._evaluate()
+        self._terms = self._evaluate(changed)
         return self._terms
 
     # ---------------------------------------------------------------- run

@@ -1,0 +1,737 @@
+"""Numba kernels behind :mod:`descswarm_geo.fast` (private).
+
+Imported lazily by :class:`~descswarm_geo.fast.FastController` and
+:class:`~descswarm_geo.fast.TaskTarget`: ``import descswarm_geo`` never imports
+numba.  Every kernel is compiled with ``cache=True`` so that a process loads
+the machine code compiled by an earlier one instead of compiling again.
+
+Layout
+------
+Every grid is seen as three axes ``(n0, n1, n2)``: a 3-D grid as it is, a 2-D
+grid ``(nx, ny)`` as ``(1, nx, ny)`` with a dummy axis 0.  A *row* is a pair
+``(a0, a1)``, flat row index ``r = a0 * n1 + a1``; its cells are the
+contiguous run ``r * n2 .. r * n2 + n2 - 1`` of the flat C-order field, so a
+window's part of a row is a contiguous slice.  Agent states in this layout are
+``(N, 4)``: 2-D ``(0, x, y, theta)``, 3-D ``(x, y, z, psi)``.
+
+An *entry* is one agent's window at the previous state (removed) and at the
+new state (added); either may be empty.  Rows are processed in parallel
+(each row by one thread, the entries that cross it one after another), so no
+two threads write the same cell.  Work is
+split into a fixed number of chunks (``nchunk``), interleaved over rows, and
+partial sums are reduced in chunk order: results do not depend on the number
+of threads.
+
+Weights.  With the clipping level ``g`` per cell, all three weights of
+eqs. 12-15 are ``f = max(g, e)^2`` and ``f_e = 2 e [e > g]``: quadratic uses
+``g = -inf``, positive ``g = 0``, clipped ``g = -floor`` on known obstacle
+cells and 0 elsewhere.  ``gfree`` and ``gobs`` are the two levels.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+# Worker threads that sleep between parallel regions instead of spinning.  On a
+# loaded machine a spinning OpenMP worker uses up its time slice and every
+# parallel region then waits a scheduler tick for it (measured: 4-24 ms per
+# region instead of ~10 us).  Read when numba starts its thread pool (first
+# parallel call); an explicit setting by the user wins.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+import numba as nb
+import numpy as np
+from numba import prange
+
+__all__ = [
+    "KIND_FOV",
+    "KIND_GAUSSIAN",
+    "KIND_SIGMOID",
+    "build_rows",
+    "cost_sum",
+    "gaussian_args",
+    "mask_weights",
+    "obstacle_exact",
+    "obstacle_update",
+    "rows_to_runs",
+    "runs_dstar",
+    "runs_effective",
+    "runs_reset",
+    "window_pass",
+]
+
+# no "nnan"/"ninf": the quadratic weight uses g = -inf
+_FASTMATH = {"nsz", "arcp", "contract", "reassoc"}
+_SERIAL = {"cache": True, "fastmath": _FASTMATH, "error_model": "numpy", "nogil": True}
+_PARALLEL = dict(_SERIAL, parallel=True)
+
+#: consecutive rows a chunk processes before moving on (locality of the per-row table
+#: reads); blocks are dealt to the chunks in turn (load balance)
+ROW_BLOCK = 32
+
+KIND_GAUSSIAN = 0
+KIND_SIGMOID = 1
+KIND_FOV = 2
+
+
+# ------------------------------------------------------------ descriptors
+@nb.njit(**_SERIAL)
+def _expit_pair(z):
+    """``(sig(z), sig(-z))`` from one exponential, without overflow."""
+    if z >= 0.0:
+        ez = math.exp(-z)
+        inv = 1.0 / (1.0 + ez)
+        return inv, ez * inv
+    ez = math.exp(z)
+    inv = 1.0 / (1.0 + ez)
+    return ez * inv, inv
+
+
+@nb.njit(**_SERIAL)
+def _wrap(a):
+    """Wrap to (-pi, pi] as :func:`descswarm_geo.descriptors.wrap_angle`."""
+    w = (a + math.pi) % (2.0 * math.pi) - math.pi
+    if w == -math.pi:
+        return math.pi
+    return w
+
+
+@nb.njit(**_SERIAL)
+def _fov_angle(par, st, d0, d1, d2, rho, dim):
+    """Angle alpha between delta and the heading, and its derivatives.
+
+    Returns ``(alpha, da0, da1, da2, dah)``: d alpha / d position (3-axis
+    layout) and d alpha / d heading, with the subgradient conventions of
+    :meth:`descswarm_geo.descriptors.SigmoidFOV.value_grad`.
+    """
+    heading = st[3]
+    pos = rho > 0.0
+    safe = rho if pos else 1.0
+    if dim == 2:
+        beta = _wrap(math.atan2(d2, d1) - heading)
+        alpha = abs(beta)
+        sgn = 0.0
+        if pos and alpha < math.pi:
+            if beta > 0.0:
+                sgn = 1.0
+            elif beta < 0.0:
+                sgn = -1.0
+        r2 = safe * safe
+        return alpha, 0.0, sgn * d2 / r2, -sgn * d1 / r2, -sgn
+    ch = math.cos(heading)
+    sh = math.sin(heading)
+    c = (d0 * ch + d1 * sh) / safe
+    if c > 1.0:
+        c = 1.0
+    elif c < -1.0:
+        c = -1.0
+    alpha = math.acos(c) if pos else 0.0
+    sin_a = math.sqrt(max(0.0, 1.0 - c * c))
+    inv = 1.0 / sin_a if (pos and sin_a > 1e-12) else 0.0
+    k = c / (safe * safe)
+    da0 = inv * (ch / safe - k * d0)
+    da1 = inv * (sh / safe - k * d1)
+    da2 = inv * (0.0 - k * d2)
+    dah = -inv * (d0 * (-sh) + d1 * ch) / safe
+    return alpha, da0, da1, da2, dah
+
+
+@nb.njit(**_SERIAL)
+def _value(kind, par, st, q0, q1, q2, dim):
+    """Descriptor value at cell centre q (sigmoid and sigmoid_fov)."""
+    d0 = q0 - st[0] if dim == 3 else 0.0
+    d1 = q1 - st[1]
+    d2 = q2 - st[2]
+    rho = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+    s, _ = _expit_pair(par[2] * (par[1] - rho))
+    if kind == KIND_SIGMOID:
+        return par[0] * s
+    alpha, _a0, _a1, _a2, _ah = _fov_angle(par, st, d0, d1, d2, rho, dim)
+    sa, _ = _expit_pair(par[4] * (0.5 * par[3] - alpha))
+    return par[0] * s * sa
+
+
+@nb.njit(**_SERIAL)
+def _grad(kind, par, st, q0, q1, q2, dim):
+    """State gradient ``(g0, g1, g2, gh)`` in the 3-axis layout (sigmoid kinds)."""
+    d0 = q0 - st[0] if dim == 3 else 0.0
+    d1 = q1 - st[1]
+    d2 = q2 - st[2]
+    rho = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+    k = par[2]
+    s, sm = _expit_pair(k * (par[1] - rho))
+    ds = -k * s * sm
+    if rho > 0.0:
+        u0 = d0 / rho
+        u1 = d1 / rho
+        u2 = d2 / rho
+    else:
+        u0 = 0.0
+        u1 = 0.0
+        u2 = 0.0
+    A = par[0]
+    if kind == KIND_SIGMOID:
+        c = -A * ds
+        return c * u0, c * u1, c * u2, 0.0
+    alpha, da0, da1, da2, dah = _fov_angle(par, st, d0, d1, d2, rho, dim)
+    kt = par[4]
+    sa, sam = _expit_pair(kt * (0.5 * par[3] - alpha))
+    dsa = -kt * sa * sam
+    cr = -ds * sa
+    ca = s * dsa
+    return (A * (cr * u0 + ca * da0), A * (cr * u1 + ca * da1), A * (cr * u2 + ca * da2),
+            A * s * dsa * dah)
+
+
+@nb.njit(**_SERIAL)
+def gaussian_args(kind, par, st, lo, hi, off, lo3, step3, dim, arg, dtab):
+    """Per-axis tables of the separable Gaussian windows, before the exponential.
+
+    For Gaussian agent i and axis a, at ``off[i, a] + k - lo[i, a]`` for k in
+    the window: ``dtab = q_a(k) - p_a`` and ``arg = -dtab^2 / (2 sigma^2)``,
+    so that ``exp(arg)`` is the axis table (the window value is
+    ``A * t0 * t1 * t2``); the dummy axis of a 2-D grid gets ``arg = 0`` and
+    ``dtab = 0``.
+    """
+    N = kind.shape[0]
+    for i in range(N):
+        if kind[i] != KIND_GAUSSIAN:
+            continue
+        s2 = par[i, 5]
+        for a in range(3):
+            o = off[i, a] - lo[i, a]
+            if a == 0 and dim == 2:
+                if hi[i, 0] > lo[i, 0]:
+                    arg[o + lo[i, 0]] = 0.0
+                    dtab[o + lo[i, 0]] = 0.0
+                continue
+            for k in range(lo[i, a], hi[i, a]):
+                d = lo3[a] + (k + 0.5) * step3[a] - st[i, a]
+                arg[o + k] = -0.5 * (d * d) / s2
+                dtab[o + k] = d
+
+
+# ------------------------------------------------------------------ rows
+@nb.njit(**_SERIAL)
+def build_rows(olo, ohi, nlo, nhi, order, n0, n1):
+    """Rows crossed by entries, and per row the entries crossing it.
+
+    An entry is an agent's old box ``[olo, ohi)`` and new box ``[nlo, nhi)``
+    (3-axis layout, either may be empty); it crosses the rows of either.
+
+    Parameters
+    ----------
+    olo, ohi, nlo, nhi : (E, 3) int64
+    order : (E,) int64
+        Order to list the entries in (by where they start along axis 2, so
+        that each row's list is nearly sorted).
+
+    Returns
+    -------
+    rows : (R,) int64 flat row indices, increasing
+    ptr : (R + 1,) int64
+    seg : (ptr[-1],) int64 entry indices, per row in ``order``
+    maxcount : int
+    """
+    nrows = n0 * n1
+    cnt = np.zeros(nrows + 1, np.int64)
+    E = order.shape[0]
+    for t in range(E):
+        s = order[t]
+        ho = ohi[s, 0] > olo[s, 0] and ohi[s, 1] > olo[s, 1] and ohi[s, 2] > olo[s, 2]
+        hn = nhi[s, 0] > nlo[s, 0] and nhi[s, 1] > nlo[s, 1] and nhi[s, 2] > nlo[s, 2]
+        if not (ho or hn):
+            continue
+        l0 = min(olo[s, 0], nlo[s, 0]) if (ho and hn) else (olo[s, 0] if ho else nlo[s, 0])
+        h0 = max(ohi[s, 0], nhi[s, 0]) if (ho and hn) else (ohi[s, 0] if ho else nhi[s, 0])
+        l1 = min(olo[s, 1], nlo[s, 1]) if (ho and hn) else (olo[s, 1] if ho else nlo[s, 1])
+        h1 = max(ohi[s, 1], nhi[s, 1]) if (ho and hn) else (ohi[s, 1] if ho else nhi[s, 1])
+        for a0 in range(l0, h0):
+            for a1 in range(l1, h1):
+                ino = ho and olo[s, 0] <= a0 < ohi[s, 0] and olo[s, 1] <= a1 < ohi[s, 1]
+                inn = hn and nlo[s, 0] <= a0 < nhi[s, 0] and nlo[s, 1] <= a1 < nhi[s, 1]
+                if ino or inn:
+                    cnt[a0 * n1 + a1 + 1] += 1
+    nact = 0
+    maxcount = 0
+    for r in range(nrows):
+        c = cnt[r + 1]
+        if c > 0:
+            nact += 1
+            maxcount = max(maxcount, c)
+    rows = np.empty(nact, np.int64)
+    ptr = np.zeros(nact + 1, np.int64)
+    where = np.empty(nrows, np.int64)
+    j = 0
+    for r in range(nrows):
+        c = cnt[r + 1]
+        if c > 0:
+            rows[j] = r
+            ptr[j + 1] = ptr[j] + c
+            where[r] = ptr[j]
+            j += 1
+    seg = np.empty(ptr[nact], np.int64)
+    for t in range(E):
+        s = order[t]
+        ho = ohi[s, 0] > olo[s, 0] and ohi[s, 1] > olo[s, 1] and ohi[s, 2] > olo[s, 2]
+        hn = nhi[s, 0] > nlo[s, 0] and nhi[s, 1] > nlo[s, 1] and nhi[s, 2] > nlo[s, 2]
+        if not (ho or hn):
+            continue
+        l0 = min(olo[s, 0], nlo[s, 0]) if (ho and hn) else (olo[s, 0] if ho else nlo[s, 0])
+        h0 = max(ohi[s, 0], nhi[s, 0]) if (ho and hn) else (ohi[s, 0] if ho else nhi[s, 0])
+        l1 = min(olo[s, 1], nlo[s, 1]) if (ho and hn) else (olo[s, 1] if ho else nlo[s, 1])
+        h1 = max(ohi[s, 1], nhi[s, 1]) if (ho and hn) else (ohi[s, 1] if ho else nhi[s, 1])
+        for a0 in range(l0, h0):
+            for a1 in range(l1, h1):
+                ino = ho and olo[s, 0] <= a0 < ohi[s, 0] and olo[s, 1] <= a1 < ohi[s, 1]
+                inn = hn and nlo[s, 0] <= a0 < nhi[s, 0] and nlo[s, 1] <= a1 < nhi[s, 1]
+                if ino or inn:
+                    r = a0 * n1 + a1
+                    seg[where[r]] = s
+                    where[r] += 1
+    return rows, ptr, seg, maxcount
+
+
+@nb.njit(**_SERIAL)
+def _sort_merge(sp0, sp1, ns):
+    """Sort runs ``[sp0, sp1)`` by start (insertion sort: the lists come nearly sorted), merge them."""
+    for i in range(1, ns):
+        a = sp0[i]
+        b = sp1[i]
+        j = i - 1
+        while j >= 0 and sp0[j] > a:
+            sp0[j + 1] = sp0[j]
+            sp1[j + 1] = sp1[j]
+            j -= 1
+        sp0[j + 1] = a
+        sp1[j + 1] = b
+    m = 0
+    for i in range(ns):
+        if m > 0 and sp0[i] <= sp1[m - 1]:
+            sp1[m - 1] = max(sp1[m - 1], sp1[i])
+        else:
+            sp0[m] = sp0[i]
+            sp1[m] = sp1[i]
+            m += 1
+    return m
+
+
+@nb.njit(**_SERIAL)
+def rows_to_runs(rows, ptr, seg, lo, hi, n2):
+    """Disjoint sorted runs ``[start, stop)`` of flat indices covered by the boxes ``[lo, hi)``.
+
+    ``rows, ptr, seg`` from :func:`build_rows` with the boxes as new boxes.
+    """
+    total = ptr[rows.shape[0]]
+    starts = np.empty(total, np.int64)
+    stops = np.empty(total, np.int64)
+    n = 0
+    for j in range(rows.shape[0]):
+        base = rows[j] * n2
+        first = n
+        for t in range(ptr[j], ptr[j + 1]):
+            s = seg[t]
+            starts[n] = lo[s, 2]
+            stops[n] = hi[s, 2]
+            n += 1
+        m = _sort_merge(starts[first:n], stops[first:n], n - first)
+        for t in range(first, first + m):
+            starts[t] += base
+            stops[t] += base
+        n = first + m
+    return starts[:n].copy(), stops[:n].copy()
+
+
+# ------------------------------------------------------------ window pass
+# The inner loops run over slices from index 0: numba then knows that the
+# indices are non-negative (no wrap-around test), and LLVM vectorises them.
+@nb.njit(**_SERIAL)
+def _axpy(buf, tab, a):
+    for c in range(buf.shape[0]):
+        buf[c] += a * tab[c]
+
+
+@nb.njit(**_SERIAL)
+def _axpy2(buf, tn, an, to, ao):
+    for c in range(buf.shape[0]):
+        buf[c] += an * tn[c] - ao * to[c]
+
+
+@nb.njit(**_SERIAL)
+def _dot2(w, tab, dtab):
+    s0 = 0.0
+    s1 = 0.0
+    for c in range(w.shape[0]):
+        wt = w[c] * tab[c]
+        s0 += wt
+        s1 += wt * dtab[c]
+    return s0, s1
+
+
+@nb.njit(**_SERIAL)
+def _row_update(e, obst, imp, has_imp, gfree, gobs, buf):
+    """``e -= dv`` on one run (slices, ``dv = buf``); return the change of sum f*sigma, leave w in buf."""
+    acc = 0.0
+    if has_imp:
+        for c in range(buf.shape[0]):
+            ee = e[c]
+            g = gobs if obst[c] else gfree
+            fo = max(g, ee)
+            ee -= buf[c]
+            pos = ee > g
+            fn = ee if pos else g
+            e[c] = ee
+            iv = imp[c]
+            acc += (fn * fn - fo * fo) * iv
+            buf[c] = (2.0 * ee if pos else 0.0) * iv
+    else:
+        for c in range(buf.shape[0]):
+            ee = e[c]
+            g = gobs if obst[c] else gfree
+            fo = max(g, ee)
+            ee -= buf[c]
+            pos = ee > g
+            fn = ee if pos else g
+            e[c] = ee
+            acc += fn * fn - fo * fo
+            buf[c] = 2.0 * ee if pos else 0.0
+    return acc
+
+
+@nb.njit(**_SERIAL)
+def _add_values(bs, b0, sg, kd, pv, stv, q0, q1, lo2, step2, dim):
+    for c in range(bs.shape[0]):
+        q2 = lo2 + (b0 + c + 0.5) * step2
+        bs[c] += sg * _value(kd, pv, stv, q0, q1, q2, dim)
+
+
+@nb.njit(**_SERIAL)
+def _in_rows(lo, hi, s, a0, a1):
+    return (hi[s, 2] > lo[s, 2] and lo[s, 0] <= a0 < hi[s, 0] and lo[s, 1] <= a1 < hi[s, 1])
+
+
+@nb.njit(**_PARALLEL)
+def window_pass(e, obst, imp, has_imp, gfree, gobs,
+                n1, n2, lo3, step3, dim,
+                rows, ptr, seg, maxcount,
+                eag, olo, ohi, ooff, ost, nlo, nhi, noff, nst, skip,
+                kind, par, tab_old, tab_new, dtab_new, N, nchunk):
+    """Move every agent's descriptor from its old to its new window, in one pass per row.
+
+    Per row: (1) the change of coverage ``dv`` of every entry crossing the
+    row is accumulated in a row buffer (new window added, old window
+    subtracted, in one sweep where they overlap; entries flagged ``skip``
+    contribute nothing); (2) on the union of the entries ``e -= dv`` (the
+    coverage D is not stored: it is ``d* - d_obs - e``), the change of
+    ``sum f(e) sigma`` is accumulated and the
+    buffer becomes ``w = f_e sigma`` (dV left out); (3) each entry whose new
+    window crosses the row accumulates its agent's ``sum_c w dd/dp`` (the
+    task term of eq. 10) from the buffer.
+
+    An entry's old and new boxes, when both are present, must intersect
+    (the caller splits far moves into an old-only and a new-only entry).
+
+    Returns
+    -------
+    dJ : (nchunk,) change of sum f sigma per chunk
+    U : (nchunk, N, 4) partial u_task per chunk, state layout
+        (2-D: x, y, theta; 3-D: x, y, z, psi), dV left out.
+    """
+    nrows = rows.shape[0]
+    dJ = np.zeros(nchunk)
+    U = np.zeros((nchunk, N, 4))
+    lo2 = lo3[2]
+    step2 = step3[2]
+    nblocks = (nrows + ROW_BLOCK - 1) // ROW_BLOCK
+    for ch in prange(nchunk):
+        buf = np.empty(n2)
+        sp0 = np.empty(max(maxcount, 1), np.int64)
+        sp1 = np.empty(max(maxcount, 1), np.int64)
+        jacc = 0.0
+        mine = (nblocks - ch + nchunk - 1) // nchunk if ch < nblocks else 0
+        for jj in range(mine * ROW_BLOCK):
+            j = (ch + (jj // ROW_BLOCK) * nchunk) * ROW_BLOCK + jj % ROW_BLOCK
+            if j >= nrows:
+                continue
+            r = rows[j]
+            a0 = r // n1
+            a1 = r - a0 * n1
+            q0 = lo3[0] + (a0 + 0.5) * step3[0]
+            q1 = lo3[1] + (a1 + 0.5) * step3[1]
+            base = r * n2
+            # (0) union of the entries' runs on this row
+            ns = 0
+            for t in range(ptr[j], ptr[j + 1]):
+                s = seg[t]
+                ino = _in_rows(olo, ohi, s, a0, a1)
+                inn = _in_rows(nlo, nhi, s, a0, a1)
+                if ino and inn:
+                    sp0[ns] = min(olo[s, 2], nlo[s, 2])
+                    sp1[ns] = max(ohi[s, 2], nhi[s, 2])
+                elif ino:
+                    sp0[ns] = olo[s, 2]
+                    sp1[ns] = ohi[s, 2]
+                else:
+                    sp0[ns] = nlo[s, 2]
+                    sp1[ns] = nhi[s, 2]
+                ns += 1
+            ns = _sort_merge(sp0, sp1, ns)
+            for k in range(ns):
+                buf[sp0[k]:sp1[k]] = 0.0
+            # (1) coverage change
+            for t in range(ptr[j], ptr[j + 1]):
+                s = seg[t]
+                if skip[s]:
+                    continue
+                i = eag[s]
+                ino = _in_rows(olo, ohi, s, a0, a1)
+                inn = _in_rows(nlo, nhi, s, a0, a1)
+                ob0 = olo[s, 2]
+                ob1 = ohi[s, 2]
+                nb0 = nlo[s, 2]
+                nb1 = nhi[s, 2]
+                if kind[i] == KIND_GAUSSIAN:
+                    A = par[i, 0]
+                    po = 0.0
+                    pn = 0.0
+                    if ino:
+                        po = A * tab_old[ooff[s, 0] + a0 - olo[s, 0]] * tab_old[ooff[s, 1] + a1 - olo[s, 1]]
+                    if inn:
+                        pn = A * tab_new[noff[s, 0] + a0 - nlo[s, 0]] * tab_new[noff[s, 1] + a1 - nlo[s, 1]]
+                    oo = ooff[s, 2] - ob0  # old table index of cell c: oo + c
+                    no = noff[s, 2] - nb0
+                    if ino and inn:
+                        c0 = max(ob0, nb0)
+                        c1 = min(ob1, nb1)
+                        _axpy2(buf[c0:c1], tab_new[no + c0:no + c1], pn, tab_old[oo + c0:oo + c1], po)
+                        if ob0 < c0:
+                            _axpy(buf[ob0:c0], tab_old[oo + ob0:oo + c0], -po)
+                        if nb0 < c0:
+                            _axpy(buf[nb0:c0], tab_new[no + nb0:no + c0], pn)
+                        if ob1 > c1:
+                            _axpy(buf[c1:ob1], tab_old[oo + c1:oo + ob1], -po)
+                        if nb1 > c1:
+                            _axpy(buf[c1:nb1], tab_new[no + c1:no + nb1], pn)
+                    elif ino:
+                        _axpy(buf[ob0:ob1], tab_old[oo + ob0:oo + ob1], -po)
+                    else:
+                        _axpy(buf[nb0:nb1], tab_new[no + nb0:no + nb1], pn)
+                else:
+                    kd = kind[i]
+                    pv = par[i]
+                    if ino:
+                        _add_values(buf[ob0:ob1], ob0, -1.0, kd, pv, ost[s], q0, q1, lo2, step2, dim)
+                    if inn:
+                        _add_values(buf[nb0:nb1], nb0, 1.0, kd, pv, nst[s], q0, q1, lo2, step2, dim)
+            # (2) D, e, J and w on the union
+            for k in range(ns):
+                c0 = base + sp0[k]
+                c1 = base + sp1[k]
+                jacc += _row_update(e[c0:c1], obst[c0:c1], imp[c0:c1] if has_imp else imp,
+                                    has_imp, gfree, gobs, buf[sp0[k]:sp1[k]])
+            # (3) task term of the agents whose new window crosses the row
+            for t in range(ptr[j], ptr[j + 1]):
+                s = seg[t]
+                if not _in_rows(nlo, nhi, s, a0, a1):
+                    continue
+                i = eag[s]
+                b0 = nlo[s, 2]
+                b1 = nhi[s, 2]
+                if kind[i] == KIND_GAUSSIAN:
+                    k0 = noff[s, 0] + a0 - nlo[s, 0]
+                    k1 = noff[s, 1] + a1 - nlo[s, 1]
+                    o = noff[s, 2]
+                    s0, s1 = _dot2(buf[b0:b1], tab_new[o:o + b1 - b0], dtab_new[o:o + b1 - b0])
+                    pre = par[i, 0] * par[i, 4] * tab_new[k0] * tab_new[k1]
+                    if dim == 3:
+                        U[ch, i, 0] += pre * dtab_new[k0] * s0
+                        U[ch, i, 1] += pre * dtab_new[k1] * s0
+                        U[ch, i, 2] += pre * s1
+                    else:
+                        U[ch, i, 0] += pre * dtab_new[k1] * s0
+                        U[ch, i, 1] += pre * s1
+                else:
+                    stv = nst[s]
+                    pv = par[i]
+                    kd = kind[i]
+                    g0 = 0.0
+                    g1 = 0.0
+                    g2 = 0.0
+                    gh = 0.0
+                    ws = buf[b0:b1]
+                    for c in range(ws.shape[0]):
+                        wv = ws[c]
+                        q2 = lo2 + (b0 + c + 0.5) * step2
+                        r0, r1_, r2, rh = _grad(kd, pv, stv, q0, q1, q2, dim)
+                        g0 += wv * r0
+                        g1 += wv * r1_
+                        g2 += wv * r2
+                        gh += wv * rh
+                    if dim == 3:
+                        U[ch, i, 0] += g0
+                        U[ch, i, 1] += g1
+                        U[ch, i, 2] += g2
+                        U[ch, i, 3] += gh
+                    else:
+                        U[ch, i, 0] += g1
+                        U[ch, i, 1] += g2
+                        U[ch, i, 2] += gh
+        dJ[ch] = jacc
+    return dJ, U
+
+
+# ------------------------------------------------------------------- runs
+@nb.njit(**_PARALLEL)
+def runs_dstar(starts, stops, dstar, ds, e, obst, imp, has_imp, gfree, gobs, nchunk):
+    """New target on runs: ``ds = dstar`` (0 on obstacle cells) and ``e += new ds - old ds``.
+
+    Only cells whose target changes are touched.  Returns the change of
+    sum f sigma per chunk.
+    """
+    out = np.zeros(nchunk)
+    nr = starts.shape[0]
+    for ch in prange(nchunk):
+        acc = 0.0
+        for j in range(ch, nr, nchunk):
+            a, b = starts[j], stops[j]
+            dsr, dr, er, obr = dstar[a:b], ds[a:b], e[a:b], obst[a:b]
+            for c in range(dr.shape[0]):
+                if obr[c]:
+                    new = 0.0
+                    g = gobs
+                else:
+                    new = dsr[c]
+                    g = gfree
+                old = dr[c]
+                if new == old:
+                    continue
+                dr[c] = new
+                fo = max(er[c], g)
+                ee = er[c] + (new - old)
+                er[c] = ee
+                fn = max(ee, g)
+                acc += (fn * fn - fo * fo) * (imp[a + c] if has_imp else 1.0)
+        out[ch] = acc
+    return out
+
+
+@nb.njit(**_PARALLEL)
+def runs_reset(starts, stops, ds, e, dobs, nchunk):
+    """Exact restart on runs: no coverage there, ``e = ds - d_obs``."""
+    nr = starts.shape[0]
+    for ch in prange(nchunk):
+        for j in range(ch, nr, nchunk):
+            a, b = starts[j], stops[j]
+            er, dsr, dor = e[a:b], ds[a:b], dobs[a:b]
+            for c in range(er.shape[0]):
+                er[c] = dsr[c] - dor[c]
+
+
+@nb.njit(**_PARALLEL)
+def runs_effective(starts, stops, Z, dstar, D, ds, dobs, e, from_error, demand, has_demand, demand0, dt,
+                   nchunk):
+    """Effective coverage (eq. 7) on runs: ``Z += dt D``, ``d* = max(0, demand - Z)``.
+
+    ``D`` is read from ``D``, or (``from_error``) taken as ``ds - d_obs - e``.
+    """
+    nr = starts.shape[0]
+    for ch in prange(nchunk):
+        for j in range(ch, nr, nchunk):
+            a, b = starts[j], stops[j]
+            Zr, dr = Z[a:b], dstar[a:b]
+            dmr = demand[a:b] if has_demand else demand
+            if from_error:
+                dsr, dor, er = ds[a:b], dobs[a:b], e[a:b]
+                for c in range(Zr.shape[0]):
+                    z = Zr[c] + dt * (dsr[c] - dor[c] - er[c])
+                    Zr[c] = z
+                    dr[c] = max(0.0, (dmr[c] if has_demand else demand0) - z)
+            else:
+                Dr = D[a:b]
+                for c in range(Zr.shape[0]):
+                    z = Zr[c] + dt * Dr[c]
+                    Zr[c] = z
+                    dr[c] = max(0.0, (dmr[c] if has_demand else demand0) - z)
+
+
+@nb.njit(**_PARALLEL)
+def cost_sum(e, obst, imp, has_imp, gfree, gobs, nchunk):
+    """``sum_c f(e_c) sigma_c`` over the whole grid (eqs. 12-15, dV left out)."""
+    G = e.shape[0]
+    out = np.zeros(nchunk)
+    step = (G + nchunk - 1) // nchunk
+    for ch in prange(nchunk):
+        a = min(G, ch * step)
+        b = min(G, (ch + 1) * step)
+        er, obr = e[a:b], obst[a:b]
+        acc = 0.0
+        if has_imp:
+            ir = imp[a:b]
+            for c in range(er.shape[0]):
+                g = gobs if obr[c] else gfree
+                f = max(er[c], g)
+                acc += f * f * ir[c]
+        else:
+            for c in range(er.shape[0]):
+                g = gobs if obr[c] else gfree
+                f = max(er[c], g)
+                acc += f * f
+        out[ch] = acc
+    return out.sum()
+
+
+# -------------------------------------------------------------- obstacles
+@nb.njit(**_SERIAL)
+def obstacle_update(indptr, indices, krows, dH, e, dobs, imp, has_imp, gobs):
+    """``d_obs += dH_k``, ``e -= dH_k`` on the cells of obstacles ``krows`` (eq. 8).
+
+    Returns the change of sum f sigma.
+    """
+    acc = 0.0
+    for t in range(krows.shape[0]):
+        k = krows[t]
+        h = dH[k]
+        for q in range(indptr[k], indptr[k + 1]):
+            c = indices[q]
+            fo = max(e[c], gobs)
+            ee = e[c] - h
+            e[c] = ee
+            dobs[c] += h
+            fn = max(ee, gobs)
+            acc += (fn * fn - fo * fo) * (imp[c] if has_imp else 1.0)
+    return acc
+
+
+@nb.njit(**_SERIAL)
+def obstacle_exact(indptr, indices, H, dobs, cells, ds, e):
+    """Exact ``d_obs = masks^T H`` (eq. 8) and ``e = ds - d_obs`` on the obstacle cells (no coverage yet)."""
+    for t in range(cells.shape[0]):
+        dobs[cells[t]] = 0.0
+    K = indptr.shape[0] - 1
+    for k in range(K):
+        h = H[k]
+        if h == 0.0:
+            continue
+        for q in range(indptr[k], indptr[k + 1]):
+            dobs[indices[q]] += h
+    for t in range(cells.shape[0]):
+        c = cells[t]
+        e[c] = ds[c] - dobs[c]
+
+
+@nb.njit(**_PARALLEL)
+def mask_weights(indptr, indices, krows, e, imp, has_imp, gobs):
+    """``sum_{c in Q_obs^k} f_e sigma`` for obstacles ``krows`` (u_obs, eq. 10; dV left out)."""
+    n = krows.shape[0]
+    out = np.zeros(n)
+    for t in prange(n):
+        k = krows[t]
+        acc = 0.0
+        for q in range(indptr[k], indptr[k + 1]):
+            c = indices[q]
+            ee = e[c]
+            if ee > gobs:
+                acc += 2.0 * ee * (imp[c] if has_imp else 1.0)
+        out[t] = acc
+    return out

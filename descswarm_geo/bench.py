@@ -1,0 +1,512 @@
+"""``descswarm bench``: the fast path against the naive full-grid evaluation.
+
+Scenarios (issue 5); lengths are in metres, every 2-D map has 0.1 m cells:
+
+``grid1024``
+    1024 x 1024 cells (102.4 m), 32 Gaussian agents with sigma = 2 % of the
+    map width, 50 polygon obstacles (boxes, discs, convex polygons),
+    collision term on, static task.
+``grid4096``
+    4096 x 4096 cells (409.6 m), the same agents and obstacles (the
+    ``grid1024`` map placed at the centre): the step must cost what the
+    agents see, not what the map holds.
+``agents1000``
+    1000 agents (the same agent as in ``grid1024``, sigma = 2.048 m) on
+    2048 x 2048 cells, 500 obstacles, collision term on.
+``mesh3d``
+    128^3 voxels (12.8 m cube), 32 Gaussian agents (sigma = 2 % of the width),
+    20 mesh obstacles (icospheres and boxes), collision on.
+``effective1024``
+    ``grid1024`` with effective coverage (eq. 7).
+``realmap``
+    The largest ROS map in the shared real-map folder by cell count
+    (``willow-2010-02-18-0.10``, 566 x 608 cells of 0.1 m), its occupied
+    regions as polygon obstacles, importance 1 on mapped (free or occupied)
+    cells and 0 on unknown ones, 64 Gaussian agents (sigma = 1 m) placed on
+    free cells.
+
+In the synthetic 2-D maps a quarter of the agents start within the obstacle
+term's R of an obstacle, the others clear of every obstacle.
+
+Each scenario runs in its own process: the mission runner
+(:class:`~descswarm_geo.simulation.Simulation`, fast path, with the safety
+guard and speed cap on) takes ``warmup`` steps (numba kernels loaded or
+compiled, first full evaluation), then ``steps`` timed steps.  Peak memory
+is the process's ``ru_maxrss`` at that point (before the naive part).  Then
+:class:`NaiveController` evaluates the same terms at some of the recorded
+states (the first and the last timed state; the naive path is measured over
+those evaluations) and every term is checked against the fast path's:
+a relative difference above 1e-6 fails the benchmark (exit code 1).
+
+Examples
+--------
+Command line::
+
+    descswarm bench --scenarios grid1024,mesh3d --out bench.json
+    descswarm bench --quick --out /tmp/smoke.json
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import platform
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .controller import CollisionTerm, Controller, ObstacleTerm, Terms, barrier, weight
+from .descriptors import Gaussian
+from .grid import Grid
+
+__all__ = ["SCENARIOS", "TOLERANCE", "NaiveController", "build", "main", "run_scenario"]
+
+#: relative agreement required between the fast and the naive path
+TOLERANCE = 1e-6
+SCENARIOS = ("grid1024", "grid4096", "agents1000", "mesh3d", "effective1024", "realmap")
+#: timed steps per scenario (``--steps`` overrides)
+_STEPS = {"grid1024": 300, "grid4096": 300, "agents1000": 30, "mesh3d": 150, "effective1024": 300,
+          "realmap": 200}
+_WARMUP = 5
+#: naive evaluations per scenario (the states checked): 2 = the first and the last timed
+#: state, 1 = the last one (agents1000: one naive evaluation takes about 9 minutes)
+_NAIVE_EVALS = {"agents1000": 1}
+_REALMAPS = Path(__file__).resolve().parents[2] / "shared" / "data" / "realmaps"
+_TERMS = ("u_task", "u_obs", "u_ca", "u", "J_df", "J_ca", "J")
+#: the issue's targets (measured figures are compared in the JSON and the printout)
+TARGETS = {
+    "grid1024": {"fast_steps_per_s": 200.0, "ratio": 50.0, "peak_rss_mb_below": 500.0},
+    "agents1000": {"fast_steps_per_s": 10.0},
+    "mesh3d": {"fast_steps_per_s": 20.0},
+}
+
+
+# -------------------------------------------------------------- naive path
+class NaiveController(Controller):
+    """Full-grid NumPy evaluation of the controller's formulas (the benchmark's baseline).
+
+    Every descriptor is evaluated on every cell with its own
+    :meth:`~descswarm_geo.descriptors.Descriptor.value_grad` (no window),
+    once for ``D`` and once for ``u_task`` so that no (G, n) gradient is kept
+    per agent; the obstacle and collision terms are the ones of
+    :class:`~descswarm_geo.controller.Controller` (eqs. 8, 9, 20, 21), and
+    the weight is :func:`~descswarm_geo.controller.weight`.  It is the exact
+    controller with ``window_tol = 0`` computed with less memory.
+    """
+
+    def __init__(self, grid, descriptors, **kw):
+        kw["window_tol"] = 0.0
+        super().__init__(grid, descriptors, **kw)
+
+    def evaluate(self, states, dstar) -> Terms:
+        p = self._check_states(states)
+        m, G = self.m, self.grid.size
+        dstar = np.where(self.on_obstacle, 0.0, np.asarray(dstar, dtype=float))
+        q = self.grid.centres()
+        D = np.zeros(G)
+        for i, desc in enumerate(self.descriptors):
+            D += desc.value_grad(p[i], q)[0]
+        positions = p[:, :m]
+        pairs = self.obstacle_pairs(positions)
+        K = self.masks.shape[0]
+        d_obs = np.zeros(G)
+        if len(pairs):
+            ob = self.obstacle
+            x = np.maximum(pairs.distance, 0.0)
+            hv, hs = barrier(x, r=ob.r, R=ob.R, M=ob.M)
+            d_obs = self.masks.T @ np.bincount(pairs.obstacle, weights=hv, minlength=K)
+        e = dstar - D - d_obs
+        f, fe = weight(e, self.g, self.weight.kind)
+        w = fe * self.importance * self.grid.dV
+        J_df = float(np.sum(f * self.importance) * self.grid.dV)
+        u_task = np.zeros((len(self.descriptors), self.n))
+        for i, desc in enumerate(self.descriptors):
+            u_task[i] = w @ desc.value_grad(p[i], q)[1]
+        u_obs = np.zeros_like(u_task)
+        if len(pairs):
+            wk = self.masks @ w
+            active = (x > 0) & (hs != 0)
+            coef = np.where(active, hs / np.where(active, x, 1.0), 0.0) * wk[pairs.obstacle]
+            np.add.at(u_obs[:, :m], pairs.agent, coef[:, None] * (positions[pairs.agent] - pairs.point))
+        u_ca, J_ca = self.collision_terms(positions)
+        u = self.beta * (u_task + u_obs) + u_ca
+        return Terms(u_task, u_obs, u_ca, u, J_df, J_ca, J_df + self.omega * J_ca, e, D, d_obs, dstar, pairs)
+
+
+# --------------------------------------------------------------- scenarios
+def _polygons(rng, count, lo, hi, size):
+    """``count`` obstacles inside ``[lo, hi]^2``: boxes, discs and convex polygons."""
+    import shapely
+
+    from .geometry.planar import box, circle
+
+    out = []
+    for k in range(count):
+        c = rng.uniform(lo + size[1], hi - size[1], 2)
+        s = rng.uniform(*size)
+        kind = k % 3
+        if kind == 0:
+            half = np.array([s, rng.uniform(0.3, 1.0) * s]) / 2
+            out.append(box(c - half, c + half))
+        elif kind == 1:
+            out.append(circle(c, s / 2, segments=32))
+        else:
+            pts = c + rng.uniform(-s / 2, s / 2, (9, 2))
+            out.append(shapely.convex_hull(shapely.MultiPoint(pts)))
+    return out
+
+
+def _place(rng, count, lo, hi, clearance, spacing, obstacles=None, free=None, pts=None, below=math.inf):
+    """Random agent positions ``(count, m)``: obstacle distance in (clearance, below), apart by spacing.
+
+    ``pts`` are positions already placed (kept, and kept apart from).
+    """
+    lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
+    start = 0 if pts is None else len(pts)
+    count += start
+    pts = np.zeros((0, lo.size)) if pts is None else pts
+    for _ in range(400):
+        cand = rng.uniform(lo, hi, (4 * count, lo.size))
+        ok = np.ones(len(cand), dtype=bool)
+        if obstacles is not None and len(obstacles):
+            sd = obstacles.signed_distance(cand)
+            ok &= (sd > clearance) & (sd < below)
+        if free is not None:
+            ok &= free(cand)
+        for c in cand[ok]:
+            if len(pts) == 0 or np.min(np.linalg.norm(pts - c, axis=1)) > spacing:
+                pts = np.vstack([pts, c])
+                if len(pts) == count:
+                    return pts
+    raise RuntimeError(f"could not place {count} agents")  # pragma: no cover
+
+
+def _states(rng, pos):
+    return np.column_stack([pos, rng.uniform(-math.pi, math.pi, len(pos))])
+
+
+def build(name: str, *, quick: bool = False):
+    """The benchmark scenario ``name`` (``quick``: a tiny version for smoke tests).
+
+    Returns
+    -------
+    Scenario
+    """
+    from .geometry.planar import PolygonObstacles
+    from .scenario import Scenario, SimulationSettings
+    from .tasks import EffectiveTask, StaticTask
+
+    if name not in SCENARIOS:
+        from .errors import ConfigError
+
+        raise ConfigError(f"scenario: expected one of {', '.join(SCENARIOS)}, got {name!r}")
+    rng = np.random.default_rng(5)
+    h = 0.1
+    if name in ("grid1024", "grid4096", "effective1024", "agents1000"):
+        cells = {"grid1024": 1024, "grid4096": 4096, "effective1024": 1024, "agents1000": 2048}[name]
+        n_agents, n_obst, base = (1000, 500, 2048) if name == "agents1000" else (32, 50, 1024)
+        size = (1.0, 3.0) if name == "agents1000" else (1.5, 6.0)
+        if quick:
+            cells, base = cells // 16, base // 16
+            n_agents, n_obst = (60, 30) if name == "agents1000" else (4, 5)
+            size = (0.3, 0.8)
+        width = cells * h
+        sigma = 0.02 * base * h if name != "agents1000" else 0.02 * (base // 2) * h
+        u = sigma / 2.048  # lengths below are for sigma = 2.048 m (1 for the full sizes)
+        settings = SimulationSettings(dt=0.05, steps=10**6, max_speed=1.0 * u, guard=True)
+        col = CollisionTerm(omega=1.0, r=0.3 * u, R=1.0 * u, D=6.0 * u, d=12.0 * u, M=100.0)
+        obst_term = ObstacleTerm(r=0.3 * u, R=2.0 * u, M=5.0)
+        off = (width - base * h) / 2  # grid4096: the grid1024 map at the centre
+        obstacles = PolygonObstacles(_polygons(rng, n_obst, off, off + base * h, size))
+        box_lo, box_hi = [off + 2 * sigma] * 2, [off + base * h - 2 * sigma] * 2
+        # a quarter of the agents start within R of an obstacle (the obstacle term at work),
+        # the others clear of them
+        r, R = obst_term.r, obst_term.R
+        pos = _place(rng, n_agents // 4, box_lo, box_hi, r + 0.6 * (R - r), 1.5 * col.R, obstacles,
+                     below=0.95 * R)
+        pos = _place(rng, n_agents - len(pos), box_lo, box_hi, R, 1.5 * col.R, obstacles, pts=pos)
+        grid = Grid.from_bounds([[0, 0], [width, width]], h)
+        task = EffectiveTask(1.0) if name == "effective1024" else StaticTask(1.0)
+        return Scenario(grid, obstacles, [Gaussian(1.0, sigma)] * n_agents, _states(rng, pos), task,
+                        obstacle_term=obst_term, collision_term=col, simulation=settings, name=name)
+    if name == "mesh3d":
+        from .geometry.mesh import MeshObstacles, box, sphere
+
+        cells = 16 if quick else 128
+        n_agents, n_obst = (3, 4) if quick else (32, 20)
+        width = cells * h
+        sigma = 0.02 * width
+        meshes = []
+        for k in range(n_obst):
+            c = rng.uniform(0.15 * width, 0.85 * width, 3)
+            s = rng.uniform(0.04, 0.09) * width
+            meshes.append(sphere(c, s, subdivisions=2) if k % 2 else box(c - s, c + s))
+        obstacles = MeshObstacles(meshes)
+        term = ObstacleTerm(r=0.1, R=0.6, M=5.0)
+        col3 = CollisionTerm(omega=1.0, r=0.1, R=0.3, D=1.5, d=3.0, M=100.0)
+        pos = _place(rng, n_agents, [2 * sigma] * 3, [width - 2 * sigma] * 3, term.R, 1.5 * col3.R, obstacles)
+        grid = Grid.from_bounds([[0, 0, 0], [width] * 3], h)
+        return Scenario(grid, obstacles, [Gaussian(1.0, sigma)] * n_agents, _states(rng, pos), StaticTask(1.0),
+                        obstacle_term=term, collision_term=col3,
+                        simulation=SimulationSettings(dt=0.05, steps=10**6, max_speed=0.5, guard=True),
+                        name=name)
+    # realmap
+    from .formats.ros import read_ros_map
+
+    path = largest_ros_map()
+    rm = read_ros_map(path)
+    obstacles = PolygonObstacles(rm.polygons, repair=True)
+    grid = Grid.from_bounds(rm.bounds, rm.resolution)
+    free = rm.free[::-1, :].T  # image rows (top first) to grid order (axis 0 = x)
+    known_cells = ~rm.unknown[::-1, :].T
+    n_agents = 64
+    if quick:
+        n_agents = 4
+    # importance 1 on the mapped cells (free and occupied), 0 on the unknown ones
+    importance = known_cells.reshape(-1).astype(float) if free.shape == grid.shape else 1.0
+
+    def in_free(p):
+        k = grid.cell_index(p)
+        return free[k[:, 0], k[:, 1]] if free.shape == grid.shape else np.ones(len(p), dtype=bool)
+
+    sigma = 1.0
+    term = ObstacleTerm(r=0.2, R=1.0, M=5.0)
+    col_r = CollisionTerm(omega=1.0, r=0.2, R=0.6, D=3.0, d=6.0, M=100.0)
+    pos = _place(rng, n_agents, grid.lo + 1.0, grid.hi - 1.0, term.R, 1.5 * col_r.R, obstacles, in_free)
+    return Scenario(grid, obstacles, [Gaussian(1.0, sigma)] * n_agents, _states(rng, pos), StaticTask(1.0),
+                    obstacle_term=term, collision_term=col_r, importance=importance,
+                    simulation=SimulationSettings(dt=0.05, steps=10**6, max_speed=1.0, guard=True), name=name)
+
+
+def largest_ros_map(root=None) -> Path:
+    """The ROS map_server map with the most cells under ``root`` (the shared real maps)."""
+    from .errors import MapError
+    from .formats.ros import read_ros_map
+
+    root = Path(root) if root is not None else _REALMAPS
+    if not root.is_dir():
+        root = Path(__file__).resolve().parents[1] / "tests" / "data" / "realmaps"
+    best, cells = None, -1
+    for y in sorted(root.glob("ros/**/*.yaml")):
+        try:
+            m = read_ros_map(y)
+        except MapError:  # test maps with a missing image are skipped
+            m = None
+        if m is None:
+            continue
+        n = m.shape[0] * m.shape[1]
+        if n > cells:
+            best, cells = y, n
+    if best is None:
+        raise FileNotFoundError(f"no readable ROS map under {root}")
+    return best
+
+
+# ----------------------------------------------------------------- running
+def _rel(x, y):
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    return float(np.abs(x - y).max() / max(np.abs(y).max(), 1e-300)) if y.size else 0.0
+
+
+def run_scenario(name: str, *, steps=None, quick=False) -> dict:
+    """Build, time and check one scenario in this process (see the module docstring)."""
+    from . import __version__
+    from .fast import warm_up
+    from .simulation import Simulation
+
+    warm_up()  # kernels loaded from numba's cache (or compiled) before anything is timed
+    t0 = time.perf_counter()
+    sc = build(name, quick=quick)
+    steps = int(steps) if steps is not None else (5 if quick else _STEPS[name])
+    warmup = 2 if quick else _WARMUP
+    sim = Simulation(sc)
+    setup_s = time.perf_counter() - t0
+    spent = [0.0]
+    evaluate = sim.controller.evaluate
+
+    def timed_evaluate(*a, **k):
+        s = time.perf_counter()
+        out = evaluate(*a, **k)
+        spent[0] += time.perf_counter() - s
+        return out
+
+    sim.controller.evaluate = timed_evaluate
+    for _ in range(warmup):
+        sim.step()
+    # check states: the first and the last timed state
+    checks = []
+
+    def keep():
+        t = sim._terms
+        checks.append({"state": sim.state.copy(), "dstar": t.dstar.copy() if sc.task.stateful else None,
+                       "pairs": len(t.pairs), **{k: np.array(getattr(t, k)) for k in _TERMS}})
+
+    keep()
+    spent[0] = 0.0
+    c1 = time.process_time()
+    t1 = time.perf_counter()
+    for _ in range(steps):
+        sim.step()
+    wall = time.perf_counter() - t1
+    cpu = time.process_time() - c1
+    keep()
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # KiB on Linux
+    moved = float(np.abs(checks[-1]["state"][:, : sc.dim] - checks[0]["state"][:, : sc.dim]).max())
+
+    naive = NaiveController(sc.grid, sc.descriptors, beta=sc.beta, weight=sc.weight, obstacle=sc.obstacle_term,
+                            collision=sc.collision_term, obstacles=sim.controller.obstacles,
+                            importance=sc.importance)
+    static_dstar = sc.task.target(sc.grid, None) if not sc.task.stateful else None
+    agreement = {k: 0.0 for k in _TERMS}
+    if not quick and _NAIVE_EVALS.get(name, 2) == 1:
+        checks = checks[-1:]
+    t2 = time.perf_counter()
+    for c in checks:
+        ref = naive.evaluate(c["state"], c["dstar"] if c["dstar"] is not None else static_dstar)
+        for k in _TERMS:
+            agreement[k] = max(agreement[k], _rel(c[k], getattr(ref, k)))
+    naive_s = (time.perf_counter() - t2) / len(checks)
+    worst = max(agreement.values())
+    G = sc.grid.size
+    return {
+        "name": name,
+        "quick": bool(quick),
+        "grid": list(sc.grid.shape),
+        "cells": int(G),
+        "agents": sc.n_agents,
+        "obstacles": len(sc.obstacles),
+        "task": sc.task.kind,
+        "warmup_steps": warmup,
+        "steps": steps,
+        "fast_steps_per_s": steps / wall,
+        "fast_ms_per_step": 1e3 * wall / steps,
+        "evaluate_ms_per_step": 1e3 * spent[0] / steps,
+        "runner_ms_per_step": 1e3 * (wall - spent[0]) / steps,
+        "cpu_ms_per_step": 1e3 * cpu / steps,
+        "guard_interventions": int(sim.guard_interventions),
+        "naive_evaluations": len(checks),
+        "naive_s_per_step": naive_s,
+        "naive_steps_per_s": 1.0 / naive_s,
+        "ratio": (steps / wall) * naive_s,
+        "peak_rss_mb": peak,
+        "max_move_m": moved,
+        # the obstacle and collision terms are on and active in the checked states
+        "obstacle_pairs": [c["pairs"] for c in checks],
+        "max_abs_u_obs": max(float(np.abs(c["u_obs"]).max()) for c in checks),
+        "max_abs_u_ca": max(float(np.abs(c["u_ca"]).max()) for c in checks),
+        "agreement": agreement,
+        "max_rel_diff": worst,
+        "agree": bool(worst <= TOLERANCE),
+        "setup_s": setup_s,
+        "version": __version__,
+    }
+
+
+def _run_isolated(name, steps, quick) -> dict:
+    """:func:`run_scenario` in a fresh process (so that its peak memory is its own)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / f"{name}.json"
+        cmd = [sys.executable, "-m", "descswarm_geo.bench", name, str(steps), "1" if quick else "0", str(out)]
+        proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+        if proc.returncode != 0:
+            sys.stderr.write(proc.stderr)
+            raise RuntimeError(f"bench: scenario {name} failed (exit {proc.returncode})")
+        return json.loads(out.read_text())
+
+
+def _worker(name, steps, quick, out):
+    res = run_scenario(name, steps=None if steps in (None, "None") else int(steps), quick=quick == "1")
+    Path(out).write_text(json.dumps(res))
+
+
+def _machine() -> dict:
+    import numba
+    import scipy
+    import shapely
+
+    return {"cpus": os.cpu_count(), "python": platform.python_version(), "numpy": np.__version__,
+            "scipy": scipy.__version__, "shapely": shapely.__version__, "numba": numba.__version__,
+            "numba_threads": numba.config.NUMBA_NUM_THREADS, "platform": platform.platform(),
+            "load_avg_start": os.getloadavg()}
+
+
+def _table(rows) -> str:
+    head = (f"{'scenario':<14}{'cells':>11}{'agents':>7}{'fast st/s':>11}{'ms/step':>9}{'eval ms':>9}"
+            f"{'cpu ms':>8}{'naive st/s':>12}{'naive n':>8}{'ratio':>9}{'peak MB':>9}{'max rel diff':>14}")
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        lines.append(
+            f"{r['name']:<14}{r['cells']:>11d}{r['agents']:>7d}{r['fast_steps_per_s']:>11.1f}"
+            f"{r['fast_ms_per_step']:>9.2f}{r['evaluate_ms_per_step']:>9.2f}{r['cpu_ms_per_step']:>8.2f}"
+            f"{r['naive_steps_per_s']:>12.4f}{r['naive_evaluations']:>8d}{r['ratio']:>9.0f}"
+            f"{r['peak_rss_mb']:>9.0f}{r['max_rel_diff']:>14.2e}"
+        )
+    return "\n".join(lines)
+
+
+def check_targets(rows) -> list:
+    """``(scenario, what, target, measured, met)`` for the issue's targets among ``rows``."""
+    by = {r["name"]: r for r in rows if not r.get("quick")}
+    out = []
+    for name, want in TARGETS.items():
+        r = by.get(name)
+        if r is None:
+            continue
+        for key, target in want.items():
+            if key == "peak_rss_mb_below":
+                out.append((name, "peak_rss_mb", f"< {target:g}", r["peak_rss_mb"], r["peak_rss_mb"] < target))
+            else:
+                out.append((name, key, f">= {target:g}", r[key], r[key] >= target))
+    if "grid1024" in by and "grid4096" in by:
+        q = by["grid4096"]["fast_ms_per_step"] / by["grid1024"]["fast_ms_per_step"]
+        out.append(("grid4096", "step time / grid1024", "<= 1.5", q, q <= 1.5))
+    return out
+
+
+def main(args) -> int:
+    """Entry point of ``descswarm bench`` (``args``: scenarios, steps, out, quick).
+
+    Returns 0 when every scenario's fast and naive terms agree within
+    :data:`TOLERANCE`, 1 otherwise (after writing the JSON).
+    """
+    from .errors import ConfigError
+
+    names = SCENARIOS if args.scenarios in (None, "all") else tuple(s.strip() for s in args.scenarios.split(","))
+    for n in names:
+        if n not in SCENARIOS:
+            raise ConfigError(f"--scenarios: expected 'all' or names from {', '.join(SCENARIOS)}, got {n!r}")
+    if args.steps is not None and args.steps < 1:
+        raise ConfigError(f"--steps: must be >= 1, got {args.steps}")
+    rows = []
+    machine = _machine()
+    for n in names:
+        print(f"bench: {n} ...", file=sys.stderr, flush=True)
+        rows.append(_run_isolated(n, args.steps, bool(args.quick)))
+    machine["load_avg_end"] = os.getloadavg()
+    targets = [dict(zip(("scenario", "what", "target", "measured", "met"), t)) for t in check_targets(rows)]
+    doc = {"tolerance": TOLERANCE, "machine": machine, "targets": targets, "scenarios": rows}
+    from .results import atomic_write
+
+    with atomic_write(args.out, "w") as fh:
+        fh.write(json.dumps(doc, indent=2) + "\n")
+    print(_table(rows))
+    for t in targets:
+        print(f"target {t['scenario']} {t['what']} {t['target']}: {t['measured']:.4g} "
+              f"{'met' if t['met'] else 'NOT met'}")
+    print(f"wrote {args.out}")
+    bad = [r["name"] for r in rows if not r["agree"]]
+    if bad:
+        print(f"bench: FAILED: fast and naive terms differ by more than {TOLERANCE:g} relative in "
+              f"{', '.join(bad)}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":  # worker process: python -m descswarm_geo.bench NAME STEPS QUICK OUT
+    _worker(*sys.argv[1:5])

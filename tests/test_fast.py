@@ -1,0 +1,376 @@
+"""Fast controller: agreement with the exact path, incremental drift, regions, tasks, simulation."""
+
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from discs import Discs
+
+from descswarm_geo import ConfigError, Grid
+from descswarm_geo.controller import CollisionTerm, Controller, ObstacleTerm, Weight
+from descswarm_geo.descriptors import Gaussian, Sigmoid, SigmoidFOV
+from descswarm_geo.fast import FastController, Region, TaskTarget
+from descswarm_geo.tasks import DynamicTask, EffectiveTask, StaticTask
+
+TERMS = ("u_task", "u_obs", "u_ca", "u")
+COSTS = ("J_df", "J_ca", "J")
+FIELDS = ("D", "e", "d_obs", "dstar")
+
+GRID2 = Grid.from_bounds([[0, 0], [12, 8]], 0.2)
+GRID3 = Grid.from_bounds([[0, 0, 0], [6, 5, 4]], 0.25)
+DESCS2 = [
+    Gaussian(peak=1.0, sigma=0.9),
+    Sigmoid(peak=1.0, range=1.2, steepness=4.0),
+    SigmoidFOV(peak=1.0, range=2.0, steepness=4.0, fov=math.radians(90), angular_steepness=6.0),
+    Gaussian(peak=1.5, sigma=0.6),
+]
+DESCS3 = [
+    Gaussian(peak=1.0, sigma=0.6),
+    Sigmoid(peak=1.0, range=0.9, steepness=5.0),
+    SigmoidFOV(peak=1.0, range=1.2, steepness=5.0, fov=math.radians(100), angular_steepness=5.0),
+]
+OBST2 = Discs([[6.0, 4.0], [9.5, 2.0], [2.5, 6.0]], [1.2, 0.8, 0.7])
+OBST3 = Discs([[3.0, 2.5, 2.0], [1.2, 1.0, 1.0]], [0.8, 0.5])
+
+
+def rel_err(x, y, floor=1e-300):
+    """max |x - y| relative to max |y| (or to ``floor`` if that is larger)."""
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    return float(np.abs(x - y).max() / max(np.abs(y).max(), floor)) if y.size else 0.0
+
+
+def assert_terms_close(a, b, tol, fields=False, what="", floor=1e-300):
+    for name in TERMS + COSTS + (FIELDS if fields else ()):
+        err = rel_err(getattr(a, name), getattr(b, name), floor if name in FIELDS else 1e-300)
+        assert err <= tol, f"{what}{name}: relative difference {err:.3g} > {tol:g}"
+
+
+def setup(dim, weight="clipped", importance=1.0):
+    grid, descs, obst = (GRID2, DESCS2, OBST2) if dim == 2 else (GRID3, DESCS3, OBST3)
+    rng = np.random.default_rng(7 + dim)
+    hi = grid.hi
+    N = len(descs)
+    p = np.column_stack([rng.uniform(0.15 * hi[a], 0.85 * hi[a], N) for a in range(dim)]
+                        + [rng.uniform(-3, 3, N)])
+    # agent 0 within R of obstacle 0, where the barrier is below the clipped weight's floor
+    p[0, :dim] = obst.centers[0] + np.array([obst.radii[0] + 1.1] + [0.0] * (dim - 1))
+    if dim == 3:  # keep the others from capping H_0 in the small box
+        p[1:, :3] = [[1.5, 3.8, 2.5], [4.5, 1.0, 1.0]]
+    col = CollisionTerm(omega=0.5, r=0.1, R=0.4, D=1.5, d=4.0, M=50.0)
+    if callable(importance):
+        importance = importance(grid)
+    kw = {"beta": 0.8, "weight": Weight(weight, floor=3.0), "obstacle": ObstacleTerm(0.2, 1.5, 2.5),
+              "collision": col, "obstacles": obst, "importance": importance}
+    return grid, descs, p, kw
+
+
+def moving(p, terms, dt=0.05, vmax=1.5):
+    """Euler step with a speed cap (headings move too), so agents really move."""
+    u = terms.u.copy()
+    speed = np.linalg.norm(u, axis=1, keepdims=True)
+    u *= np.minimum(1.0, vmax / np.maximum(speed, 1e-300))
+    return p + dt * u
+
+
+def varying_importance(grid):
+    c = grid.centres()
+    return 1.0 + 0.5 * np.sin(c[:, 0]) ** 2
+
+
+# ------------------------------------------------------------- agreement
+@pytest.mark.parametrize("dim", [2, 3])
+@pytest.mark.parametrize("task", ["static", "effective"])
+@pytest.mark.parametrize("weight", ["clipped", "quadratic"])
+def test_fast_agrees_with_full_grid_controller_over_moving_steps(dim, task, weight):
+    """Every term within 1e-6 relative of the full-grid exact path (window_tol = 0), step after step."""
+    grid, descs, p, kw = setup(dim, weight)
+    full = Controller(grid, descs, window_tol=0.0, **kw)
+    fast = FastController(grid, descs, resync=4, **kw)
+    tk = StaticTask(1.2) if task == "static" else EffectiveTask(1.2)
+    target = TaskTarget(tk, grid)
+    z = tk.initial_state(grid)
+    changed = None
+    moved = 0.0
+    seen = np.zeros(2)
+    for step in range(9):
+        a = fast.evaluate(p, target.dstar, changed=changed)
+        b = full.evaluate(p, tk.target(grid, z))
+        assert_terms_close(a, b, 1e-6, what=f"step {step}: ")
+        seen = np.maximum(seen, [np.abs(b.u_obs).max(), np.abs(b.u_ca).max()])
+        assert rel_err(a.dstar, b.dstar) <= 1e-6
+        if tk.stateful:
+            z = tk.advance(z, b.D, 0.05)
+            changed = target.advance(a, 0.05, fast.support)
+        q = moving(p, b)
+        moved += float(np.abs(q - p)[:, :dim].max())
+        p = q
+    assert moved > 0.05  # the agents did move
+    assert np.all(seen > 0)  # and the obstacle and collision terms were on
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+@pytest.mark.parametrize("weight", ["positive", "clipped"])
+def test_fast_matches_exact_path_with_the_same_windows(dim, weight):
+    """Same window_tol: the fast terms are the exact path's up to rounding, with an importance field."""
+    grid, descs, p, kw = setup(dim, weight, importance=varying_importance)
+    exact = Controller(grid, descs, **kw)
+    fast = FastController(grid, descs, **kw)
+    dstar = np.full(grid.size, 1.3)
+    for step in range(6):
+        a, b = fast.evaluate(p, dstar, changed=()), exact.evaluate(p, dstar)
+        assert_terms_close(a, b, 1e-12, fields=True, what=f"step {step}: ")
+        p = moving(p, b)
+
+
+@pytest.mark.parametrize("tol", [None, 1e-7])
+def test_fast_window_truncation_within_1e6_of_full_grid(tol):
+    """As test_window_truncation_within_1e6_of_full_grid, for the fast path (default windows,
+    and windows tightened to window_tol = 1e-7, 26 % fewer cells for a Gaussian)."""
+    rng = np.random.default_rng(3)
+    grid = Grid.from_bounds([[0, 0], [30, 20]], 0.1)
+    descs = DESCS2[:3] * 3
+    p = np.column_stack([rng.uniform(2, 28, 9), rng.uniform(2, 18, 9), rng.uniform(-3, 3, 9)])
+    obst = Discs([[15.0, 10.0], [5.0, 5.0]], [2.0, 1.0])
+    col = CollisionTerm(omega=1.0, r=0.2, R=1.0, D=4.0, d=12.0)
+    kw = {"weight": Weight("clipped", floor=2.0), "obstacle": ObstacleTerm(0.2, 3.0, 1.5),
+          "collision": col, "obstacles": obst}
+    fast = FastController(grid, descs, **kw) if tol is None else FastController(grid, descs, window_tol=tol, **kw)
+    full = Controller(grid, descs, window_tol=0.0, **kw)
+    dstar = np.full(grid.size, 1.5)
+    assert max(w.size for w in fast.windows(p)) < grid.size / 2
+    assert_terms_close(fast.evaluate(p, dstar), full.evaluate(p, dstar), 1e-6)
+
+
+# ------------------------------------------------------------------ drift
+@pytest.mark.parametrize("dim", [2, 3])
+def test_incremental_drift_below_1e9_and_resync_is_a_fresh_start(dim):
+    """Between restarts the incremental state stays within 1e-9 of a from-scratch
+    evaluation of the same windows; a restart reproduces it exactly."""
+    grid, descs, p, kw = setup(dim, "quadratic")
+    inc = FastController(grid, descs, resync=10**6, **kw)
+    rs = FastController(grid, descs, resync=7, **kw)
+    dstar = np.full(grid.size, 1.1)
+    for step in range(30):
+        a = inc.evaluate(p, dstar, changed=())
+        c = rs.evaluate(p, dstar, changed=())
+        fresh = FastController(grid, descs, **kw).evaluate(p, dstar)
+        # fields relative to their scale (at least 1): d_obs is 0 when no agent is within R
+        assert_terms_close(a, fresh, 1e-9, fields=True, what=f"incremental, step {step}: ", floor=1.0)
+        if step % 7 == 0:  # rs restarted on this call
+            assert_terms_close(c, fresh, 0.0, fields=True, what=f"restart, step {step}: ")
+        p = moving(p, fresh, dt=0.1)
+
+
+def test_changed_region_equals_full_compare():
+    """Passing where d* changed gives the terms of letting the controller compare every cell;
+    a restart with a changed target is a fresh start."""
+    grid, descs, p, kw = setup(2)
+    a_ctl = FastController(grid, descs, resync=4, **kw)
+    b_ctl = FastController(grid, descs, resync=1000, **kw)
+    rng = np.random.default_rng(1)
+    dstar = np.full(grid.size, 1.0)
+    for step in range(9):
+        idx = rng.choice(grid.size, 300, replace=False)
+        dstar = dstar.copy()
+        dstar[idx] = rng.uniform(0, 2, idx.size)
+        a = a_ctl.evaluate(p, dstar, changed=idx)
+        b = b_ctl.evaluate(p, dstar)
+        assert_terms_close(a, b, 1e-13, fields=True, floor=1.0)
+        if step % 4 == 0:  # a_ctl restarted on this call
+            fresh = FastController(grid, descs, **kw).evaluate(p, dstar)
+            assert_terms_close(a, fresh, 0.0, fields=True)
+        p = moving(p, a)
+
+
+def test_far_jumps_and_agents_leaving_the_grid():
+    """Windows that do not overlap their previous ones, or are empty, are handled."""
+    grid, descs, p, kw = setup(2)
+    fast = FastController(grid, descs, resync=1000, **kw)
+    full = Controller(grid, descs, **kw)
+    dstar = np.full(grid.size, 1.0)
+    jumps = [p, p + [5.0, 3.0, 1.0], p - [20.0, 0.0, 0.0], p + [0.0, 40.0, 0.0], p]
+    for q in jumps:
+        # fields relative to the peak: with every window off the grid D is 0 up to rounding
+        assert_terms_close(fast.evaluate(q, dstar, changed=()), full.evaluate(q, dstar), 1e-11, fields=True,
+                           floor=1.0)
+
+
+# -------------------------------------------------------------- obstacles
+def test_set_obstacles_when_the_known_set_grows():
+    """A new known set (sensing) restarts the state; terms follow the exact path."""
+    grid, descs, p, kw = setup(2)
+    kw_part = dict(kw, obstacles=Discs(OBST2.centers[:1], OBST2.radii[:1]))
+    fast = FastController(grid, descs, **kw_part)
+    exact = Controller(grid, descs, **kw_part)
+    dstar = np.full(grid.size, 1.0)
+    zeros = []
+    for step in range(8):
+        if step == 4:
+            fast.set_obstacles(OBST2)
+            exact.set_obstacles(OBST2)
+        a, b = fast.evaluate(p, dstar, changed=()), exact.evaluate(p, dstar)
+        assert_terms_close(a, b, 1e-12, fields=True, what=f"step {step}: ")
+        zeros.append(int(np.count_nonzero(a.dstar == 0)))
+        p = moving(p, b)
+    assert zeros[3] < zeros[4]  # the new obstacles' cells left the target
+
+
+def test_agent_near_obstacles_gets_obstacle_term():
+    """The obstacle term is exercised: an agent inside R of a disc, both paths agree on it."""
+    grid, descs, p, kw = setup(2, "quadratic")
+    p = p.copy()
+    p[0, :2] = [6.0 + 1.2 + 1.0, 4.0]  # inside R, below the barrier's cap
+    fast = FastController(grid, descs, **kw)
+    exact = Controller(grid, descs, window_tol=0.0, **kw)
+    a, b = fast.evaluate(p, np.ones(grid.size)), exact.evaluate(p, np.ones(grid.size))
+    assert np.abs(b.u_obs[0]).max() > 0
+    assert_terms_close(a, b, 1e-6)
+
+
+# ------------------------------------------------------------------ tasks
+def test_task_target_matches_the_task():
+    """TaskTarget keeps Z and d* as task.advance / task.target would (eq. 7, persistent coverage)."""
+    g = Grid.from_bounds([[0, 0], [3, 2]], 0.5)
+    rng = np.random.default_rng(0)
+    D = np.zeros(g.size)
+    idx = np.array([1, 2, 3, 8, 9])
+    D[idx] = rng.uniform(0, 2, idx.size)
+    region = Region.from_indices(g.size, idx)
+    for task, local in [(StaticTask(1.0), True), (EffectiveTask(demand=np.linspace(0, 2, g.size)), True),
+                        (DynamicTask(1.0, decay=0.0), True), (DynamicTask(1.0, decay=0.3), False)]:
+        t = TaskTarget(task, g)
+        z = task.initial_state(g)
+        for _ in range(3):
+            changed = t.advance(D, 0.4, region)
+            z = task.advance(z, D, 0.4)
+            assert np.allclose(t.dstar, task.target(g, z), rtol=0, atol=1e-15)
+            assert (changed is not None) == local
+            if z is not None:
+                assert np.allclose(t.state, z, rtol=0, atol=1e-15)
+
+
+def test_simulation_fast_and_exact_runs_agree(tmp_path):
+    """The mission runner gives the same run with the fast path (default) and the exact one."""
+    from test_simulation import QUICK, scenario
+
+    from descswarm_geo.mapfile import apply_overrides
+    from descswarm_geo.simulation import Simulation
+
+    for data in (QUICK, apply_overrides(QUICK, {"task": {"type": "effective", "demand": 1.0}})):
+        sc = scenario(tmp_path, data)
+        a = Simulation(sc).run(progress=False)
+        b = Simulation(sc, fast=False).run(progress=False)
+        assert type(Simulation(sc).controller) is FastController
+        for name in ("p", "u_task", "u_obs", "u_ca", "u", "J"):
+            assert rel_err(getattr(a, name), getattr(b, name)) <= 1e-9, name
+        if b.task_state is not None:
+            assert rel_err(a.task_state, b.task_state) <= 1e-9
+
+
+# ---------------------------------------------------------------- regions
+def test_region_from_boxes_is_the_union_of_the_boxes():
+    for grid in (GRID2, GRID3):
+        rng = np.random.default_rng(grid.dim)
+        n = np.asarray(grid.shape)
+        start = rng.integers(0, n, (6, grid.dim))
+        stop = np.minimum(n, start + rng.integers(0, 9, (6, grid.dim)))
+        r = Region.from_boxes(grid, start, stop)
+        want = np.unique(np.concatenate([grid.box(s, e).index for s, e in zip(start, stop)]))
+        assert np.array_equal(r.indices(), want)
+        assert np.all(r.stops[:-1] < r.starts[1:])  # disjoint, sorted, not touching
+        s, e = r.pieces(5)
+        assert np.array_equal(Region(grid.size, s, e).indices(), want) and np.all(e - s <= 5)
+
+
+def test_region_errors_and_empty():
+    assert Region.from_indices(5, []).size == 0
+    with pytest.raises(ConfigError, match=r"in \[0, 5\)"):
+        Region.from_indices(5, [0, 5])
+    with pytest.raises(ConfigError, match="integers"):
+        Region.from_indices(5, [0.5])
+
+
+# ------------------------------------------------------------------ input
+def test_config_errors():
+    with pytest.raises(ConfigError, match="resync: must be an integer >= 1"):
+        FastController(GRID2, [Gaussian()], resync=0)
+
+    class Odd(Gaussian):
+        pass
+
+    with pytest.raises(ConfigError, match=r"agents\[0\].descriptor: the fast controller implements"):
+        FastController(GRID2, [Odd()])
+    fast = FastController(GRID2, [Gaussian()])
+    with pytest.raises(ConfigError, match=r"dstar: expected shape"):
+        fast.evaluate(np.zeros((1, 3)), np.ones(3))
+    with pytest.raises(ConfigError, match="a Region of a grid with 3 cells"):
+        fast.evaluate(np.zeros((1, 3)), np.ones(GRID2.size), changed=Region.empty(3))
+
+
+def test_terms_fields_are_read_only_views():
+    fast = FastController(GRID2, [Gaussian()])
+    t = fast.evaluate(np.array([[3.0, 3.0, 0.0]]), np.ones(GRID2.size))
+    with pytest.raises(ValueError):
+        t.D[0] = 1.0
+
+
+def test_importing_fast_does_not_import_numba():
+    code = "import descswarm_geo, descswarm_geo.fast, sys; print('numba' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
+
+
+# ------------------------------------------------------------------ guard
+def _reference_guard(sim, u):
+    """The guard as first written: one obstacle query (signed_distance) per halving."""
+    from scipy.spatial import cKDTree
+
+    sc, dt, m = sim.scenario, sim.settings.dt, sim.m
+    scale = np.ones(u.shape[0])
+    if sc.obstacle_term is not None and sc.obstacle_term.r > 0:
+        step = np.linalg.norm(u[:, :m], axis=1) * dt
+        long = step > sc.obstacle_term.r
+        scale[long] = sc.obstacle_term.r / step[long]
+    halvings = np.zeros(u.shape[0], dtype=int)
+    base = sim.state[:, :m]
+    for _ in range(31 * u.shape[0] + 1):
+        pos = base + dt * scale[:, None] * u[:, :m]
+        bad = np.zeros(pos.shape[0], dtype=bool)
+        known = sim.controller.obstacles
+        if sc.obstacle_term is not None and known is not None and len(known):
+            bad |= known.signed_distance(pos) < sc.obstacle_term.r
+        if sc.collision_term is not None and pos.shape[0] > 1:
+            pairs = cKDTree(pos).query_pairs(sc.collision_term.r, output_type="ndarray")
+            if pairs.shape[0]:
+                diff = pos[pairs[:, 0]] - pos[pairs[:, 1]]
+                close = np.einsum("ij,ij->i", diff, diff) < sc.collision_term.r ** 2
+                bad[pairs[close].reshape(-1)] = True
+        if not np.any(bad):
+            break
+        halvings[bad] += 1
+        scale[bad] = np.where(halvings[bad] > 30, 0.0, scale[bad] * 0.5)
+    out = u.copy()
+    out[:, :m] *= scale[:, None]
+    return out
+
+
+@pytest.mark.parametrize("name", ["realmap", "mesh3d", "agents1000"])
+def test_guard_decides_exactly_as_one_query_per_halving(name):
+    """The mission runner's guard (obstacle outcomes per halving level, batched) applies the same
+    velocities as the original loop, with agents pressed against walls and each other."""
+    from descswarm_geo.bench import build
+    from descswarm_geo.simulation import Simulation
+
+    sim = Simulation(build(name, quick=True))
+    rng = np.random.default_rng(11)
+    n_checked = 0
+    for step in range(12):
+        u = sim._cap(sim._terms.u) * 4.0 + rng.normal(0, 2.0, sim._terms.u.shape)  # push into walls
+        got = sim._guard(u)
+        want = _reference_guard(sim, u)
+        assert np.array_equal(got, want), step
+        n_checked += int(np.count_nonzero(np.any(got != u, axis=1)))
+        sim.step(got)
+    assert n_checked > 0  # the guard did shorten steps
