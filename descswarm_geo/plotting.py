@@ -940,10 +940,15 @@ def plot_run(result, out_dir, *, plots=True, animate=False):
 
     out = Path(out_dir)
     view = _view(result.scenario, trajectory_arrays(result), known=result.known_geometry)
-    return _draw_all(view, out, plots=plots, animate=animate)
+    history = None
+    sensor = result.sensor
+    if animate and sensor is not None and view.dim == 2 and getattr(sensor, "history", None) is not None:
+        steps = _frame_steps(view.t.shape[0], 60)
+        history = ([sensor.known_at(int(k)) for k in steps], steps)
+    return _draw_all(view, out, plots=plots, animate=animate, history=history)
 
 
-def _draw_all(view, out, *, plots, animate):
+def _draw_all(view, out, *, plots, animate, history=None):
     from .results import atomic_write
 
     written = []
@@ -951,7 +956,12 @@ def _draw_all(view, out, *, plots, animate):
     if plots:
         jobs += [(plot_mission, "mission.png"), (plot_cost, "cost.png")]
     if animate:
-        jobs.append((animate_mission, "mission.gif"))
+        def gif(v, path):
+            if history is None:
+                return animate_mission(v, path)
+            return animate_mission(v, path, known_history=history[0], known_steps=history[1])
+
+        jobs.append((gif, "mission.gif"))
     for fn, name in jobs:
         target = out / name
         # draw to a temporary name, then rename: never a half-written figure

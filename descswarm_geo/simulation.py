@@ -118,6 +118,8 @@ class Result:
     metrics: dict = field(default_factory=dict)
     interrupted: bool = False
     known_geometry: object = None
+    #: the sensor of the run (detection on), for looking back at what was known when
+    sensor: object = None
 
     @property
     def steps(self) -> int:
@@ -169,7 +171,8 @@ class Simulation:
         if sensor is None and sc.sensing.detection:
             from .sensing import make_sensor
 
-            self.sensor = make_sensor(sc)
+            # history: the animation shows detection as it happened
+            self.sensor = make_sensor(sc, history=True)
         known = self._known_obstacles()
         # fast: incremental FastController, d* kept by a TaskTarget (see descswarm_geo.fast)
         self.controller = sc.controller(known, fast=fast)
@@ -420,6 +423,7 @@ class Simulation:
             final_coverage=self._terms.D.copy(),
             interrupted=interrupted,
             known_geometry=None if self.sensor is None else self.sensor.known_geometry(),
+            sensor=self.sensor,
         )
         from .metrics import compute_metrics
 

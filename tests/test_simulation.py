@@ -2,6 +2,7 @@
 
 import copy
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -159,3 +160,22 @@ def test_unknown_obstacle_is_ignored_by_controller_but_counted_in_3d(tmp_path):
     assert len(sim.known_obstacles) == 1 and sim.known_obstacles.names == ("obstacle_1",)
     res = sim.run(progress=False)
     assert res.metrics["collisions"] > 0 and res.metrics["min_obstacle_distance"] < 0
+
+
+def test_animation_of_a_detection_run_shows_detection_growing(tmp_path):
+    """--animate on a detection mission draws the known parts as they were at each frame."""
+    from PIL import Image
+
+    root = Path(__file__).resolve().parents[1]
+    sc = load_map(root / "maps" / "fig6a.yaml", {"simulation.steps": 40})
+    res = Simulation(sc).run(progress=False)
+    assert res.detected[-1].sum() > res.detected[0].sum()
+    res.save(tmp_path, plots=False, animate=True)
+    with Image.open(tmp_path / "mission.gif") as im:
+        frames = []
+        for i in (0, im.n_frames - 1):
+            im.seek(i)
+            rgb = np.asarray(im.convert("RGB")).astype(int)
+            green = (rgb[..., 1] > 120) & (rgb[..., 0] < 100) & (rgb[..., 2] < 100)
+            frames.append(int(green.sum()))
+    assert frames[1] > frames[0]
