@@ -517,6 +517,28 @@ def available_memory() -> int:
         return 1 << 62
 
 
+def read_raw(path) -> dict:
+    """The map file's YAML as a dict, or a MapError naming the file (and line, for bad YAML)."""
+    import yaml
+
+    file = str(path)
+    try:
+        text = Path(path).read_text()
+    except FileNotFoundError:
+        raise MapError(f"{file}: file not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise MapError(f"{file}: cannot read the file ({exc})") from None
+    try:
+        raw = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
+        raise MapError(f"{file}: not valid YAML: {where}{getattr(exc, 'problem', exc)}") from None
+    if not isinstance(raw, dict):
+        raise MapError(f"{file}: expected a mapping at the top level, got {_show(raw)}")
+    return raw
+
+
 def _check_memory(file, grid, need, what=""):
     have = available_memory()
     if need > have:
@@ -550,7 +572,6 @@ def load_map(path, overrides=None, *, seed=None, check_memory=True):
     MapError
         Anything wrong with the file, with the file and key path first.
     """
-    import yaml
 
     from .controller import CollisionTerm, ObstacleTerm, Weight
     from .grid import Grid
@@ -560,20 +581,7 @@ def load_map(path, overrides=None, *, seed=None, check_memory=True):
     path = Path(path)
     file = str(path)
     ctx = _Ctx(file, path.parent)
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise MapError(f"{file}: file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise MapError(f"{file}: cannot read the file ({exc})") from None
-    try:
-        raw = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
-        raise MapError(f"{file}: not valid YAML: {where}{getattr(exc, 'problem', exc)}") from None
-    if not isinstance(raw, dict):
-        raise MapError(f"{file}: expected a mapping at the top level, got {_show(raw)}")
+    raw = read_raw(path)
     if overrides:
         raw = apply_overrides(raw, overrides, file=file)
     _keys(ctx, "", raw, required=("agents",),

@@ -408,25 +408,6 @@ class Run:
     columns: dict = field(default_factory=dict)
 
 
-def _read_raw(path):
-    import yaml
-
-    file = str(path)
-    try:
-        text = Path(path).read_text()
-    except FileNotFoundError:
-        raise MapError(f"{file}: file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise MapError(f"{file}: cannot read the file ({exc})") from None
-    try:
-        raw = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise MapError(f"{file}: not valid YAML: {getattr(exc, 'problem', exc)}") from None
-    if not isinstance(raw, dict):
-        raise MapError(f"{file}: expected a mapping at the top level, got {type(raw).__name__}")
-    return raw
-
-
 def _column_kind(v):
     if v is None:
         return None
@@ -475,7 +456,9 @@ def plan(map_path, grid=None, seeds=None, *, steps=None) -> list:
         A malformed grid or seed list.
     """
     path = Path(map_path).resolve()
-    raw = _read_raw(path)
+    from .mapfile import read_raw
+
+    raw = read_raw(path)
     grid = parse_grid(grid)
     seed_list = parse_seeds(seeds)
     if steps is not None:
