@@ -293,7 +293,7 @@ def build_rows(olo, ohi, nlo, nhi, order, n0, n1):
     return rows, ptr, seg, maxcount
 
 
-@nb.njit(**_SERIAL)
+@nb.njit(inline="always", **_SERIAL)
 def _sort_merge(sp0, sp1, ns):
     """Sort runs ``[sp0, sp1)`` by start (insertion sort: the lists come nearly sorted), merge them."""
     for i in range(1, ns):
@@ -346,19 +346,19 @@ def rows_to_runs(rows, ptr, seg, lo, hi, n2):
 # ------------------------------------------------------------ window pass
 # The inner loops run over slices from index 0: numba then knows that the
 # indices are non-negative (no wrap-around test), and LLVM vectorises them.
-@nb.njit(**_SERIAL)
+@nb.njit(inline="always", **_SERIAL)
 def _axpy(buf, tab, a):
     for c in range(buf.shape[0]):
         buf[c] += a * tab[c]
 
 
-@nb.njit(**_SERIAL)
+@nb.njit(inline="always", **_SERIAL)
 def _axpy2(buf, tn, an, to, ao):
     for c in range(buf.shape[0]):
         buf[c] += an * tn[c] - ao * to[c]
 
 
-@nb.njit(**_SERIAL)
+@nb.njit(inline="always", **_SERIAL)
 def _dot2(w, tab, dtab):
     s0 = 0.0
     s1 = 0.0
@@ -369,7 +369,7 @@ def _dot2(w, tab, dtab):
     return s0, s1
 
 
-@nb.njit(**_SERIAL)
+@nb.njit(inline="always", **_SERIAL)
 def _row_update(e, obst, imp, has_imp, gfree, gobs, buf):
     """``e -= dv`` on one run (slices, ``dv = buf``); return the change of sum f*sigma, leave w in buf."""
     acc = 0.0
@@ -406,7 +406,7 @@ def _add_values(bs, b0, sg, kd, pv, stv, q0, q1, lo2, step2, dim):
         bs[c] += sg * _value(kd, pv, stv, q0, q1, q2, dim)
 
 
-@nb.njit(**_SERIAL)
+@nb.njit(inline="always", **_SERIAL)
 def _in_rows(lo, hi, s, a0, a1):
     return (hi[s, 2] > lo[s, 2] and lo[s, 0] <= a0 < hi[s, 0] and lo[s, 1] <= a1 < hi[s, 1])
 

@@ -31,12 +31,17 @@ term's R of an obstacle, the others clear of every obstacle.
 Each scenario runs in its own process: the mission runner
 (:class:`~descswarm_geo.simulation.Simulation`, fast path, with the safety
 guard and speed cap on) takes ``warmup`` steps (numba kernels loaded or
-compiled, first full evaluation), then ``steps`` timed steps.  Peak memory
-is the process's ``ru_maxrss`` at that point (before the naive part).  Then
-:class:`NaiveController` evaluates the same terms at some of the recorded
-states (the first and the last timed state; the naive path is measured over
-those evaluations) and every term is checked against the fast path's:
-a relative difference above 1e-6 fails the benchmark (exit code 1).
+compiled, first full evaluation), then ``steps`` timed steps (300, 300,
+30, 150, 300, 200 in the order above).  Peak memory is the process's
+``ru_maxrss`` at that point (before the naive part; it includes the Python,
+NumPy, shapely and numba runtime, about 180 MB).  Then
+:class:`NaiveController` evaluates the same terms at recorded states (the
+first and the last timed state; only the last for ``agents1000``, where one
+naive evaluation takes about 9 minutes); the naive rate is measured over
+those evaluations, and every term (u_task, u_obs, u_ca, u, J_df, J_ca, J) is
+checked against the fast path's: a relative difference above 1e-6 fails the
+benchmark (exit code 1).  A full run takes about 15 minutes, most of it in
+the naive path.
 
 Examples
 --------
@@ -252,7 +257,8 @@ def build(name: str, *, quick: bool = False):
         col3 = CollisionTerm(omega=1.0, r=0.1, R=0.3, D=1.5, d=3.0, M=100.0)
         pos = _place(rng, n_agents, [2 * sigma] * 3, [width - 2 * sigma] * 3, term.R, 1.5 * col3.R, obstacles)
         grid = Grid.from_bounds([[0, 0, 0], [width] * 3], h)
-        return Scenario(grid, obstacles, [Gaussian(1.0, sigma)] * n_agents, _states(rng, pos), StaticTask(1.0),
+        return Scenario(grid, obstacles, [Gaussian(1.0, sigma)] * n_agents, _states(rng, pos),
+                        StaticTask(1.0),
                         obstacle_term=term, collision_term=col3,
                         simulation=SimulationSettings(dt=0.05, steps=10**6, max_speed=0.5, guard=True),
                         name=name)
@@ -314,8 +320,12 @@ def _rel(x, y):
     return float(np.abs(x - y).max() / max(np.abs(y).max(), 1e-300)) if y.size else 0.0
 
 
-def run_scenario(name: str, *, steps=None, quick=False) -> dict:
-    """Build, time and check one scenario in this process (see the module docstring)."""
+def run_scenario(name: str, *, steps=None, quick=False, window_tol=None) -> dict:
+    """Build, time and check one scenario in this process (see the module docstring).
+
+    ``window_tol`` (default: the controller's) tightens or widens the fast
+    path's windows; the naive path is always the full grid.
+    """
     from . import __version__
     from .fast import warm_up
     from .simulation import Simulation
@@ -326,6 +336,9 @@ def run_scenario(name: str, *, steps=None, quick=False) -> dict:
     steps = int(steps) if steps is not None else (5 if quick else _STEPS[name])
     warmup = 2 if quick else _WARMUP
     sim = Simulation(sc)
+    if window_tol is not None:  # the same run with other windows (Simulation builds the default ones)
+        sim.controller = sc.controller(sim.controller.obstacles, fast=True, window_tol=float(window_tol))
+        sim._terms = sim._evaluate()
     setup_s = time.perf_counter() - t0
     spent = [0.0]
     evaluate = sim.controller.evaluate
@@ -359,7 +372,8 @@ def run_scenario(name: str, *, steps=None, quick=False) -> dict:
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # KiB on Linux
     moved = float(np.abs(checks[-1]["state"][:, : sc.dim] - checks[0]["state"][:, : sc.dim]).max())
 
-    naive = NaiveController(sc.grid, sc.descriptors, beta=sc.beta, weight=sc.weight, obstacle=sc.obstacle_term,
+    naive = NaiveController(sc.grid, sc.descriptors, beta=sc.beta, weight=sc.weight,
+                            obstacle=sc.obstacle_term,
                             collision=sc.collision_term, obstacles=sim.controller.obstacles,
                             importance=sc.importance)
     static_dstar = sc.task.target(sc.grid, None) if not sc.task.stateful else None
@@ -382,6 +396,7 @@ def run_scenario(name: str, *, steps=None, quick=False) -> dict:
         "agents": sc.n_agents,
         "obstacles": len(sc.obstacles),
         "task": sc.task.kind,
+        "window_tol": sim.controller.window_tol,
         "warmup_steps": warmup,
         "steps": steps,
         "fast_steps_per_s": steps / wall,
@@ -408,11 +423,12 @@ def run_scenario(name: str, *, steps=None, quick=False) -> dict:
     }
 
 
-def _run_isolated(name, steps, quick) -> dict:
+def _run_isolated(name, steps, quick, window_tol=None) -> dict:
     """:func:`run_scenario` in a fresh process (so that its peak memory is its own)."""
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / f"{name}.json"
-        cmd = [sys.executable, "-m", "descswarm_geo.bench", name, str(steps), "1" if quick else "0", str(out)]
+        cmd = [sys.executable, "-m", "descswarm_geo.bench", name, str(steps), "1" if quick else "0", str(out),
+               str(window_tol)]
         proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
         if proc.returncode != 0:
             sys.stderr.write(proc.stderr)
@@ -420,8 +436,9 @@ def _run_isolated(name, steps, quick) -> dict:
         return json.loads(out.read_text())
 
 
-def _worker(name, steps, quick, out):
-    res = run_scenario(name, steps=None if steps in (None, "None") else int(steps), quick=quick == "1")
+def _worker(name, steps, quick, out, window_tol="None"):
+    res = run_scenario(name, steps=None if steps in (None, "None") else int(steps), quick=quick == "1",
+                       window_tol=None if window_tol == "None" else float(window_tol))
     Path(out).write_text(json.dumps(res))
 
 
@@ -460,7 +477,8 @@ def check_targets(rows) -> list:
             continue
         for key, target in want.items():
             if key == "peak_rss_mb_below":
-                out.append((name, "peak_rss_mb", f"< {target:g}", r["peak_rss_mb"], r["peak_rss_mb"] < target))
+                peak = r["peak_rss_mb"]
+                out.append((name, "peak_rss_mb", f"< {target:g}", peak, peak < target))
             else:
                 out.append((name, key, f">= {target:g}", r[key], r[key] >= target))
     if "grid1024" in by and "grid4096" in by:
@@ -470,14 +488,17 @@ def check_targets(rows) -> list:
 
 
 def main(args) -> int:
-    """Entry point of ``descswarm bench`` (``args``: scenarios, steps, out, quick).
+    """Entry point of ``descswarm bench`` (``args``: scenarios, steps, out, quick; optional window_tol).
 
     Returns 0 when every scenario's fast and naive terms agree within
     :data:`TOLERANCE`, 1 otherwise (after writing the JSON).
     """
     from .errors import ConfigError
 
-    names = SCENARIOS if args.scenarios in (None, "all") else tuple(s.strip() for s in args.scenarios.split(","))
+    if args.scenarios in (None, "all"):
+        names = SCENARIOS
+    else:
+        names = tuple(s.strip() for s in args.scenarios.split(","))
     for n in names:
         if n not in SCENARIOS:
             raise ConfigError(f"--scenarios: expected 'all' or names from {', '.join(SCENARIOS)}, got {n!r}")
@@ -487,7 +508,7 @@ def main(args) -> int:
     machine = _machine()
     for n in names:
         print(f"bench: {n} ...", file=sys.stderr, flush=True)
-        rows.append(_run_isolated(n, args.steps, bool(args.quick)))
+        rows.append(_run_isolated(n, args.steps, bool(args.quick), getattr(args, "window_tol", None)))
     machine["load_avg_end"] = os.getloadavg()
     targets = [dict(zip(("scenario", "what", "target", "measured", "met"), t)) for t in check_targets(rows)]
     doc = {"tolerance": TOLERANCE, "machine": machine, "targets": targets, "scenarios": rows}
@@ -508,5 +529,5 @@ def main(args) -> int:
     return 0
 
 
-if __name__ == "__main__":  # worker process: python -m descswarm_geo.bench NAME STEPS QUICK OUT
-    _worker(*sys.argv[1:5])
+if __name__ == "__main__":  # worker process: python -m descswarm_geo.bench NAME STEPS QUICK OUT [TOL]
+    _worker(*sys.argv[1:6])

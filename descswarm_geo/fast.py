@@ -192,7 +192,9 @@ class Region:
         lo = np.atleast_2d(np.asarray(start, dtype=np.int64))
         hi = np.atleast_2d(np.asarray(stop, dtype=np.int64))
         if lo.shape != hi.shape or lo.shape[1] != grid.dim:
-            raise ConfigError(f"boxes: start and stop must both be (B, {grid.dim}), got {lo.shape} and {hi.shape}")
+            raise ConfigError(
+                f"boxes: start and stop must both be (B, {grid.dim}), got {lo.shape} and {hi.shape}"
+            )
         lo3, hi3 = _boxes3(grid, lo, hi)
         return _runs_of_boxes(grid, lo3, hi3)
 
@@ -377,7 +379,8 @@ class FastController(Controller):
         total = int(lengths.sum())
         tab = np.empty(total)
         dtab = np.empty(total)
-        self._k.gaussian_args(self._kind, self._par, st3, lo, hi, off, self._lo3, self._step3, self.m, tab, dtab)
+        self._k.gaussian_args(self._kind, self._par, st3, lo, hi, off, self._lo3, self._step3, self.m,
+                              tab, dtab)
         np.exp(tab, out=tab)
         return tab, dtab, off
 
@@ -466,7 +469,8 @@ class FastController(Controller):
         none = np.zeros((N, 3), dtype=np.int64)
         kc = keep_old[:, None]
         eag = np.concatenate([np.arange(N, dtype=np.int64), split])
-        old = (np.concatenate([np.where(kc, olo, 0), olo[split]]), np.concatenate([np.where(kc, ohi, 0), ohi[split]]),
+        old = (np.concatenate([np.where(kc, olo, 0), olo[split]]),
+               np.concatenate([np.where(kc, ohi, 0), ohi[split]]),
                np.concatenate([ooff, ooff[split]]), np.concatenate([ost, ost[split]]), self._tab)
         new = (np.concatenate([lo, none[split]]), np.concatenate([hi, none[split]]),
                np.concatenate([off, off[split]]), np.concatenate([st3, st3[split]]), tab, dtab)
@@ -580,7 +584,8 @@ def warm_up():
     g = Grid.from_bounds([[0, 0], [4, 3]], 0.25)
     descs = [Gaussian(sigma=0.4), Sigmoid(range=0.5, steepness=6.0), SigmoidFOV(range=0.6, steepness=6.0)]
     obst = PolygonObstacles([box([1.8, 1.2], [2.2, 1.6])])
-    ctl = FastController(g, descs, resync=2, weight=Weight("quadratic"), obstacle=ObstacleTerm(0.05, 0.8, 2.0),
+    ctl = FastController(g, descs, resync=2, weight=Weight("quadratic"),
+                         obstacle=ObstacleTerm(0.05, 0.8, 2.0),
                          collision=CollisionTerm(r=0.05, R=0.1, D=0.5, d=1.0), obstacles=obst)
     p = np.array([[1.0, 1.0, 0.0], [2.6, 1.4, 1.0], [1.5, 2.0, -1.0]])
     target = TaskTarget(EffectiveTask(1.0), g)

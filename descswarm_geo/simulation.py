@@ -289,7 +289,8 @@ class Simulation:
                 cand = base[ii] + dt * levels[ii, hh][:, None] * u[ii, :m]
                 obstacle_bad[ii, hh] = self._obstacle_violations(cand)
                 known_level[ii, hh] = True
-            bad = obstacle_bad[np.arange(N), level] | self._collision_violations(base + dt * scale[:, None] * u[:, :m])
+            pos = base + dt * scale[:, None] * u[:, :m]
+            bad = obstacle_bad[np.arange(N), level] | self._collision_violations(pos)
             if not np.any(bad):
                 break
             halvings[bad] += 1

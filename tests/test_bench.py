@@ -1,4 +1,7 @@
-"""``descswarm bench``: the smoke run (``--quick``) checks agreement and writes the JSON (no timings asserted)."""
+"""``descswarm bench``: the smoke run (``--quick``) checks agreement and writes the JSON.
+
+No timing is asserted.
+"""
 
 import argparse
 import json
@@ -51,8 +54,10 @@ def test_disagreement_fails_loudly(tmp_path, monkeypatch, capsys):
         return row
 
     monkeypatch.setattr(bench, "run_scenario", spoiled)
-    monkeypatch.setattr(bench, "_run_isolated", lambda name, steps, quick: bench.run_scenario(name, steps=steps,
-                                                                                           quick=quick))
+    def in_process(name, steps, quick, tol):
+        return bench.run_scenario(name, steps=steps, quick=quick)
+
+    monkeypatch.setattr(bench, "_run_isolated", in_process)
     assert bench.main(args(tmp_path, scenarios="grid1024")) == 1
     assert "FAILED" in capsys.readouterr().err
     assert json.loads((tmp_path / "bench.json").read_text())["scenarios"][0]["agree"] is False

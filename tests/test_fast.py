@@ -136,7 +136,7 @@ def test_fast_window_truncation_within_1e6_of_full_grid(tol):
     col = CollisionTerm(omega=1.0, r=0.2, R=1.0, D=4.0, d=12.0)
     kw = {"weight": Weight("clipped", floor=2.0), "obstacle": ObstacleTerm(0.2, 3.0, 1.5),
           "collision": col, "obstacles": obst}
-    fast = FastController(grid, descs, **kw) if tol is None else FastController(grid, descs, window_tol=tol, **kw)
+    fast = FastController(grid, descs, **kw, **({} if tol is None else {"window_tol": tol}))
     full = Controller(grid, descs, window_tol=0.0, **kw)
     dstar = np.full(grid.size, 1.5)
     assert max(w.size for w in fast.windows(p)) < grid.size / 2
