@@ -128,6 +128,21 @@ class ObstacleSet(ABC):
         raise NotImplementedError(f"{type(self).__name__} does not support subset()")
 
 
+def subset_indices(indices, K: int) -> np.ndarray:
+    """Obstacle indices ``(k,)`` from ints or a ``(K,)`` bool mask, checked against K."""
+    from ..errors import ConfigError
+
+    idx = np.asarray(indices)
+    if idx.dtype == bool:
+        if idx.shape != (K,):
+            raise ConfigError(f"indices: a bool mask needs shape ({K},), got {idx.shape}")
+        idx = np.flatnonzero(idx)
+    idx = idx.reshape(-1)
+    if idx.size and (not np.issubdtype(idx.dtype, np.integer) or idx.min() < 0 or idx.max() >= K):
+        raise ConfigError(f"indices: expected integers in [0, {K}), got {idx.tolist()}")
+    return idx
+
+
 def nearest(obstacles: ObstacleSet, points, *, within: float) -> NearestPoints:
     """Nearest points c_i^k of every (agent, obstacle) pair within ``within``.
 

@@ -55,7 +55,7 @@ import numpy as np
 import trimesh
 
 from ..errors import ConfigError, GeometryError
-from .base import NearestPoints, ObstacleSet, empty_nearest
+from .base import NearestPoints, ObstacleSet, empty_nearest, subset_indices
 
 __all__ = ["MeshObstacles", "box", "load_mesh", "sphere"]
 
@@ -790,14 +790,7 @@ class MeshObstacles(ObstacleSet):
 
     def subset(self, indices) -> MeshObstacles:
         """The obstacles at ``indices`` (ints or a (K,) bool mask), in that order, as a new set."""
-        idx = np.asarray(indices)
-        if idx.dtype == bool:
-            if idx.shape != (len(self),):
-                raise ConfigError(f"indices: a bool mask needs shape ({len(self)},), got {idx.shape}")
-            idx = np.flatnonzero(idx)
-        idx = idx.reshape(-1)
-        if idx.size and (not np.issubdtype(idx.dtype, np.integer) or idx.min() < 0 or idx.max() >= len(self)):
-            raise ConfigError(f"indices: expected integers in [0, {len(self)}), got {idx.tolist()}")
+        idx = subset_indices(indices, len(self))
         return MeshObstacles([self._meshes[i] for i in idx], [self._names[i] for i in idx],
                              require_watertight=self._solid)
 

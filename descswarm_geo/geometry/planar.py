@@ -29,7 +29,7 @@ import numpy as np
 import shapely
 
 from ..errors import ConfigError, GeometryError
-from .base import NearestPoints, ObstacleSet, empty_nearest
+from .base import NearestPoints, ObstacleSet, empty_nearest, subset_indices
 
 __all__ = ["PolygonObstacles", "box", "circle", "from_coords"]
 
@@ -522,14 +522,7 @@ class PolygonObstacles(ObstacleSet):
         >>> obs.subset([1]).names
         ('b',)
         """
-        idx = np.asarray(indices)
-        if idx.dtype == bool:
-            if idx.shape != (len(self),):
-                raise ConfigError(f"indices: a bool mask needs shape ({len(self)},), got {idx.shape}")
-            idx = np.flatnonzero(idx)
-        idx = idx.reshape(-1)
-        if idx.size and (not np.issubdtype(idx.dtype, np.integer) or idx.min() < 0 or idx.max() >= len(self)):
-            raise ConfigError(f"indices: expected integers in [0, {len(self)}), got {idx.tolist()}")
+        idx = subset_indices(indices, len(self))
         return PolygonObstacles._from_valid(
             [self.geoms[i] for i in idx], [self._names[i] for i in idx]
         )
