@@ -411,26 +411,76 @@ def _in_rows(lo, hi, s, a0, a1):
     return (hi[s, 2] > lo[s, 2] and lo[s, 0] <= a0 < hi[s, 0] and lo[s, 1] <= a1 < hi[s, 1])
 
 
+# no fastmath here: the same arithmetic, rounded the same way, as grid.ball_mask, so that
+# the exact controller and the kernels use the same cells
+@nb.njit(cache=True, error_model="numpy", nogil=True)
+def _span(st, r, a0, a1, b0, b1, lo3, step3, dim):
+    """Cells ``[c0, c1)`` of row ``(a0, a1)`` within ``r`` of the agent at ``st``, inside ``[b0, b1)``."""
+    rem = r * r
+    if dim == 3:
+        d = (lo3[0] + (a0 + 0.5) * step3[0]) - st[0]
+        rem = rem - d * d
+    d = (lo3[1] + (a1 + 0.5) * step3[1]) - st[1]
+    rem = rem - d * d
+    if not rem >= 0.0:
+        return b0, b0
+    hw = math.sqrt(rem)
+    first = math.ceil((st[2] - hw - lo3[2]) / step3[2] - 0.5 - 1e-9)
+    last = math.floor((st[2] + hw - lo3[2]) / step3[2] - 0.5 + 1e-9)
+    c0 = b0
+    c1 = b1
+    if first > c0:
+        c0 = int(first)
+    if last + 1.0 < c1:
+        c1 = int(last) + 1
+    if c1 < c0:
+        c1 = c0
+    return c0, c1
+
+
+@nb.njit(inline="always", **_SERIAL)
+def _gauss_move(buf, tab_old, oo, ob0, ob1, po, tab_new, no, nb0, nb1, pn):
+    """``buf += pn t_new - po t_old`` on the old span ``[ob0, ob1)`` and the new one (either may be empty)."""
+    c0 = max(ob0, nb0)
+    c1 = min(ob1, nb1)
+    if ob1 > ob0 and nb1 > nb0 and c0 < c1:
+        _axpy2(buf[c0:c1], tab_new[no + c0:no + c1], pn, tab_old[oo + c0:oo + c1], po)
+        if ob0 < c0:
+            _axpy(buf[ob0:c0], tab_old[oo + ob0:oo + c0], -po)
+        if nb0 < c0:
+            _axpy(buf[nb0:c0], tab_new[no + nb0:no + c0], pn)
+        if ob1 > c1:
+            _axpy(buf[c1:ob1], tab_old[oo + c1:oo + ob1], -po)
+        if nb1 > c1:
+            _axpy(buf[c1:nb1], tab_new[no + c1:no + nb1], pn)
+    else:
+        if ob1 > ob0:
+            _axpy(buf[ob0:ob1], tab_old[oo + ob0:oo + ob1], -po)
+        if nb1 > nb0:
+            _axpy(buf[nb0:nb1], tab_new[no + nb0:no + nb1], pn)
+
+
 @nb.njit(**_PARALLEL)
 def window_pass(e, obst, imp, has_imp, gfree, gobs,
                 n1, n2, lo3, step3, dim,
                 rows, ptr, seg, maxcount,
-                eag, olo, ohi, ooff, ost, nlo, nhi, noff, nst, skip,
+                eag, olo, ohi, ooff, ost, nlo, nhi, noff, nst, skip, rad,
                 kind, par, tab_old, tab_new, dtab_new, N, nchunk):
     """Move every agent's descriptor from its old to its new window, in one pass per row.
+
+    A window is the agent's cells within its support radius ``rad[i]``
+    (:meth:`Grid.ball`): on each row, the run of :func:`_span` inside the
+    window's box ``[lo, hi)`` (the boxes only say which rows an entry crosses).
 
     Per row: (1) the change of coverage ``dv`` of every entry crossing the
     row is accumulated in a row buffer (new window added, old window
     subtracted, in one sweep where they overlap; entries flagged ``skip``
-    contribute nothing); (2) on the union of the entries ``e -= dv`` (the
+    contribute nothing); (2) on the union of the entries' runs ``e -= dv`` (the
     coverage D is not stored: it is ``d* - d_obs - e``), the change of
     ``sum f(e) sigma`` is accumulated and the
     buffer becomes ``w = f_e sigma`` (dV left out); (3) each entry whose new
     window crosses the row accumulates its agent's ``sum_c w dd/dp`` (the
     task term of eq. 10) from the buffer.
-
-    An entry's old and new boxes, when both are present, must intersect
-    (the caller splits far moves into an old-only and a new-only entry).
 
     Returns
     -------
@@ -446,8 +496,13 @@ def window_pass(e, obst, imp, has_imp, gfree, gobs,
     nblocks = (nrows + ROW_BLOCK - 1) // ROW_BLOCK
     for ch in prange(nchunk):
         buf = np.empty(n2)
-        sp0 = np.empty(max(maxcount, 1), np.int64)
-        sp1 = np.empty(max(maxcount, 1), np.int64)
+        mc = max(maxcount, 1)
+        sp0 = np.empty(2 * mc, np.int64)
+        sp1 = np.empty(2 * mc, np.int64)
+        os0 = np.empty(mc, np.int64)
+        os1 = np.empty(mc, np.int64)
+        ns0 = np.empty(mc, np.int64)
+        ns1 = np.empty(mc, np.int64)
         jacc = 0.0
         mine = (nblocks - ch + nchunk - 1) // nchunk if ch < nblocks else 0
         for jj in range(mine * ROW_BLOCK):
@@ -460,37 +515,51 @@ def window_pass(e, obst, imp, has_imp, gfree, gobs,
             q0 = lo3[0] + (a0 + 0.5) * step3[0]
             q1 = lo3[1] + (a1 + 0.5) * step3[1]
             base = r * n2
-            # (0) union of the entries' runs on this row
+            p0 = ptr[j]
+            # (0) each entry's old and new runs on this row, and their union
             ns = 0
-            for t in range(ptr[j], ptr[j + 1]):
+            for t in range(p0, ptr[j + 1]):
                 s = seg[t]
-                ino = _in_rows(olo, ohi, s, a0, a1)
-                inn = _in_rows(nlo, nhi, s, a0, a1)
-                if ino and inn:
-                    sp0[ns] = min(olo[s, 2], nlo[s, 2])
-                    sp1[ns] = max(ohi[s, 2], nhi[s, 2])
-                elif ino:
-                    sp0[ns] = olo[s, 2]
-                    sp1[ns] = ohi[s, 2]
-                else:
-                    sp0[ns] = nlo[s, 2]
-                    sp1[ns] = nhi[s, 2]
-                ns += 1
+                u = t - p0
+                i = eag[s]
+                os0[u] = 0
+                os1[u] = 0
+                ns0[u] = 0
+                ns1[u] = 0
+                if _in_rows(olo, ohi, s, a0, a1):
+                    c0, c1 = _span(ost[s], rad[i], a0, a1, olo[s, 2], ohi[s, 2], lo3, step3, dim)
+                    os0[u] = c0
+                    os1[u] = c1
+                    if c1 > c0:
+                        sp0[ns] = c0
+                        sp1[ns] = c1
+                        ns += 1
+                if _in_rows(nlo, nhi, s, a0, a1):
+                    c0, c1 = _span(nst[s], rad[i], a0, a1, nlo[s, 2], nhi[s, 2], lo3, step3, dim)
+                    ns0[u] = c0
+                    ns1[u] = c1
+                    if c1 > c0:
+                        sp0[ns] = c0
+                        sp1[ns] = c1
+                        ns += 1
             ns = _sort_merge(sp0, sp1, ns)
             for k in range(ns):
                 buf[sp0[k]:sp1[k]] = 0.0
             # (1) coverage change
-            for t in range(ptr[j], ptr[j + 1]):
+            for t in range(p0, ptr[j + 1]):
                 s = seg[t]
                 if skip[s]:
                     continue
+                u = t - p0
                 i = eag[s]
-                ino = _in_rows(olo, ohi, s, a0, a1)
-                inn = _in_rows(nlo, nhi, s, a0, a1)
-                ob0 = olo[s, 2]
-                ob1 = ohi[s, 2]
-                nb0 = nlo[s, 2]
-                nb1 = nhi[s, 2]
+                ob0 = os0[u]
+                ob1 = os1[u]
+                nb0 = ns0[u]
+                nb1 = ns1[u]
+                ino = ob1 > ob0
+                inn = nb1 > nb0
+                if not (ino or inn):
+                    continue
                 if kind[i] == KIND_GAUSSIAN:
                     A = par[i, 0]
                     po = 0.0
@@ -499,24 +568,9 @@ def window_pass(e, obst, imp, has_imp, gfree, gobs,
                         po = A * tab_old[ooff[s, 0] + a0 - olo[s, 0]] * tab_old[ooff[s, 1] + a1 - olo[s, 1]]
                     if inn:
                         pn = A * tab_new[noff[s, 0] + a0 - nlo[s, 0]] * tab_new[noff[s, 1] + a1 - nlo[s, 1]]
-                    oo = ooff[s, 2] - ob0  # old table index of cell c: oo + c
-                    no = noff[s, 2] - nb0
-                    if ino and inn:
-                        c0 = max(ob0, nb0)
-                        c1 = min(ob1, nb1)
-                        _axpy2(buf[c0:c1], tab_new[no + c0:no + c1], pn, tab_old[oo + c0:oo + c1], po)
-                        if ob0 < c0:
-                            _axpy(buf[ob0:c0], tab_old[oo + ob0:oo + c0], -po)
-                        if nb0 < c0:
-                            _axpy(buf[nb0:c0], tab_new[no + nb0:no + c0], pn)
-                        if ob1 > c1:
-                            _axpy(buf[c1:ob1], tab_old[oo + c1:oo + ob1], -po)
-                        if nb1 > c1:
-                            _axpy(buf[c1:nb1], tab_new[no + c1:no + nb1], pn)
-                    elif ino:
-                        _axpy(buf[ob0:ob1], tab_old[oo + ob0:oo + ob1], -po)
-                    else:
-                        _axpy(buf[nb0:nb1], tab_new[no + nb0:no + nb1], pn)
+                    oo = ooff[s, 2] - olo[s, 2]  # old table index of cell c: oo + c
+                    no = noff[s, 2] - nlo[s, 2]
+                    _gauss_move(buf, tab_old, oo, ob0, ob1, po, tab_new, no, nb0, nb1, pn)
                 else:
                     kd = kind[i]
                     pv = par[i]
@@ -531,17 +585,18 @@ def window_pass(e, obst, imp, has_imp, gfree, gobs,
                 jacc += _row_update(e[c0:c1], obst[c0:c1], imp[c0:c1] if has_imp else imp,
                                     has_imp, gfree, gobs, buf[sp0[k]:sp1[k]])
             # (3) task term of the agents whose new window crosses the row
-            for t in range(ptr[j], ptr[j + 1]):
-                s = seg[t]
-                if not _in_rows(nlo, nhi, s, a0, a1):
+            for t in range(p0, ptr[j + 1]):
+                u = t - p0
+                b0 = ns0[u]
+                b1 = ns1[u]
+                if b1 <= b0:
                     continue
+                s = seg[t]
                 i = eag[s]
-                b0 = nlo[s, 2]
-                b1 = nhi[s, 2]
                 if kind[i] == KIND_GAUSSIAN:
                     k0 = noff[s, 0] + a0 - nlo[s, 0]
                     k1 = noff[s, 1] + a1 - nlo[s, 1]
-                    o = noff[s, 2]
+                    o = noff[s, 2] + b0 - nlo[s, 2]
                     s0, s1 = _dot2(buf[b0:b1], tab_new[o:o + b1 - b0], dtab_new[o:o + b1 - b0])
                     pre = par[i, 0] * par[i, 4] * tab_new[k0] * tab_new[k1]
                     if dim == 3:

@@ -357,7 +357,10 @@ class Controller:
     importance : float or ndarray of shape (G,)
         sigma(q), 1 by default.
     window_tol : float
-        Descriptors are evaluated only where they exceed ``window_tol * peak``
+        Descriptors are evaluated only within their support radius for
+        ``window_tol`` (:meth:`~descswarm_geo.descriptors.Descriptor.support_radius`:
+        beyond it value and gradient are below ``window_tol * peak``), on the
+        cells of the disc or ball :meth:`~descswarm_geo.grid.Grid.ball`
         (0 evaluates them on the whole grid).  The default keeps every term
         within 1e-6 relative of a full-grid evaluation (tested).
 
@@ -470,8 +473,8 @@ class Controller:
         return p
 
     def windows(self, states):
-        """The grid window of each agent, list of :class:`~descswarm_geo.grid.Window`."""
-        return [self.grid.window(p[: self.m], r) for p, r in zip(states, self._radius)]
+        """The grid window of each agent (cells within its support radius), list of :class:`~descswarm_geo.grid.Window`."""
+        return [self.grid.ball(p[: self.m], r) for p, r in zip(states, self._radius)]
 
     def coverage(self, states):
         """Coverage D ``(G,)`` and per agent ``(window, grad)`` of its descriptor."""

@@ -130,6 +130,29 @@ def _delta(state, points):
     return state, delta, rho, m
 
 
+def _gaussian_support(tol: float) -> float:
+    """Smallest x with ``exp(-x^2/2) <= tol`` and ``x exp(-x^2/2) <= tol`` beyond it.
+
+    With ``x = rho / sigma``: the value is ``A exp(-x^2/2)`` and the gradient's
+    norm ``(A / sigma) x exp(-x^2/2)``, which decreases for ``x >= 1``; so
+    beyond ``sigma x`` the value is below ``tol * A`` and the gradient below
+    ``tol * A / sigma``.  ``x exp(-x^2/2)`` never exceeds ``exp(-1/2)``, so for
+    larger ``tol`` only the value bounds ``x``.
+    """
+    xv = math.sqrt(2.0 * math.log(1.0 / tol)) if tol < 1.0 else 0.0
+    if tol >= math.exp(-0.5):
+        return xv
+    # root of g(x) = x^2/2 - ln x + ln tol on x >= 1 (g convex, decreasing then increasing):
+    # Newton from the right of the root, where g > 0, converges monotonically from above
+    x = xv + 1.0
+    for _ in range(50):
+        step = (0.5 * x * x - math.log(x) + math.log(tol)) / (x - 1.0 / x)
+        x -= step
+        if step < 1e-13 * x:
+            break
+    return max(xv, x * (1.0 + 1e-12))
+
+
 @dataclass(frozen=True)
 class Gaussian(Descriptor):
     """``A exp(-rho^2 / (2 sigma^2))``.
@@ -160,8 +183,7 @@ class Gaussian(Descriptor):
     def support_radius(self, tol):
         if tol <= 0:
             return math.inf
-        # value <= tol*A and |grad| <= A rho/s^2 exp(..) <= tol*A/s once rho >= s
-        return self.sigma * math.sqrt(2.0 * math.log(1.0 / tol)) + self.sigma
+        return self.sigma * _gaussian_support(tol)
 
     def level_set(self, tau):
         if tau >= self.peak:

@@ -23,7 +23,10 @@ the cells that can change:
 The work of a call is one fused pass per grid row crossed by a window (see
 :mod:`descswarm_geo._kernels`): the coverage change, the update of ``D``,
 ``e`` and ``J_df``, and the task term ``u_task_i = sum_c f_e dd_i/dp_i sigma
-dV`` of every agent whose window crosses the row.  A Gaussian window is the
+dV`` of every agent whose window crosses the row.  A window is the agent's
+cells within its support radius (:meth:`Grid.ball`, the exact controller's
+windows): a disc in 2-D, a ball in 3-D, one run of cells per row, so about
+pi/4 (2-D) or pi/6 (3-D) of its bounding box.  A Gaussian window is the
 outer product of per-axis tables (``A t_x(a) t_y(b) [t_z(c)]``), so it costs
 no exponential per cell; sigmoid and field-of-view windows are evaluated cell
 by cell in the same pass.  Rows are shared by the threads (numba
@@ -316,6 +319,7 @@ class FastController(Controller):
         self._par = par
         self._gauss = kind == self._k.KIND_GAUSSIAN
         self._radii = np.asarray(self._radius, dtype=float).reshape(N, 1)
+        self._rad = np.ascontiguousarray(self._radii[:, 0])
         g = self.grid
         self._shape3 = _shape3(g)
         if g.dim == 2:
@@ -400,7 +404,7 @@ class FastController(Controller):
             self._e, self.on_obstacle, self._imp, self._has_imp, self._gfree, self._gobs,
             n1, n2, self._lo3, self._step3, self.m,
             rows, ptr, seg, maxcount,
-            eag, olo, ohi, ooff, ost, nlo, nhi, noff, nst, skip,
+            eag, olo, ohi, ooff, ost, nlo, nhi, noff, nst, skip, self._rad,
             self._kind, self._par, tab_old, tab_new, dtab_new, N, NCHUNK,
         )
         return float(dJ.sum()), U.sum(axis=0)

@@ -16,6 +16,7 @@ axis 0 is x.  Reshape with :attr:`Grid.shape` only to plot.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -25,16 +26,39 @@ from .errors import ConfigError
 __all__ = ["Grid", "Window"]
 
 
+def ball_mask(points, center, radius, lo_last, step_last, k_last):
+    """Which cells of a box are within ``radius`` of ``center``, row by row (see :meth:`Grid.ball`).
+
+    ``points`` are the cell centres ``(W, m)``, ``k_last`` their index along
+    the last axis.  The arithmetic is the kernels' (``descswarm_geo._kernels``):
+    ``rem = r*r - d_0*d_0 [- d_1*d_1]`` over the fixed axes, then the index range
+    of ``center_last +- sqrt(rem)`` widened by 1e-9 of a cell.
+    """
+    m = points.shape[1]
+    rem = np.full(points.shape[0], radius * radius)
+    for a in range(m - 1):
+        d = points[:, a] - center[a]
+        rem = rem - d * d
+    ok = rem >= 0.0
+    hw = np.sqrt(np.where(ok, rem, 0.0))
+    eps = 1e-9
+    first = np.ceil((center[-1] - hw - lo_last) / step_last - 0.5 - eps)
+    last = np.floor((center[-1] + hw - lo_last) / step_last - 0.5 + eps)
+    return ok & (k_last >= first) & (k_last <= last)
+
+
 @dataclass(frozen=True, eq=False)
 class Window:
-    """A box of grid cells, the part of the grid around one agent.
+    """Cells of a box of the grid, the part of the grid around one agent.
 
     Attributes
     ----------
     start, stop : tuple of int
-        Per-axis cell index range ``[start_a, stop_a)``.
+        Per-axis cell index range ``[start_a, stop_a)`` of the box.
     index : ndarray of shape (W,)
-        Flat grid indices of the window's cells (C order over the box).
+        Flat grid indices of the window's cells (C order over the box; all of
+        the box for :meth:`Grid.window`, the cells within the radius for
+        :meth:`Grid.ball`).
     points : ndarray of shape (W, m)
         Centres of those cells.
     """
@@ -183,6 +207,26 @@ class Grid:
         c = np.asarray(center, dtype=float)[: self.dim]
         start, stop = self.index_range(c - radius, c + radius)
         return self.box(start, stop)
+
+    def ball(self, center, radius) -> Window:
+        """Cells whose centres lie within ``radius`` of ``center`` (a disc in 2-D, a ball in 3-D).
+
+        ``start, stop`` of the window are its bounding box.  Membership is
+        decided per row of cells along the last axis: for the row's fixed
+        coordinates the half-width ``w = sqrt(radius^2 - d^2)`` (``d`` the
+        distance across the row) selects the cells whose last coordinate lies
+        in ``center +- w``, with the same rounding rule as
+        :meth:`index_range`.  The fast controller's kernels compute the same
+        runs with the same arithmetic, so both paths use the same cells.
+        An infinite radius gives the whole grid.
+        """
+        c = np.asarray(center, dtype=float)[: self.dim]
+        box = self.window(c, radius)
+        if not math.isfinite(radius) or box.size == 0:
+            return box
+        keep = ball_mask(box.points, c, float(radius), self.lo[-1], self.step[-1],
+                         (box.index % self.shape[-1]))
+        return Window(box.start, box.stop, box.index[keep], box.points[keep])
 
     def memory_estimate(self, fields: int = 12, bytes_per_value: int = 8) -> int:
         """Rough bytes needed for ``fields`` dense float fields on this grid."""

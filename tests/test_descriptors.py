@@ -93,6 +93,19 @@ def test_support_radius_bounds_value(desc):
     assert math.isinf(desc.support_radius(0.0))
 
 
+@pytest.mark.parametrize("tol", [1e-12, 1e-10, 1e-7, 1e-3, 0.3, 0.7])
+def test_gaussian_support_radius_is_the_tight_bound(tol):
+    """Beyond r: value <= tol A and |grad| <= tol A / sigma; just inside r one of them is above."""
+    d = Gaussian(peak=2.5, sigma=0.8)
+    r = d.support_radius(tol)
+    rho = r * np.array([1.0, 1.01, 1.5, 3.0])
+    v, g = d.value_grad(np.zeros(3), np.column_stack([rho, np.zeros(4)]))
+    assert np.all(v <= tol * d.peak)
+    assert np.all(np.linalg.norm(g, axis=1) <= tol * d.peak / d.sigma)
+    vin, gin = d.value_grad(np.zeros(3), np.array([[0.999 * r, 0.0]]))
+    assert vin[0] > tol * d.peak or np.linalg.norm(gin) > tol * d.peak / d.sigma
+
+
 @pytest.mark.parametrize("desc", DESCS_2D, ids=lambda d: type(d).__name__)
 def test_level_set_contains_the_super_level_set(desc):
     """Every point with d >= tau lies inside the reported disk / sector."""

@@ -124,10 +124,39 @@ def test_fast_matches_exact_path_with_the_same_windows(dim, weight):
         p = moving(p, b)
 
 
+@pytest.mark.parametrize("dim", [2, 3])
+def test_fast_windows_are_exactly_the_exact_paths_balls(dim):
+    """The kernels touch exactly the cells of Controller.windows (Grid.ball), from scratch and
+    after moves, and those are the cells within the support radius, not the bounding box."""
+    grid, descs, p, kw = setup(dim)
+    kw = {k: v for k, v in kw.items() if k not in ("obstacle", "collision", "obstacles")}
+    fast = FastController(grid, descs, resync=10**6, **kw)
+    rng = np.random.default_rng(11)
+    for step in range(5):
+        D = np.asarray(fast.evaluate(p, np.zeros(grid.size), changed=()).D)
+        wins = fast.windows(p)
+        inside = np.zeros(grid.size, dtype=bool)
+        for w in wins:
+            inside[w.index] = True
+        if step == 0:  # from scratch, every agent at once: D > 0 exactly on the union
+            assert np.array_equal(D != 0.0, inside)
+        assert np.all(D[~inside] == 0.0) or step > 0 and np.abs(D[~inside]).max() < 1e-15
+        assert np.all(D[inside] > 0.0)
+        centres = grid.centres()
+        for w, q, r in zip(wins, p, fast._radius):
+            dist = np.linalg.norm(centres - q[:dim], axis=1)
+            mine = np.zeros(grid.size, dtype=bool)
+            mine[w.index] = True
+            # the cells within r, up to rounding on the circle itself
+            assert np.all((mine == (dist <= r)) | (np.abs(dist - r) < 1e-9 * grid.step.min()))
+        p = p + np.concatenate([rng.normal(0, 0.3, (p.shape[0], dim)), rng.normal(0, 0.3, (p.shape[0], 1))],
+                               axis=1)
+
+
 @pytest.mark.parametrize("tol", [None, 1e-7])
 def test_fast_window_truncation_within_1e6_of_full_grid(tol):
     """As test_window_truncation_within_1e6_of_full_grid, for the fast path (default windows,
-    and windows tightened to window_tol = 1e-7, 26 % fewer cells for a Gaussian)."""
+    and windows tightened to window_tol = 1e-7)."""
     rng = np.random.default_rng(3)
     grid = Grid.from_bounds([[0, 0], [30, 20]], 0.1)
     descs = DESCS2[:3] * 3
