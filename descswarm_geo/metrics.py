@@ -12,7 +12,7 @@ import platform
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError, cKDTree
 
-__all__ = ["compute_metrics", "pair_distance_range", "versions"]
+__all__ = ["compute_metrics", "obstacle_clearance", "pair_distance_range", "versions"]
 
 
 def versions() -> dict:
@@ -63,6 +63,24 @@ def pair_distance_range(p) -> tuple:
     return lo, hi
 
 
+def obstacle_clearance(obstacles, points, grid) -> tuple:
+    """``(min signed distance, points with signed distance <= 0)`` of ``points`` to ``obstacles``.
+
+    The same figures as ``signed_distance(points)``, from a range query first:
+    a point inside or on an obstacle, and the closest point whenever it is
+    within the range, are among the pairs the query returns; only when no
+    point comes within the range (1 % of the domain's diagonal) is every
+    point's nearest obstacle needed.
+    """
+    reach = 0.01 * float(np.linalg.norm(grid.hi - grid.lo))
+    pairs = obstacles.nearest(points, within=reach)
+    if len(pairs):
+        hit = np.unique(pairs.agent[pairs.distance <= 0.0])
+        return float(pairs.distance.min()), int(hit.size)
+    sd = obstacles.signed_distance(points)
+    return float(sd.min()), int(np.count_nonzero(sd <= 0.0))
+
+
 def _num(x):
     x = float(x)
     return x if math.isfinite(x) else None
@@ -78,9 +96,7 @@ def compute_metrics(result, *, wall_time_s, guard_interventions, deadlock, deadl
     flat = pos.reshape(-1, m)
     obstacles = sc.obstacles
     if obstacles is not None and len(obstacles) and flat.shape[0]:
-        sd = obstacles.signed_distance(flat)
-        min_obstacle = float(sd.min())
-        collisions = int(np.count_nonzero(sd <= 0.0))
+        min_obstacle, collisions = obstacle_clearance(obstacles, flat, sc.grid)
     else:
         min_obstacle, collisions = math.inf, 0
     lo, hi = pair_distance_range(pos)

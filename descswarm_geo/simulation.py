@@ -223,39 +223,84 @@ class Simulation:
                 u[over, : self.m] *= (vmax / speed[over])[:, None]
         return u
 
-    def _obstacle_violations(self, pos):
-        """Agents whose positions ``pos`` come within the obstacle term's r of a known obstacle."""
+    def _obstacle_floor(self, base):
+        """Per agent, how close to a known obstacle its next position may come: r, or its
+        current distance if it is already closer than r (``None`` when the rule is off)."""
         sc = self.scenario
-        bad = np.zeros(pos.shape[0], dtype=bool)
         known = self.controller.obstacles
-        if sc.obstacle_term is not None and known is not None and len(known) and pos.shape[0]:
-            r = sc.obstacle_term.r
-            if r > 0:
-                # signed_distance(pos) < r, i.e. some pair with signed distance < r: the same test
-                # on the pairs within r only (a range query instead of every agent's nearest)
-                bad[known.nearest(pos, within=r).agent] = True
-            else:
-                bad = known.signed_distance(pos) < r
-        return bad
+        if sc.obstacle_term is None or known is None or not len(known) or not base.shape[0]:
+            return None
+        r = sc.obstacle_term.r
+        floor = np.full(base.shape[0], float(r))
+        # an agent within r (a start the map loader did not check, an obstacle the sensor has
+        # just revealed) may move along or away from the obstacle, not closer to it
+        inside = np.unique(known.nearest(base, within=r).agent) if r > 0 else np.zeros(0, dtype=int)
+        if inside.size:
+            floor[inside] = np.minimum(r, known.signed_distance(base[inside]))
+        return floor
 
-    def _collision_violations(self, pos):
-        """Agents whose positions ``pos`` come within the collision term's r of another agent."""
+    def _obstacle_violations(self, pos, floor):
+        """Candidates ``pos`` closer to a known obstacle than their agents' ``floor``."""
         sc = self.scenario
+        known = self.controller.obstacles
+        r = sc.obstacle_term.r
+        if r <= 0:
+            return known.signed_distance(pos) < floor
         bad = np.zeros(pos.shape[0], dtype=bool)
-        if sc.collision_term is not None and pos.shape[0] > 1:
-            pairs = cKDTree(pos).query_pairs(sc.collision_term.r, output_type="ndarray")
-            if pairs.shape[0]:
-                diff = pos[pairs[:, 0]] - pos[pairs[:, 1]]
-                close = np.einsum("ij,ij->i", diff, diff) < sc.collision_term.r ** 2
-                bad[pairs[close].reshape(-1)] = True
+        # signed_distance(pos) < r, i.e. some pair with signed distance < r: the same test on the
+        # pairs within r only (a range query instead of every agent's nearest)
+        near = np.unique(known.nearest(pos, within=r).agent)
+        if near.size:
+            full = floor[near] >= r
+            bad[near[full]] = True
+            rest = near[~full]
+            if rest.size:
+                bad[rest] = known.signed_distance(pos[rest]) < floor[rest]
         return bad
 
-    def _violations(self, pos):
-        """Agents whose candidate positions ``pos`` break a guard rule."""
-        return self._obstacle_violations(pos) | self._collision_violations(pos)
+    def _collision_pairs(self, base, reach):
+        """Pairs that can break the collision rule, and their current squared distances.
+
+        An agent's candidates lie on the segment from ``base`` of length ``reach``,
+        so two agents can come within r only if ``|b_i - b_j| < r + reach_i + reach_j``.
+        """
+        sc = self.scenario
+        N = base.shape[0]
+        none = np.zeros((0, 2), dtype=np.int64), np.zeros(0)
+        if sc.collision_term is None or N < 2:
+            return none
+        r = sc.collision_term.r
+        pairs = cKDTree(base).query_pairs(r + 2.0 * float(reach.max()) + 1e-9 * (1.0 + r),
+                                          output_type="ndarray")
+        if not pairs.shape[0]:
+            return none
+        diff = base[pairs[:, 0]] - base[pairs[:, 1]]
+        d2 = np.einsum("ij,ij->i", diff, diff)
+        lim = (r + reach[pairs[:, 0]] + reach[pairs[:, 1]]) * (1.0 + 1e-9) + 1e-12
+        keep = d2 < lim * lim
+        return pairs[keep], d2[keep]
+
+    def _collision_violations(self, pos, pairs, base_d2):
+        """Agents of the ``pairs`` closer than the collision term's r at ``pos``, and closer
+        than they are now (two agents already within r may move apart or stay)."""
+        bad = np.zeros(pos.shape[0], dtype=bool)
+        if pairs.shape[0]:
+            diff = pos[pairs[:, 0]] - pos[pairs[:, 1]]
+            d2 = np.einsum("ij,ij->i", diff, diff)
+            close = (d2 < self.scenario.collision_term.r ** 2) & (d2 < base_d2)
+            bad[pairs[close].reshape(-1)] = True
+        return bad
 
     def _guard(self, u):
-        """Shorten steps so the guard's rules hold; returns the applied velocity."""
+        """Shorten steps so the guard's rules hold; returns the applied velocity.
+
+        Rules (``docs/outputs.md``): no agent ends a step within the obstacle
+        term's r of a known obstacle, or within the collision term's r of
+        another agent, unless it already is, and then not closer than it is;
+        with the obstacle rule no step is longer than r.  An agent that breaks
+        a rule has its step halved, all such agents at once, until none does
+        (after 30 halvings the step is 0, which keeps every rule).
+        """
         sc = self.scenario
         dt = self.settings.dt
         if not self.settings.guard or (sc.obstacle_term is None and sc.collision_term is None):
@@ -269,33 +314,53 @@ class Simulation:
             scale[long] = sc.obstacle_term.r / step[long]
         halvings = np.zeros(N, dtype=int)
         base = self.state[:, :m]
+        floor = self._obstacle_floor(base)
+        pairs, base_d2 = self._collision_pairs(base, dt * scale * np.linalg.norm(u[:, :m], axis=1))
         # An agent's candidate after h halvings is base + dt (scale0 2^-h) u (h <= 30, exact in
         # binary floating point), or base (h > 30): its obstacle-rule outcome depends on h only,
         # so it is computed once per level, for all the levels an agent still has, in one query.
         levels = np.concatenate([scale[:, None] * 0.5 ** np.arange(31), np.zeros((N, 1))], axis=1)
         known_level = np.zeros((N, 32), dtype=bool)
         obstacle_bad = np.zeros((N, 32), dtype=bool)
+        if floor is None:
+            known_level[:] = True
+
+        def outcomes(need, width):
+            if floor is None or not need.size:
+                return
+            first = np.minimum(halvings[need], 31)
+            ii = np.repeat(need, width)
+            hh = (first[:, None] + np.arange(width)[None, :]).reshape(-1)
+            ok = hh < 32
+            ii, hh = ii[ok], hh[ok]
+            cand = base[ii] + dt * levels[ii, hh][:, None] * u[ii, :m]
+            obstacle_bad[ii, hh] = self._obstacle_violations(cand, floor[ii])
+            known_level[ii, hh] = True
+
+        outcomes(np.flatnonzero(~known_level[:, 0]), 1)
+        # agents in no collision pair do not interact: each takes its first level that keeps the
+        # obstacle rule, which is where halving one level at a time would stop it
+        free = np.ones(N, dtype=bool)
+        free[pairs.reshape(-1)] = False
+        stuck = np.flatnonzero(free & obstacle_bad[:, 0])
+        if stuck.size:
+            outcomes(stuck, 32)
+            h = np.argmax(~obstacle_bad[stuck], axis=1)  # level 31 (no move) always keeps it
+            halvings[stuck] = h
+            scale[stuck] = levels[stuck, h]
+        idx = np.arange(N)
         for _ in range(31 * N + 1):
             level = np.minimum(halvings, 31)
-            need = np.flatnonzero(~known_level[np.arange(N), level])
+            need = np.flatnonzero(~known_level[idx, level])
             if need.size:
-                first = level[need]
-                # all remaining levels of the agents that need one (only level 0 on the first pass)
-                width = 1 if np.all(halvings == 0) else 32
-                ii = np.repeat(need, width)
-                hh = (first[:, None] + np.arange(width)[None, :]).reshape(-1)
-                ok = hh < 32
-                ii, hh = ii[ok], hh[ok]
-                cand = base[ii] + dt * levels[ii, hh][:, None] * u[ii, :m]
-                obstacle_bad[ii, hh] = self._obstacle_violations(cand)
-                known_level[ii, hh] = True
+                outcomes(need, 32)
             pos = base + dt * scale[:, None] * u[:, :m]
-            bad = obstacle_bad[np.arange(N), level] | self._collision_violations(pos)
+            bad = obstacle_bad[idx, level] | self._collision_violations(pos, pairs, base_d2)
             if not np.any(bad):
                 break
             halvings[bad] += 1
             scale[bad] = np.where(halvings[bad] > 30, 0.0, scale[bad] * 0.5)
-        else:  # pragma: no cover - every violator reaches scale 0 before this
+        else:  # pragma: no cover - at 31 halvings every step is 0, which breaks no rule
             raise RuntimeError("guard did not converge")
         changed = scale < 1.0
         self.guard_interventions += int(np.count_nonzero(changed))

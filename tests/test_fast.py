@@ -353,7 +353,8 @@ def test_importing_fast_does_not_import_numba():
 
 # ------------------------------------------------------------------ guard
 def _reference_guard(sim, u):
-    """The guard as first written: one obstacle query (signed_distance) per halving."""
+    """The guard as first written: one obstacle query (signed_distance) and one collision query
+    per halving, every agent halved while it breaks a rule."""
     from scipy.spatial import cKDTree
 
     sc, dt, m = sim.scenario, sim.settings.dt, sim.m
@@ -364,17 +365,22 @@ def _reference_guard(sim, u):
         scale[long] = sc.obstacle_term.r / step[long]
     halvings = np.zeros(u.shape[0], dtype=int)
     base = sim.state[:, :m]
+    known = sim.controller.obstacles
+    has_obstacles = sc.obstacle_term is not None and known is not None and len(known)
+    if has_obstacles:  # an agent already within r may not come closer
+        floor = np.minimum(sc.obstacle_term.r, known.signed_distance(base))
     for _ in range(31 * u.shape[0] + 1):
         pos = base + dt * scale[:, None] * u[:, :m]
         bad = np.zeros(pos.shape[0], dtype=bool)
-        known = sim.controller.obstacles
-        if sc.obstacle_term is not None and known is not None and len(known):
-            bad |= known.signed_distance(pos) < sc.obstacle_term.r
+        if has_obstacles:
+            bad |= known.signed_distance(pos) < floor
         if sc.collision_term is not None and pos.shape[0] > 1:
             pairs = cKDTree(pos).query_pairs(sc.collision_term.r, output_type="ndarray")
             if pairs.shape[0]:
                 diff = pos[pairs[:, 0]] - pos[pairs[:, 1]]
-                close = np.einsum("ij,ij->i", diff, diff) < sc.collision_term.r ** 2
+                d2 = np.einsum("ij,ij->i", diff, diff)
+                bdiff = base[pairs[:, 0]] - base[pairs[:, 1]]
+                close = (d2 < sc.collision_term.r ** 2) & (d2 < np.einsum("ij,ij->i", bdiff, bdiff))
                 bad[pairs[close].reshape(-1)] = True
         if not np.any(bad):
             break
@@ -403,3 +409,40 @@ def test_guard_decides_exactly_as_one_query_per_halving(name):
         n_checked += int(np.count_nonzero(np.any(got != u, axis=1)))
         sim.step(got)
     assert n_checked > 0  # the guard did shorten steps
+
+
+@pytest.mark.parametrize("name", ["grid1024", "agents1000"])
+def test_guard_with_agents_already_within_r(name):
+    """Agents within r of an obstacle or of each other (a start the loader did not check, an
+    obstacle just revealed) are not stuck and do not stop the run: they may move along or away,
+    not closer, and the decisions are the reference loop's."""
+    from descswarm_geo.bench import build
+    from descswarm_geo.simulation import Simulation
+
+    sim = Simulation(build(name, quick=True))
+    sc, m = sim.scenario, sim.m
+    r, rc = sc.obstacle_term.r, sc.collision_term.r
+    known = sim.controller.obstacles
+    state = sim.state.copy()
+    near = known.nearest(state[:1, :m], within=np.inf)
+    c = near.point[np.argmin(near.distance)]
+    out = (state[0, :m] - c) / np.linalg.norm(state[0, :m] - c)
+    state[0, :m] = c + 0.5 * r * out  # agent 0 at r/2 from its nearest obstacle
+    state[2, :m] = state[1, :m] + [0.5 * rc, 0.0]  # agents 1 and 2 at rc/2 apart
+    sim.state = state
+    dt = sim.settings.dt
+    u = np.zeros_like(state)
+    cases = {"towards": -out, "away, still within r": 0.1 * r / dt * out}
+    for what, v0 in cases.items():
+        u[:] = 0.0
+        u[0, :m] = v0
+        u[1, :m], u[2, :m] = [0.1 * rc / dt, 0.0], [-0.1 * rc / dt, 0.0]  # 1 and 2 towards each other
+        got = sim._guard(u)
+        assert np.array_equal(got, _reference_guard(sim, u)), what
+        if what == "towards":
+            assert np.all(got[:3, :m] == 0.0)  # closer is refused: they stay
+        else:
+            assert np.allclose(got[0, :m], u[0, :m])  # moving away is allowed, even within r
+    u[1, :m], u[2, :m] = [-0.1 * rc / dt, 0.0], [0.1 * rc / dt, 0.0]  # 1 and 2 apart
+    got = sim._guard(u)
+    assert np.array_equal(got, _reference_guard(sim, u)) and np.allclose(got[1:3], u[1:3])
