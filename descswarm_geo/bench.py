@@ -369,6 +369,13 @@ def run_scenario(name: str, *, steps=None, quick=False, window_tol=None) -> dict
     wall = time.perf_counter() - t1
     cpu = time.process_time() - c1
     keep()
+    step_spent = spent[0]
+    # the same number of steps through Simulation.run: recording into the preallocated
+    # arrays, the deadlock and stop checks and the Result (after the checked states)
+    t3 = time.perf_counter()
+    sim.run(steps, progress=False)
+    run_wall = time.perf_counter() - t3
+    run_eval = spent[0] - step_spent
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # KiB on Linux
     moved = float(np.abs(checks[-1]["state"][:, : sc.dim] - checks[0]["state"][:, : sc.dim]).max())
 
@@ -401,9 +408,13 @@ def run_scenario(name: str, *, steps=None, quick=False, window_tol=None) -> dict
         "steps": steps,
         "fast_steps_per_s": steps / wall,
         "fast_ms_per_step": 1e3 * wall / steps,
-        "evaluate_ms_per_step": 1e3 * spent[0] / steps,
-        "runner_ms_per_step": 1e3 * (wall - spent[0]) / steps,
+        "evaluate_ms_per_step": 1e3 * step_spent / steps,
+        "runner_ms_per_step": 1e3 * (wall - step_spent) / steps,
         "cpu_ms_per_step": 1e3 * cpu / steps,
+        # Simulation.run over as many steps: its overhead over evaluate is guard, cap, task,
+        # recording and stop checks
+        "run_ms_per_step": 1e3 * run_wall / steps,
+        "run_overhead_ms_per_step": 1e3 * (run_wall - run_eval) / steps,
         "guard_interventions": int(sim.guard_interventions),
         "naive_evaluations": len(checks),
         "naive_s_per_step": naive_s,
@@ -455,12 +466,13 @@ def _machine() -> dict:
 
 def _table(rows) -> str:
     head = (f"{'scenario':<14}{'cells':>11}{'agents':>7}{'fast st/s':>11}{'ms/step':>9}{'eval ms':>9}"
-            f"{'cpu ms':>8}{'naive st/s':>12}{'naive n':>8}{'ratio':>9}{'peak MB':>9}{'max rel diff':>14}")
+            f"{'run ms':>8}{'cpu ms':>8}{'naive st/s':>12}{'naive n':>8}{'ratio':>9}{'peak MB':>9}{'max rel diff':>14}")
     lines = [head, "-" * len(head)]
     for r in rows:
         lines.append(
             f"{r['name']:<14}{r['cells']:>11d}{r['agents']:>7d}{r['fast_steps_per_s']:>11.1f}"
-            f"{r['fast_ms_per_step']:>9.2f}{r['evaluate_ms_per_step']:>9.2f}{r['cpu_ms_per_step']:>8.2f}"
+            f"{r['fast_ms_per_step']:>9.2f}{r['evaluate_ms_per_step']:>9.2f}"
+            f"{r['run_ms_per_step']:>8.2f}{r['cpu_ms_per_step']:>8.2f}"
             f"{r['naive_steps_per_s']:>12.4f}{r['naive_evaluations']:>8d}{r['ratio']:>9.0f}"
             f"{r['peak_rss_mb']:>9.0f}{r['max_rel_diff']:>14.2e}"
         )
@@ -481,6 +493,9 @@ def check_targets(rows) -> list:
                 out.append((name, "peak_rss_mb", f"< {target:g}", peak, peak < target))
             else:
                 out.append((name, key, f">= {target:g}", r[key], r[key] >= target))
+    for name, r in by.items():  # the runner's own work must not dominate a step
+        share = r["run_overhead_ms_per_step"] / r["run_ms_per_step"]
+        out.append((name, "run overhead share", "< 0.5", share, share < 0.5))
     if "grid1024" in by and "grid4096" in by:
         q = by["grid4096"]["fast_ms_per_step"] / by["grid1024"]["fast_ms_per_step"]
         out.append(("grid4096", "step time / grid1024", "<= 1.5", q, q <= 1.5))
