@@ -33,8 +33,12 @@ Each scenario runs in its own process: the mission runner
 guard and speed cap on) takes ``warmup`` steps (numba kernels loaded or
 compiled, first full evaluation), then ``steps`` timed steps (300, 300,
 30, 150, 300, 200 in the order above).  Peak memory is the process's
-``ru_maxrss`` at that point (before the naive part; it includes the Python,
-NumPy, shapely and numba runtime, about 180 MB).  Then
+``ru_maxrss`` at that point (it includes the Python, NumPy, shapely and numba
+runtime, about 180 MB).  The same number of steps then goes through
+:meth:`Simulation.run` (recording, stop checks, the :class:`Result` and its
+metrics): ``run ms`` per step, the share of it spent outside the
+controller's ``evaluate`` (a target: below one half) and the peak memory
+with the result (``peak_rss_run_mb``).  Then
 :class:`NaiveController` evaluates the same terms at recorded states (the
 first and the last timed state; only the last for ``agents1000``, where one
 naive evaluation takes about 9 minutes); the naive rate is measured over
@@ -370,13 +374,15 @@ def run_scenario(name: str, *, steps=None, quick=False, window_tol=None) -> dict
     cpu = time.process_time() - c1
     keep()
     step_spent = spent[0]
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # KiB on Linux
     # the same number of steps through Simulation.run: recording into the preallocated
     # arrays, the deadlock and stop checks and the Result (after the checked states)
     t3 = time.perf_counter()
     sim.run(steps, progress=False)
     run_wall = time.perf_counter() - t3
     run_eval = spent[0] - step_spent
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # KiB on Linux
+    # with the recorded arrays, the Result (final coverage and d*: two (G,) fields) and its metrics
+    peak_run = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     moved = float(np.abs(checks[-1]["state"][:, : sc.dim] - checks[0]["state"][:, : sc.dim]).max())
 
     naive = NaiveController(sc.grid, sc.descriptors, beta=sc.beta, weight=sc.weight,
@@ -421,6 +427,7 @@ def run_scenario(name: str, *, steps=None, quick=False, window_tol=None) -> dict
         "naive_steps_per_s": 1.0 / naive_s,
         "ratio": (steps / wall) * naive_s,
         "peak_rss_mb": peak,
+        "peak_rss_run_mb": peak_run,
         "max_move_m": moved,
         # the obstacle and collision terms are on and active in the checked states
         "obstacle_pairs": [c["pairs"] for c in checks],
