@@ -439,6 +439,20 @@ def _span(st, r, a0, a1, b0, b1, lo3, step3, dim):
 
 
 @nb.njit(inline="always", **_SERIAL)
+def _entry_span(lo, hi, st, s, r, a0, a1, lo3, step3, dim, sp0, sp1, ns):
+    """Run ``(c0, c1)`` of entry ``s``'s box ``[lo, hi)`` on row ``(a0, a1)`` (``(0, 0)`` if none),
+    appended to the row's runs ``sp0, sp1`` (``ns`` of them so far) when not empty."""
+    if not _in_rows(lo, hi, s, a0, a1):
+        return 0, 0, ns
+    c0, c1 = _span(st[s], r, a0, a1, lo[s, 2], hi[s, 2], lo3, step3, dim)
+    if c1 > c0:
+        sp0[ns] = c0
+        sp1[ns] = c1
+        ns += 1
+    return c0, c1, ns
+
+
+@nb.njit(inline="always", **_SERIAL)
 def _gauss_move(buf, tab_old, oo, ob0, ob1, po, tab_new, no, nb0, nb1, pn):
     """``buf += pn t_new - po t_old`` on the old span ``[ob0, ob1)`` and the new one (either may be empty)."""
     c0 = max(ob0, nb0)
@@ -522,26 +536,10 @@ def window_pass(e, obst, imp, has_imp, gfree, gobs,
                 s = seg[t]
                 u = t - p0
                 i = eag[s]
-                os0[u] = 0
-                os1[u] = 0
-                ns0[u] = 0
-                ns1[u] = 0
-                if _in_rows(olo, ohi, s, a0, a1):
-                    c0, c1 = _span(ost[s], rad[i], a0, a1, olo[s, 2], ohi[s, 2], lo3, step3, dim)
-                    os0[u] = c0
-                    os1[u] = c1
-                    if c1 > c0:
-                        sp0[ns] = c0
-                        sp1[ns] = c1
-                        ns += 1
-                if _in_rows(nlo, nhi, s, a0, a1):
-                    c0, c1 = _span(nst[s], rad[i], a0, a1, nlo[s, 2], nhi[s, 2], lo3, step3, dim)
-                    ns0[u] = c0
-                    ns1[u] = c1
-                    if c1 > c0:
-                        sp0[ns] = c0
-                        sp1[ns] = c1
-                        ns += 1
+                os0[u], os1[u], ns = _entry_span(olo, ohi, ost, s, rad[i], a0, a1, lo3, step3, dim,
+                                                 sp0, sp1, ns)
+                ns0[u], ns1[u], ns = _entry_span(nlo, nhi, nst, s, rad[i], a0, a1, lo3, step3, dim,
+                                                 sp0, sp1, ns)
             ns = _sort_merge(sp0, sp1, ns)
             for k in range(ns):
                 buf[sp0[k]:sp1[k]] = 0.0
