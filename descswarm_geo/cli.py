@@ -29,6 +29,21 @@ def _err(msg):
     print(f"descswarm: error: {msg}", file=sys.stderr)
 
 
+def _compile_kernels(quiet):
+    """Compile the fast path's kernels up front, with a message, when numba's cache lacks them."""
+    from .fast import kernels_cached, warm_up
+
+    if kernels_cached() is not False:
+        return
+    if not quiet:
+        print("descswarm: compiling the fast path's kernels, once per machine (about 30 s) ...",
+              file=sys.stderr, flush=True)
+    t0 = time.perf_counter()
+    warm_up()
+    if not quiet:
+        print(f"descswarm: compiled in {time.perf_counter() - t0:.0f} s", file=sys.stderr)
+
+
 def _cmd_run(args):
     from .mapfile import load_map, parse_overrides
     from .simulation import Simulation
@@ -39,6 +54,7 @@ def _cmd_run(args):
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         sc = load_map(args.map, overrides, seed=args.seed)
+        _compile_kernels(quiet=args.quiet)
         sim = Simulation(sc)
     for w in caught:
         print(f"descswarm: warning: {w.message}", file=sys.stderr)
@@ -143,6 +159,8 @@ def _cmd_bench(args):
 def _cmd_sweep(args):
     from .sweep import cli_sweep
 
+    # local workers then load the kernels from the cache instead of each compiling them
+    _compile_kernels(quiet=args.quiet)
     return cli_sweep(args)
 
 

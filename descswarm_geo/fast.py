@@ -82,7 +82,7 @@ from .descriptors import Gaussian, Sigmoid, SigmoidFOV
 from .errors import ConfigError
 from .tasks import DynamicTask, EffectiveTask, StaticTask
 
-__all__ = ["FastController", "Region", "TaskTarget", "warm_up"]
+__all__ = ["FastController", "Region", "TaskTarget", "kernels_cached", "warm_up"]
 
 #: work chunks of the parallel kernels (fixed, so results do not depend on the thread count)
 NCHUNK = 16
@@ -572,6 +572,24 @@ class FastController(Controller):
         if getattr(self, "_lo", None) is None:
             return Region.empty(self.grid.size)
         return _runs_of_boxes(self.grid, self._lo, self._hi)
+
+
+def kernels_cached():
+    """Whether numba's cache already holds every kernel (True, False, or None: cannot tell).
+
+    False means that the next mission in a new process compiles them first
+    (about 30 s, once per machine and version); the command line says so
+    before it does.
+    """
+    import os
+
+    try:
+        k = _kernels()
+        paths = [getattr(k, name)._cache._cache_file._index_path for name in k.__all__
+                 if hasattr(getattr(k, name), "_cache")]
+    except Exception:  # numba internals moved: do not guess
+        return None
+    return bool(paths) and all(os.path.exists(p) for p in paths)
 
 
 def warm_up():

@@ -1,6 +1,7 @@
 """The descswarm command: run, validate, info, schema; exit codes; light imports."""
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -38,6 +39,29 @@ def test_run_writes_outputs_and_summary(quick_map, tmp_path, capsys):
     resolved = yaml.safe_load((out / "resolved.yaml").read_text())
     assert resolved["controller"]["beta"] == 2 and resolved["simulation"]["steps"] == 5
     assert json.loads((out / "metrics.json").read_text())["steps"] == 5
+
+
+def test_run_says_when_it_compiles_the_kernels_first(quick_map, tmp_path, capsys, monkeypatch):
+    """Without numba's cache the first run compiles (~30 s): it says so before, not inside the bar."""
+    import descswarm_geo.fast as fast
+
+    calls = []
+    monkeypatch.setattr(fast, "kernels_cached", lambda: False)
+    monkeypatch.setattr(fast, "warm_up", lambda: calls.append("warm_up"))
+    assert main(["run", str(quick_map), "--out", str(tmp_path / "a"), "--no-plots", "--steps", "2"]) == 0
+    err = capsys.readouterr().err
+    assert calls == ["warm_up"] and "compiling the fast path's kernels, once per machine" in err
+    assert err.index("compiling") < err.index("compiled in") < err.index("steps of dt")
+    monkeypatch.setattr(fast, "kernels_cached", lambda: True)
+    assert main(["run", str(quick_map), "--out", str(tmp_path / "b"), "--no-plots", "--steps", "2"]) == 0
+    assert calls == ["warm_up"] and "compiling" not in capsys.readouterr().err
+
+
+def test_kernels_cached_sees_an_empty_cache(tmp_path):
+    code = "from descswarm_geo.fast import kernels_cached; print(kernels_cached())"
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "empty")}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env)
+    assert out.stdout.strip() == "False"
 
 
 def test_bad_map_exits_2_with_file_and_key(tmp_path, capsys):
