@@ -213,6 +213,22 @@ def gaussian_args(kind, par, st, lo, hi, off, lo3, step3, dim, arg, dtab):
 
 
 # ------------------------------------------------------------------ rows
+@nb.njit(inline="always", **_SERIAL)
+def _entry_rows(olo, ohi, nlo, nhi, s):
+    """``(has old box, has new box, l0, h0, l1, h1)``: the rows ``[l0, h0) x [l1, h1)`` that entry
+    ``s``'s boxes span (an empty range when it has neither)."""
+    ho = ohi[s, 0] > olo[s, 0] and ohi[s, 1] > olo[s, 1] and ohi[s, 2] > olo[s, 2]
+    hn = nhi[s, 0] > nlo[s, 0] and nhi[s, 1] > nlo[s, 1] and nhi[s, 2] > nlo[s, 2]
+    if ho and hn:
+        return (ho, hn, min(olo[s, 0], nlo[s, 0]), max(ohi[s, 0], nhi[s, 0]),
+                min(olo[s, 1], nlo[s, 1]), max(ohi[s, 1], nhi[s, 1]))
+    if ho:
+        return ho, hn, olo[s, 0], ohi[s, 0], olo[s, 1], ohi[s, 1]
+    if hn:
+        return ho, hn, nlo[s, 0], nhi[s, 0], nlo[s, 1], nhi[s, 1]
+    return ho, hn, olo[s, 0], olo[s, 0], olo[s, 1], olo[s, 1]
+
+
 @nb.njit(**_SERIAL)
 def build_rows(olo, ohi, nlo, nhi, order, n0, n1):
     """Rows crossed by entries, and per row the entries crossing it.
@@ -239,14 +255,7 @@ def build_rows(olo, ohi, nlo, nhi, order, n0, n1):
     E = order.shape[0]
     for t in range(E):
         s = order[t]
-        ho = ohi[s, 0] > olo[s, 0] and ohi[s, 1] > olo[s, 1] and ohi[s, 2] > olo[s, 2]
-        hn = nhi[s, 0] > nlo[s, 0] and nhi[s, 1] > nlo[s, 1] and nhi[s, 2] > nlo[s, 2]
-        if not (ho or hn):
-            continue
-        l0 = min(olo[s, 0], nlo[s, 0]) if (ho and hn) else (olo[s, 0] if ho else nlo[s, 0])
-        h0 = max(ohi[s, 0], nhi[s, 0]) if (ho and hn) else (ohi[s, 0] if ho else nhi[s, 0])
-        l1 = min(olo[s, 1], nlo[s, 1]) if (ho and hn) else (olo[s, 1] if ho else nlo[s, 1])
-        h1 = max(ohi[s, 1], nhi[s, 1]) if (ho and hn) else (ohi[s, 1] if ho else nhi[s, 1])
+        ho, hn, l0, h0, l1, h1 = _entry_rows(olo, ohi, nlo, nhi, s)
         for a0 in range(l0, h0):
             for a1 in range(l1, h1):
                 ino = ho and olo[s, 0] <= a0 < ohi[s, 0] and olo[s, 1] <= a1 < ohi[s, 1]
@@ -274,14 +283,7 @@ def build_rows(olo, ohi, nlo, nhi, order, n0, n1):
     seg = np.empty(ptr[nact], np.int64)
     for t in range(E):
         s = order[t]
-        ho = ohi[s, 0] > olo[s, 0] and ohi[s, 1] > olo[s, 1] and ohi[s, 2] > olo[s, 2]
-        hn = nhi[s, 0] > nlo[s, 0] and nhi[s, 1] > nlo[s, 1] and nhi[s, 2] > nlo[s, 2]
-        if not (ho or hn):
-            continue
-        l0 = min(olo[s, 0], nlo[s, 0]) if (ho and hn) else (olo[s, 0] if ho else nlo[s, 0])
-        h0 = max(ohi[s, 0], nhi[s, 0]) if (ho and hn) else (ohi[s, 0] if ho else nhi[s, 0])
-        l1 = min(olo[s, 1], nlo[s, 1]) if (ho and hn) else (olo[s, 1] if ho else nlo[s, 1])
-        h1 = max(ohi[s, 1], nhi[s, 1]) if (ho and hn) else (ohi[s, 1] if ho else nhi[s, 1])
+        ho, hn, l0, h0, l1, h1 = _entry_rows(olo, ohi, nlo, nhi, s)
         for a0 in range(l0, h0):
             for a1 in range(l1, h1):
                 ino = ho and olo[s, 0] <= a0 < ohi[s, 0] and olo[s, 1] <= a1 < ohi[s, 1]
@@ -433,9 +435,7 @@ def _span(st, r, a0, a1, b0, b1, lo3, step3, dim):
         c0 = int(first)
     if last + 1.0 < c1:
         c1 = int(last) + 1
-    if c1 < c0:
-        c1 = c0
-    return c0, c1
+    return c0, max(c1, c0)
 
 
 @nb.njit(inline="always", **_SERIAL)

@@ -587,7 +587,7 @@ def kernels_cached():
         k = _kernels()
         paths = [getattr(k, name)._cache._cache_file._index_path for name in k.__all__
                  if hasattr(getattr(k, name), "_cache")]
-    except Exception:  # numba internals moved: do not guess
+    except (AttributeError, TypeError, ImportError):  # numba internals moved: do not guess
         return None
     return bool(paths) and all(os.path.exists(p) for p in paths)
 

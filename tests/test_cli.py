@@ -43,7 +43,7 @@ def test_run_writes_outputs_and_summary(quick_map, tmp_path, capsys):
 
 def test_run_says_when_it_compiles_the_kernels_first(quick_map, tmp_path, capsys, monkeypatch):
     """Without numba's cache the first run compiles (~30 s): it says so before, not inside the bar."""
-    import descswarm_geo.fast as fast
+    from descswarm_geo import fast
 
     calls = []
     monkeypatch.setattr(fast, "kernels_cached", lambda: False)
