@@ -413,7 +413,7 @@ def _in_rows(lo, hi, s, a0, a1):
     return (hi[s, 2] > lo[s, 2] and lo[s, 0] <= a0 < hi[s, 0] and lo[s, 1] <= a1 < hi[s, 1])
 
 
-# no fastmath here: the same arithmetic, rounded the same way, as grid.ball_mask, so that
+# no fastmath here: the same arithmetic, rounded the same way, as grid._ball_mask, so that
 # the exact controller and the kernels use the same cells
 @nb.njit(cache=True, error_model="numpy", nogil=True)
 def _span(st, r, a0, a1, b0, b1, lo3, step3, dim):

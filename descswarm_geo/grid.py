@@ -26,7 +26,7 @@ from .errors import ConfigError
 __all__ = ["Grid", "Window"]
 
 
-def ball_mask(points, center, radius, lo_last, step_last, k_last):
+def _ball_mask(points, center, radius, lo_last, step_last, k_last):
     """Which cells of a box are within ``radius`` of ``center``, row by row (see :meth:`Grid.ball`).
 
     ``points`` are the cell centres ``(W, m)``, ``k_last`` their index along
@@ -224,7 +224,7 @@ class Grid:
         box = self.window(c, radius)
         if not math.isfinite(radius) or box.size == 0:
             return box
-        keep = ball_mask(box.points, c, float(radius), self.lo[-1], self.step[-1],
+        keep = _ball_mask(box.points, c, float(radius), self.lo[-1], self.step[-1],
                          (box.index % self.shape[-1]))
         return Window(box.start, box.stop, box.index[keep], box.points[keep])
 
