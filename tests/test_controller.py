@@ -9,7 +9,7 @@ from discs import Discs
 from hypothesis import given
 from strategies import agent_states
 
-from descswarm_geo import ConfigError, GainWarning, Grid
+from descswarm_geo import ConfigError, GainWarning, Grid, ParameterWarning
 from descswarm_geo.controller import (
     CollisionTerm,
     Controller,
@@ -21,6 +21,10 @@ from descswarm_geo.controller import (
     weight,
 )
 from descswarm_geo.descriptors import Gaussian, Sigmoid, SigmoidFOV
+
+# several tests set M >= floor on purpose (finding 2 is what they check); the warning itself
+# is tested in test_obstacle_cap_at_or_above_the_clipped_floor_warns
+pytestmark = pytest.mark.filterwarnings("ignore::descswarm_geo.errors.ParameterWarning")
 
 GRID = Grid.from_bounds([[0, 0], [12, 8]], 0.2)
 DESCS = [
@@ -294,6 +298,20 @@ def test_alpha_defaults_to_omega_beta_and_other_alpha_warns():
     with pytest.warns(GainWarning, match="eigenvalues"):
         c = Controller(GRID, [Gaussian()], beta=2.0, collision=CollisionTerm(omega=0.5, alpha=3.0))
     assert "Lyapunov" in c.gain_warning
+
+
+def test_obstacle_cap_at_or_above_the_clipped_floor_warns():
+    """M >= floor with the clipped weight switches u_obs off near the barrier (theory.md, finding 2)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for kw in ({"weight": Weight("clipped", floor=10.0), "obstacle": ObstacleTerm(0.2, 2.0, 5.0)},
+                   {"weight": Weight("quadratic"), "obstacle": ObstacleTerm(0.2, 2.0, 50.0)},
+                   {"weight": Weight("clipped", floor=1.0)}):
+            assert Controller(GRID, [Gaussian()], **kw).parameter_warning is None
+    with pytest.warns(ParameterWarning, match=r"obstacle.M = 10 >= controller.weight.floor = 10"):
+        c = Controller(GRID, [Gaussian()], weight=Weight("clipped", floor=10.0),
+                       obstacle=ObstacleTerm(0.2, 2.0, 10.0))
+    assert "finding 2" in c.parameter_warning
 
 
 def test_3d_controller_gradient():
