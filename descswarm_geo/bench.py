@@ -324,11 +324,12 @@ def _rel(x, y):
     return float(np.abs(x - y).max() / max(np.abs(y).max(), 1e-300)) if y.size else 0.0
 
 
-def run_scenario(name: str, *, steps=None, quick=False, window_tol=None) -> dict:
+def run_scenario(name: str, *, steps=None, quick=False, window_tol=None, progress=False) -> dict:
     """Build, time and check one scenario in this process (see the module docstring).
 
     ``window_tol`` (default: the controller's) tightens or widens the fast
-    path's windows; the naive path is always the full grid.
+    path's windows; the naive path is always the full grid.  ``progress``
+    prints a line to stderr after the fast part and after the naive one.
     """
     from . import __version__
     from .fast import warm_up
@@ -393,6 +394,9 @@ def run_scenario(name: str, *, steps=None, quick=False, window_tol=None) -> dict
     agreement = {k: 0.0 for k in _TERMS}
     if not quick and _NAIVE_EVALS.get(name, 2) == 1:
         checks = checks[-1:]
+    if progress:
+        print(f"bench: {name}: fast path {steps / wall:.1f} steps/s; naive full-grid evaluation of "
+              f"{len(checks)} state(s) ...", file=sys.stderr, flush=True)
     t2 = time.perf_counter()
     for c in checks:
         ref = naive.evaluate(c["state"], c["dstar"] if c["dstar"] is not None else static_dstar)
@@ -400,6 +404,9 @@ def run_scenario(name: str, *, steps=None, quick=False, window_tol=None) -> dict
             agreement[k] = max(agreement[k], _rel(c[k], getattr(ref, k)))
     naive_s = (time.perf_counter() - t2) / len(checks)
     worst = max(agreement.values())
+    if progress:
+        print(f"bench: {name}: naive {naive_s:.3g} s per state, largest relative difference {worst:.2g}",
+              file=sys.stderr, flush=True)
     G = sc.grid.size
     return {
         "name": name,
@@ -447,16 +454,16 @@ def _run_isolated(name, steps, quick, window_tol=None) -> dict:
         out = Path(tmp) / f"{name}.json"
         cmd = [sys.executable, "-m", "descswarm_geo.bench", name, str(steps), "1" if quick else "0", str(out),
                str(window_tol)]
-        proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+        # the worker's progress lines and any error go straight to this process's stderr
+        proc = subprocess.run(cmd, stdout=subprocess.DEVNULL, check=False)
         if proc.returncode != 0:
-            sys.stderr.write(proc.stderr)
             raise RuntimeError(f"bench: scenario {name} failed (exit {proc.returncode})")
         return json.loads(out.read_text())
 
 
 def _worker(name, steps, quick, out, window_tol="None"):
     res = run_scenario(name, steps=None if steps in (None, "None") else int(steps), quick=quick == "1",
-                       window_tol=None if window_tol == "None" else float(window_tol))
+                       window_tol=None if window_tol == "None" else float(window_tol), progress=True)
     Path(out).write_text(json.dumps(res))
 
 
