@@ -119,7 +119,8 @@ class _Terms(Terms):
     def D(self):
         D = self.__dict__.get("_D")
         if D is None:
-            D = self.dstar - self.d_obs - self.e
+            D = np.subtract(self.dstar, self.d_obs)  # one (G,) array, no temporary
+            D -= self.e
             D.flags.writeable = False
             object.__setattr__(self, "_D", D)
         return D

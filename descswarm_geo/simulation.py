@@ -132,6 +132,12 @@ class Result:
         return save_result(self, out_dir, plots=plots, animate=animate, quiet=quiet)
 
 
+def _kept(a):
+    """``a`` itself when nothing else can change it (a read-only array that owns its data, as the
+    fast path's coverage), else a copy."""
+    return a if a.base is None and not a.flags.writeable else a.copy()
+
+
 class Simulation:
     """Steps a :class:`~descswarm_geo.scenario.Scenario` forward in time.
 
@@ -486,7 +492,7 @@ class Simulation:
             detected=None if detected is None else detected[:T].copy(),
             task_state=None if self.task_state is None else self.task_state.copy(),
             final_dstar=self._terms.dstar.copy(),
-            final_coverage=self._terms.D.copy(),
+            final_coverage=_kept(self._terms.D),
             interrupted=interrupted,
             known_geometry=None if self.sensor is None else self.sensor.known_geometry(),
             sensor=self.sensor,

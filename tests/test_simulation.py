@@ -40,6 +40,14 @@ def test_recorded_terms_match_fresh_evaluation(tmp_path):
             nxt = res.p[k] + sc.simulation.dt * res.u[k]
             assert np.allclose(res.p[k + 1][:, :2], nxt[:, :2])
     assert np.allclose(res.task_state, z)
+    # the final fields are those of the last state, and stay so when the simulation goes on
+    final = res.final_coverage.copy()
+    assert np.allclose(final, t.D, rtol=1e-10, atol=1e-12) and np.allclose(res.final_dstar, t.dstar)
+    sim = Simulation(sc)
+    res2 = sim.run(steps=3, progress=False)
+    kept = res2.final_coverage.copy(), res2.final_dstar.copy()
+    sim.run(steps=3, progress=False)
+    assert np.array_equal(res2.final_coverage, kept[0]) and np.array_equal(res2.final_dstar, kept[1])
 
 
 def test_guard_keeps_agents_r_away_even_when_dt_is_huge(tmp_path):
