@@ -281,6 +281,8 @@ def build_rows(olo, ohi, nlo, nhi, order, n0, n1):
             where[r] = ptr[j]
             j += 1
     seg = np.empty(ptr[nact], np.int64)
+    # the same row test as the counting pass, written out: as an inlined helper returning
+    # the "or" of both boxes it made this function 13x slower (agents1000: 2.5 -> 32 ms)
     for t in range(E):
         s = order[t]
         ho, hn, l0, h0, l1, h1 = _entry_rows(olo, ohi, nlo, nhi, s)

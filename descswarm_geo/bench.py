@@ -70,7 +70,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .controller import CollisionTerm, Controller, ObstacleTerm, Terms, barrier, weight
+from .controller import CollisionTerm, Controller, ObstacleTerm, Terms, weight
 from .descriptors import Gaussian
 from .grid import Grid
 
@@ -122,14 +122,8 @@ class NaiveController(Controller):
         for i, desc in enumerate(self.descriptors):
             D += desc.value_grad(p[i], q)[0]
         positions = p[:, :m]
-        pairs = self.obstacle_pairs(positions)
-        K = self.masks.shape[0]
-        d_obs = np.zeros(G)
-        if len(pairs):
-            ob = self.obstacle
-            x = np.maximum(pairs.distance, 0.0)
-            hv, hs = barrier(x, r=ob.r, R=ob.R, M=ob.M)
-            d_obs = self.masks.T @ np.bincount(pairs.obstacle, weights=hv, minlength=K)
+        pairs, H, x, hs = self.barrier_sums(positions)
+        d_obs = self.masks.T @ H if len(pairs) else np.zeros(G)
         e = dstar - D - d_obs
         f, fe = weight(e, self.g, self.weight.kind)
         w = fe * self.importance * self.grid.dV
@@ -137,12 +131,7 @@ class NaiveController(Controller):
         u_task = np.zeros((len(self.descriptors), self.n))
         for i, desc in enumerate(self.descriptors):
             u_task[i] = w @ desc.value_grad(p[i], q)[1]
-        u_obs = np.zeros_like(u_task)
-        if len(pairs):
-            wk = self.masks @ w
-            active = (x > 0) & (hs != 0)
-            coef = np.where(active, hs / np.where(active, x, 1.0), 0.0) * wk[pairs.obstacle]
-            np.add.at(u_obs[:, :m], pairs.agent, coef[:, None] * (positions[pairs.agent] - pairs.point))
+        u_obs = self.obstacle_velocity(positions, pairs, x, hs, lambda ks: self.masks[ks] @ w)
         u_ca, J_ca = self.collision_terms(positions)
         u = self.beta * (u_task + u_obs) + u_ca
         return Terms(u_task, u_obs, u_ca, u, J_df, J_ca, J_df + self.omega * J_ca, e, D, d_obs, dstar, pairs)

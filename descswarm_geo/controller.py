@@ -493,6 +493,41 @@ class Controller:
             return empty_nearest(self.m)
         return self.obstacles.nearest(positions, within=self.obstacle.R)
 
+    def barrier_sums(self, positions):
+        """``(pairs, H, x, hs)``: the pairs within R, ``H_k = sum_i h(x_ik)`` ``(K,)`` (eqs. 8-9),
+        and per pair the distance ``x_ik`` (0 inside) and the slope ``h'(x_ik)``."""
+        pairs = self.obstacle_pairs(positions)
+        H = np.zeros(self.masks.shape[0])
+        if not len(pairs):
+            return pairs, H, np.zeros(0), np.zeros(0)
+        ob = self.obstacle
+        x = np.maximum(pairs.distance, 0.0)
+        hv, hs = barrier(x, r=ob.r, R=ob.R, M=ob.M)
+        H = np.bincount(pairs.obstacle, weights=hv, minlength=H.shape[0])
+        return pairs, H, x, hs
+
+    def obstacle_velocity(self, positions, pairs, x, hs, mask_weights):
+        """``u_obs (N, n)`` of eq. 10 from :meth:`barrier_sums`' pairs.
+
+        ``mask_weights(ks)`` gives ``sum_{c in Q_obs^k} f_e sigma dV`` for the
+        obstacles ``ks`` (only those with an active pair are asked for).
+        """
+        N, m = positions.shape[0], self.m
+        u = np.zeros((N, self.n))
+        if not len(pairs):
+            return u
+        active = (x > 0) & (hs != 0)
+        if not np.any(active):
+            return u
+        ks = np.unique(pairs.obstacle[active]).astype(np.int64)
+        wk = np.zeros(self.masks.shape[0])
+        wk[ks] = mask_weights(ks)
+        coef = np.where(active, hs / np.where(active, x, 1.0), 0.0) * wk[pairs.obstacle]
+        vec = positions[pairs.agent] - pairs.point
+        for a in range(m):
+            u[:, a] = np.bincount(pairs.agent, weights=coef * vec[:, a], minlength=N)
+        return u
+
     def collision_terms(self, positions):
         """``(u_ca (N, n), J_ca)`` of eqs. 19-21."""
         N = positions.shape[0]
@@ -543,15 +578,8 @@ class Controller:
         positions = p[:, :m]
 
         # obstacle descriptor function, eq. 8
-        pairs = self.obstacle_pairs(positions)
-        K = self.masks.shape[0]
-        d_obs = np.zeros(G)
-        if len(pairs):
-            ob = self.obstacle
-            x = np.maximum(pairs.distance, 0.0)
-            hv, hs = barrier(x, r=ob.r, R=ob.R, M=ob.M)
-            H = np.bincount(pairs.obstacle, weights=hv, minlength=K)
-            d_obs = self.masks.T @ H
+        pairs, H, x, hs = self.barrier_sums(positions)
+        d_obs = self.masks.T @ H if len(pairs) else np.zeros(G)
 
         e = dstar - D - d_obs
         f, fe = weight(e, self.g, self.weight.kind)
@@ -562,14 +590,7 @@ class Controller:
         for i, (win, grad) in enumerate(parts):
             u_task[i] = w[win.index] @ grad
 
-        u_obs = np.zeros_like(u_task)
-        if len(pairs):
-            wk = self.masks @ w  # (K,) sum of f_e sigma dV over each mask
-            active = (x > 0) & (hs != 0)
-            coef = np.where(active, hs / np.where(active, x, 1.0), 0.0) * wk[pairs.obstacle]
-            vec = positions[pairs.agent] - pairs.point
-            np.add.at(u_obs[:, :m], pairs.agent, coef[:, None] * vec)
-
+        u_obs = self.obstacle_velocity(positions, pairs, x, hs, lambda ks: self.masks[ks] @ w)
         u_ca, J_ca = self.collision_terms(positions)
         u = self.beta * (u_task + u_obs) + u_ca
         J = J_df + self.omega * J_ca

@@ -77,7 +77,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .controller import Controller, Terms, barrier
+from .controller import Controller, Terms
 from .descriptors import Gaussian, Sigmoid, SigmoidFOV
 from .errors import ConfigError
 from .tasks import DynamicTask, EffectiveTask, StaticTask
@@ -517,21 +517,13 @@ class FastController(Controller):
             raise ConfigError(f"dstar: expected shape ({G},), got {dstar.shape}")
         region = _as_region(changed, G)
         m, n = self.m, self.n
-        N = p.shape[0]
         positions = p[:, :m]
         st3 = self._states3(p)
         lo, hi = self._boxes(positions)
         tab, dtab, off = self._tables(st3, lo, hi)
 
         # obstacle descriptor function, eq. 8
-        pairs = self.obstacle_pairs(positions)
-        K = self.masks.shape[0]
-        H = np.zeros(K)
-        if len(pairs):
-            ob = self.obstacle
-            x = np.maximum(pairs.distance, 0.0)
-            hv, hs = barrier(x, r=ob.r, R=ob.R, M=ob.M)
-            H = np.bincount(pairs.obstacle, weights=hv, minlength=K)
+        pairs, H, x, hs = self.barrier_sums(positions)
 
         if not self._valid or self._since + 1 >= self.resync:
             U = self._rebuild(dstar, region, H, st3, lo, hi, tab, dtab, off)
@@ -546,18 +538,10 @@ class FastController(Controller):
         u_task = U[:, :n] * scale
         J_df = self._J * scale
 
-        u_obs = np.zeros((N, n))
-        if len(pairs):
-            active = (x > 0) & (hs != 0)
-            if np.any(active):
-                ks = np.unique(pairs.obstacle[active]).astype(np.int64)
-                wk = np.zeros(K)
-                wk[ks] = self._k.mask_weights(self._indptr, self._indices, ks, self._e, self._imp,
-                                              self._has_imp, self._gobs) * scale
-                coef = np.where(active, hs / np.where(active, x, 1.0), 0.0) * wk[pairs.obstacle]
-                vec = positions[pairs.agent] - pairs.point
-                for a in range(m):
-                    u_obs[:, a] = np.bincount(pairs.agent, weights=coef * vec[:, a], minlength=N)
+        u_obs = self.obstacle_velocity(
+            positions, pairs, x, hs,
+            lambda ks: self._k.mask_weights(self._indptr, self._indices, ks, self._e, self._imp,
+                                            self._has_imp, self._gobs) * scale)
 
         u_ca, J_ca = self.collision_terms(positions)
         u = self.beta * (u_task + u_obs) + u_ca
