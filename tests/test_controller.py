@@ -6,7 +6,7 @@ import warnings
 import numpy as np
 import pytest
 from discs import Discs
-from hypothesis import given
+from hypothesis import example, given
 from strategies import agent_states
 
 from descswarm_geo import ConfigError, GainWarning, Grid, ParameterWarning
@@ -188,6 +188,7 @@ def test_clipped_weight_switches_obstacle_term_off_quadratic_does_not():
 
 # ------------------------------------------------------- Proposition 1
 @given(states=agent_states(3, [0, 0], [12, 8], margin=0.5))
+@example(states=[(1.54, 1.37, 0.0), (1.65, 1.51, 0.0), (0.5, 0.5, 3.12413936106985)])
 def test_small_step_does_not_increase_J_proposition1(states):
     """Static task, alpha = omega beta: a small Euler step of u does not increase J."""
     p = np.array(states) + [0.0037, 0.0041, 0.0]
@@ -199,7 +200,10 @@ def test_small_step_does_not_increase_J_proposition1(states):
     dstar = np.ones(GRID.size)
     t = c.evaluate(p, dstar)
     speed2 = float(np.sum(t.u**2))
-    dt = 1e-4 / max(1.0, math.sqrt(speed2))
+    # a step of 1e-5 m: the field-of-view descriptor curves J strongly near its agent (angular
+    # gradient ~ 1/rho), so at 1e-4 m the second-order term reached 5 % (agent on a grid corner,
+    # found by hypothesis; the gap shrank 10x with the step, as a second-order term does)
+    dt = 1e-5 / max(1.0, math.sqrt(speed2))
     J1 = c.evaluate(p + dt * t.u, dstar).J
     # first order: J1 - J0 = -dt |u|^2 / beta + O(dt^2)
     assert J1 <= t.J + 1e-12 * abs(t.J)
