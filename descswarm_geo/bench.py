@@ -530,7 +530,7 @@ def main(args) -> int:
     machine["load_avg_end"] = os.getloadavg()
     targets = [dict(zip(("scenario", "what", "target", "measured", "met"), t)) for t in check_targets(rows)]
     doc = {"tolerance": TOLERANCE, "machine": machine, "targets": targets, "scenarios": rows}
-    from .results import atomic_write
+    from .fileio import atomic_write
 
     with atomic_write(args.out, "w") as fh:
         fh.write(json.dumps(doc, indent=2) + "\n")

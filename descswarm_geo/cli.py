@@ -141,7 +141,7 @@ def _cmd_schema(args):
 
     text = json.dumps(json_schema(), indent=2)
     if args.out:
-        from .results import atomic_write
+        from .fileio import atomic_write
 
         with atomic_write(args.out, "w") as fh:
             fh.write(text + "\n")

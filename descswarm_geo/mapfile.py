@@ -787,7 +787,7 @@ def apply_overrides(raw: dict, overrides, *, file="<map>") -> dict:
     """A copy of ``raw`` with key-path overrides applied (missing mappings are created)."""
     if isinstance(overrides, (list, tuple)):
         overrides = parse_overrides(overrides)
-    from .results import plain
+    from .fileio import plain
 
     out = copy.deepcopy(raw)
     for key, value in overrides.items():

@@ -949,7 +949,7 @@ def plot_run(result, out_dir, *, plots=True, animate=False):
 
 
 def _draw_all(view, out, *, plots, animate, history=None):
-    from .results import atomic_write
+    from .fileio import atomic_write
 
     written = []
     jobs = []

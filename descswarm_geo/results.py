@@ -11,88 +11,16 @@ Files: ``trajectory.npz`` (arrays of :class:`~descswarm_geo.simulation.Result`),
 
 from __future__ import annotations
 
-import contextlib
-import io
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["TRAJECTORY_KEYS", "atomic_write", "load_run", "save_result"]
+from .fileio import write_json, write_npz, write_yaml
+
+__all__ = ["TRAJECTORY_KEYS", "load_run", "save_result"]
 
 TRAJECTORY_KEYS = ("t", "p", "u_task", "u_obs", "u_ca", "u", "J_df", "J_ca", "J")
-
-
-@contextlib.contextmanager
-def atomic_write(path, mode="wb"):
-    """Open a temporary file beside ``path``; rename it over ``path`` on success."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, mode) as fh:
-            yield fh
-            fh.flush()
-            os.fsync(fh.fileno())
-        # mkstemp makes the file owner-only; give it the permissions of a plain open()
-        os.chmod(tmp, 0o666 & ~_umask())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-def _json_default(x):
-    if isinstance(x, np.generic):
-        return x.item()
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    if isinstance(x, Path):
-        return str(x)
-    raise TypeError(f"not JSON serialisable: {type(x).__name__}")
-
-
-def write_json(path, obj):
-    text = json.dumps(obj, indent=2, default=_json_default, allow_nan=False) + "\n"
-    with atomic_write(path, "w") as fh:
-        fh.write(text)
-
-
-def write_npz(path, arrays: dict):
-    buf = io.BytesIO()
-    np.savez_compressed(buf, **arrays)
-    with atomic_write(path, "wb") as fh:
-        fh.write(buf.getvalue())
-
-
-def plain(obj):
-    """``obj`` with numpy scalars and arrays turned into Python numbers and lists."""
-    if isinstance(obj, dict):
-        return {k: plain(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [plain(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, np.generic):
-        return obj.item()
-    return obj
-
-
-def write_yaml(path, obj):
-    import yaml
-
-    text = yaml.safe_dump(plain(obj), sort_keys=False, default_flow_style=None)
-    with atomic_write(path, "w") as fh:
-        fh.write(text)
 
 
 def trajectory_arrays(result) -> dict:

@@ -646,7 +646,7 @@ def _write_results(path, table):
     _require("pyarrow")
     import pyarrow.parquet as pq
 
-    from .results import atomic_write
+    from .fileio import atomic_write
 
     with atomic_write(path, "wb") as fh:
         pq.write_table(table, fh)
@@ -683,7 +683,7 @@ def _read_sweep_info(out_dir):
 
 
 def _write_sweep_info(out_dir, map_path, parameters):
-    from .results import write_json
+    from .fileio import write_json
 
     info = _read_sweep_info(out_dir)
     params = list(info.get("parameters", []))
@@ -696,7 +696,7 @@ def _write_sweep_info(out_dir, map_path, parameters):
 
 
 def _write_run_files(out_dir, rid, files):
-    from .results import atomic_write
+    from .fileio import atomic_write
 
     run_dir = Path(out_dir) / "runs" / rid
     for name, data in files.items():
@@ -1054,7 +1054,7 @@ def _plot_report(df, values, params, metrics, png):
     import pandas as pd
     from matplotlib.figure import Figure
 
-    from .results import atomic_write
+    from .fileio import atomic_write
 
     xs = params or ["seed"]
     nr, nc = len(metrics), len(xs)

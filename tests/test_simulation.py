@@ -9,8 +9,9 @@ import pytest
 import yaml
 from test_mapfile import BASE
 
+from descswarm_geo.fileio import atomic_write
 from descswarm_geo.mapfile import apply_overrides, load_map
-from descswarm_geo.results import atomic_write, load_run
+from descswarm_geo.results import load_run
 from descswarm_geo.simulation import Simulation
 
 QUICK = apply_overrides(BASE, {"simulation.steps": 30, "simulation.dt": 0.05, "domain.resolution": 0.25})
