@@ -87,6 +87,15 @@ def _finite(name, v, *, positive=False, nonneg=False):
     return x
 
 
+#: the scalar laws inside eqs. 8 and 19: the paper's (eqs. 9 and 20) or the capped alternative
+BARRIERS = ("paper", "capped")
+
+
+def _law(name, v):
+    if v not in BARRIERS:
+        raise ConfigError(f"{name}: must be one of {list(BARRIERS)}, got {v!r}")
+
+
 @dataclass(frozen=True)
 class ObstacleTerm:
     """Parameters of the obstacle barrier h (eq. 9): ``0 <= r < R``, ``M > 0``.
@@ -98,8 +107,10 @@ class ObstacleTerm:
     r: float
     R: float
     M: float = 5.0
+    barrier: str = "paper"
 
     def __post_init__(self):
+        _law("obstacle.barrier", self.barrier)
         r = _finite("obstacle.r", self.r, nonneg=True)
         R = _finite("obstacle.R", self.R, positive=True)
         M = _finite("obstacle.M", self.M, positive=True)
@@ -124,8 +135,10 @@ class CollisionTerm:
     d: float = 8.0
     M: float = 100.0
     alpha: float | None = None
+    barrier: str = "paper"
 
     def __post_init__(self):
+        _law("collision.barrier", self.barrier)
         vals = {}
         for key in ("omega", "r", "R", "D", "d", "M"):
             vals[key] = _finite(f"collision.{key}", getattr(self, key), nonneg=(key == "r"),

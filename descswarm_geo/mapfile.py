@@ -489,6 +489,14 @@ def _demand(ctx, raw, grid, dim):
     return field, raw
 
 
+def _barrier(ctx, path, section):
+    """The scalar law of a controller term: ``paper`` (eqs. 9 / 20, default) or ``capped``."""
+    law = section.get("barrier", "paper")
+    if law not in ("paper", "capped"):
+        ctx.fail(path, f"expected one of ['capped', 'paper'], got {_show(law)}")
+    return law
+
+
 def _section(ctx, raw, key, *, required=(), optional=()):
     v = raw.get(key)
     if v is None:
@@ -638,31 +646,35 @@ def load_map(path, overrides=None, *, seed=None, check_memory=True):
         weight = Weight(kind, floor)
         obstacle_term = None
         if con.get("obstacle") is not None:
-            o = _keys(ctx, "controller.obstacle", con["obstacle"], required=("r", "R"), optional=("M",))
-            vals = {k: _num(ctx, f"controller.obstacle.{k}", o[k]) for k in o}
+            o = _keys(ctx, "controller.obstacle", con["obstacle"], required=("r", "R"), optional=("M", "barrier"))
+            law = _barrier(ctx, "controller.obstacle.barrier", o)
+            vals = {k: _num(ctx, f"controller.obstacle.{k}", o[k]) for k in o if k != "barrier"}
             try:
-                obstacle_term = ObstacleTerm(vals["r"], vals["R"], vals.get("M", 5.0))
+                obstacle_term = ObstacleTerm(vals["r"], vals["R"], vals.get("M", 5.0), barrier=law)
             except ConfigError as exc:
                 ctx.fail("controller.obstacle", str(exc).split(": ", 1)[-1])
         collision_term = None
         if con.get("collision") is not None:
             c = _keys(ctx, "controller.collision", con["collision"],
-                      optional=("omega", "r", "R", "D", "d", "M", "alpha"))
-            vals = {k: _num(ctx, f"controller.collision.{k}", c[k]) for k in c}
+                      optional=("omega", "r", "R", "D", "d", "M", "alpha", "barrier"))
+            law = _barrier(ctx, "controller.collision.barrier", c)
+            vals = {k: _num(ctx, f"controller.collision.{k}", c[k]) for k in c if k != "barrier"}
             try:
-                collision_term = CollisionTerm(**vals)
+                collision_term = CollisionTerm(**vals, barrier=law)
             except ConfigError as exc:
                 ctx.fail("controller.collision", str(exc).split(": ", 1)[-1])
         resolved["controller"] = {
             "beta": beta,
             "weight": {"kind": kind, "floor": floor},
             "obstacle": None if obstacle_term is None else
-            {"r": obstacle_term.r, "R": obstacle_term.R, "M": obstacle_term.M},
+            {"r": obstacle_term.r, "R": obstacle_term.R, "M": obstacle_term.M,
+             "barrier": obstacle_term.barrier},
             "collision": None if collision_term is None else {
                 "omega": collision_term.omega, "r": collision_term.r, "R": collision_term.R,
                 "D": collision_term.D, "d": collision_term.d, "M": collision_term.M,
                 "alpha": collision_term.alpha if collision_term.alpha is not None
-                else collision_term.omega * beta},
+                else collision_term.omega * beta,
+                "barrier": collision_term.barrier},
         }
 
         # ---------------------------------------------------------- obstacles

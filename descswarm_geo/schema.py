@@ -111,9 +111,11 @@ def json_schema() -> dict:
             "controller": _obj({
                 "beta": _POS,
                 "weight": _obj({"kind": {"enum": ["quadratic", "positive", "clipped"]}, "floor": _NONNEG}),
-                "obstacle": nullable(_obj({"r": _NONNEG, "R": _POS, "M": _POS}, ["r", "R"])),
+                "obstacle": nullable(_obj({"r": _NONNEG, "R": _POS, "M": _POS,
+                                           "barrier": {"enum": ["paper", "capped"]}}, ["r", "R"])),
                 "collision": nullable(_obj({"omega": _POS, "r": _NONNEG, "R": _POS, "D": _POS, "d": _POS,
-                                            "M": _POS, "alpha": nullable(_POS)})),
+                                            "M": _POS, "alpha": nullable(_POS),
+                                            "barrier": {"enum": ["paper", "capped"]}})),
             }),
             "sensing": _obj({"detection": {"type": "boolean"}, "threshold": _POS,
                              "occlusion": {"type": "boolean"}}),
