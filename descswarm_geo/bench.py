@@ -131,10 +131,11 @@ class NaiveController(Controller):
         u_task = np.zeros((len(self.descriptors), self.n))
         for i, desc in enumerate(self.descriptors):
             u_task[i] = w @ desc.value_grad(p[i], q)[1]
-        u_obs = self.obstacle_velocity(positions, pairs, x, hs, lambda ks: self.masks[ks] @ w)
+        u_obs, off = self.obstacle_velocity(positions, pairs, x, hs, lambda ks: self.masks[ks] @ w)
         u_ca, J_ca = self.collision_terms(positions)
         u = self.beta * (u_task + u_obs) + u_ca
-        return Terms(u_task, u_obs, u_ca, u, J_df, J_ca, J_df + self.omega * J_ca, e, D, d_obs, dstar, pairs)
+        return Terms(u_task, u_obs, u_ca, u, J_df, J_ca, J_df + self.omega * J_ca, e, D, d_obs, dstar, pairs,
+                     obstacle_switched_off=off)
 
 
 # --------------------------------------------------------------- scenarios

@@ -69,8 +69,14 @@ def _cmd_run(args):
         for f in files:
             print(f"  wrote {f}", file=sys.stderr)
     summary = {k: m.get(k) for k in ("steps", "J_initial", "J_final", "min_obstacle_distance", "collisions",
-                                      "min_pair_distance", "guard_interventions", "deadlock", "steps_per_s")}
+                                      "min_pair_distance", "guard_interventions",
+                                      "obstacle_term_switched_off_steps", "deadlock", "steps_per_s")}
     print(json.dumps(summary))
+    if m.get("obstacle_term_switched_off_steps"):
+        print(f"descswarm: note: at {m['obstacle_term_switched_off_steps']} of {m['steps'] + 1} recorded "
+              "states the clipped weight switched the obstacle term off for some agent within R "
+              "(f_e = 0 on every cell of that obstacle; the safety guard still holds agents off; "
+              "docs/theory.md, finding 2)", file=sys.stderr)
     if result.interrupted:
         print(f"descswarm: interrupted after {m['steps']} steps; saved what was simulated to {out}",
               file=sys.stderr)

@@ -8,7 +8,7 @@ Notation (single-integrator agents, state ``p_i = (position, heading)``,
 * obstacle descriptor function (eq. 8)
   ``d_obs(q) = sum_k Q_obs^k(q) sum_i h(x_ik)``, ``x_ik = |x_i - c_i^k|``
   (``x_ik = 0`` when the agent is inside obstacle k), with the barrier h of
-  eq. 9 (:func:`barrier`);
+  eq. 9 (:func:`h`; :meth:`ObstacleTerm.law` selects it or the capped form);
 * error ``e = d* - D - d_obs``, ``d* = 0`` on known obstacle cells;
 * ``J_df = sum_c f(e) sigma dV`` with the weight f of eqs. 12-15
   (:func:`weight`), ``f_e = df/de``;
@@ -17,7 +17,7 @@ Notation (single-integrator agents, state ``p_i = (position, heading)``,
   so that ``u_task + u_obs = -dJ_df/dp`` (with c_i^k held fixed, which is the
   derivative of the distance to a set wherever the nearest point is unique);
 * collision avoidance (eq. 21) ``u_ca_i = -2 alpha sum_{j != i} f'(x_ij)/x_ij S^T S (p_i - p_j)``
-  with the potential f of eq. 20 (:func:`collision_potential`) and
+  with the potential f of eq. 20 (:func:`collision_potential`, or the capped form) and
   ``J_ca = sum_{i != j} f(x_ij)`` over ordered pairs (eq. 19), so
   ``u_ca = -alpha dJ_ca/dp``;
 * applied velocity ``u_i = beta (u_task_i + u_obs_i) + u_ca_i`` and
@@ -33,13 +33,13 @@ which is what the Lyapunov argument needs.  ``alpha`` therefore defaults to
 ``omega beta``; any other value runs, with a :class:`~descswarm_geo.errors.GainWarning`
 that prints W's eigenvalues (see ``docs/theory.md``).
 
-The barrier shapes.  Eq. 9 fixes h = M for ``x <= r``, h = 0 with zero slope
-for ``x >= R`` and a decreasing, unbounded-towards-r profile in between; we
-use the avoidance function of Stipanovic et al.,
-``h(x) = min(M, ((R^2 - x^2) / (x^2 - r^2))^2)`` on ``(r, R)``, which is C^1 at R
-and reaches the cap M before r.  Eq. 20 mirrors it: repulsive on ``(r, R)``,
-zero on ``[R, D]``, attractive ``min(M, ((x^2 - D^2) / (d^2 - x^2))^2)`` on
-``(D, d)`` and M outside ``(r, d)``; the slope is zero wherever the cap holds.
+The scalar laws.  By default (``barrier: paper``) h is eq. 9 exactly
+(:func:`h`) and the collision potential is eq. 20 exactly
+(:func:`collision_potential`), both unbounded towards r (and eq. 20 towards d),
+with M on their closed branches.  ``barrier: capped`` selects the capped
+avoidance functions of Stipanovic et al. (:func:`capped_barrier`,
+:func:`capped_collision_potential`), an alternative with its own name
+(docs/theory.md compares them).
 
 This module does not import shapely or trimesh: obstacles come in as an
 :class:`~descswarm_geo.geometry.base.ObstacleSet`.
@@ -56,7 +56,7 @@ import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
 from .descriptors import Descriptor, state_dim
-from .errors import ConfigError, GainWarning, ParameterWarning
+from .errors import ConfigError, GainWarning
 from .geometry.base import NearestPoints, ObstacleSet, empty_nearest
 
 __all__ = [
@@ -65,9 +65,12 @@ __all__ = [
     "ObstacleTerm",
     "Terms",
     "Weight",
-    "barrier",
+    "BARRIERS",
+    "capped_barrier",
+    "capped_collision_potential",
     "collision_potential",
     "gain_matrix",
+    "h",
     "weight",
 ]
 
@@ -120,6 +123,11 @@ class ObstacleTerm:
         object.__setattr__(self, "R", R)
         object.__setattr__(self, "M", M)
 
+    def law(self, x):
+        """``(h(x), h'(x))`` of the selected law: eq. 9 (:func:`h`) or :func:`capped_barrier`."""
+        fn = h if self.barrier == "paper" else capped_barrier
+        return fn(x, r=self.r, R=self.R, M=self.M)
+
 
 @dataclass(frozen=True)
 class CollisionTerm:
@@ -152,6 +160,12 @@ class CollisionTerm:
         if self.alpha is not None:
             object.__setattr__(self, "alpha", _finite("collision.alpha", self.alpha, positive=True))
 
+    def law(self, x):
+        """``(f(x), f'(x))`` of the selected law: eq. 20 (:func:`collision_potential`) or
+        :func:`capped_collision_potential`."""
+        fn = collision_potential if self.barrier == "paper" else capped_collision_potential
+        return fn(x, r=self.r, R=self.R, D=self.D, d=self.d, M=self.M)
+
 
 _WEIGHTS = ("quadratic", "positive", "clipped")
 
@@ -174,29 +188,45 @@ class Weight:
 
 
 # ------------------------------------------------------------------ functions
-def barrier(x, *, r, R, M):
-    """Obstacle barrier of eq. (9) and its derivative.
+#: the largest finite double: where a formula's true value lies beyond it (x - r below ~1e-300),
+#: the result saturates there instead of becoming inf
+_BIG = float(np.finfo(float).max)
+
+
+def _saturate(v):
+    return np.clip(v, -_BIG, _BIG)
+
+
+def h(x, *, r, R, M):
+    """Obstacle barrier h of eq. (9) and its derivative, as printed in the paper.
+
+    ``h(x) = max{0, -(x - R)^3 / (x - r)}`` for ``x > r`` and ``h(x) = M`` for
+    ``x <= r``.  On ``(r, R)`` this is ``(R - x)^3 / (x - r)``, which grows
+    without bound as ``x -> r+`` (as Proposition 3 asks) and meets zero at R
+    with zero value, slope and curvature; ``h = 0`` for ``x >= R``.
 
     Parameters
     ----------
     x : ndarray of shape (K,)
-        Distances from agents to obstacles.
+        Distances from agents to obstacles (0 for an agent inside one).
     r, R : float
         Safety and influence distances, 0 <= r < R.
     M : float
-        Value inside the safety distance, M > 0.
+        Value on the closed branch ``x <= r``, M > 0.
 
     Returns
     -------
     value, slope : ndarray of shape (K,)
-        h(x) >= 0 and h'(x) <= 0; both are zero for x >= R, and the slope is
-        zero wherever h is capped at M (x <= r and just outside it).
+        ``h(x) >= 0`` and ``h'(x) = -(R - x)^2 (2x - 3r + R) / (x - r)^2 <= 0``
+        on ``(r, R)``; on ``x <= r`` the slope is that of the constant M (0);
+        both are 0 for ``x >= R``.  Finite everywhere: where the formula's value
+        exceeds the largest double (``x - r`` below ~1e-300) it saturates there.
 
     Examples
     --------
-    >>> value, slope = barrier(np.array([3.0, 9.0]), r=2.0, R=8.0, M=1e3)
-    >>> bool(slope[0] < 0), float(value[1])
-    (True, 0.0)
+    >>> value, slope = h(np.array([3.0, 9.0]), r=2.0, R=8.0, M=1e3)
+    >>> float(value[0]), float(slope[0]), float(value[1])
+    (125.0, -200.0, 0.0)
     """
     x = np.asarray(x, dtype=float)
     value = np.zeros_like(x)
@@ -205,40 +235,41 @@ def barrier(x, *, r, R, M):
     mid = (x > r) & (x < R)
     if np.any(mid):
         xm = x[mid]
-        a = R * R - xm * xm
-        b = xm * xm - r * r
-        with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
-            q = a / b
-            g = q * q
-            gp = -4.0 * xm * q * (R * R - r * r) / (b * b)
-        capped = ~(g < M)
-        value[mid] = np.where(capped, M, g)
-        slope[mid] = np.where(capped, 0.0, gp)
+        a = R - xm
+        b = xm - r
+        with np.errstate(over="ignore", under="ignore", divide="ignore"):
+            value[mid] = _saturate(a * a * a / b)
+            slope[mid] = _saturate(-(a * a) * (2.0 * b + (R - r)) / (b * b))
     return value, slope
 
 
-#: the obstacle barrier of eq. 9 under the paper's name
-h = barrier
-
-
 def collision_potential(x, *, r, R, D, d, M):
-    """Collision-avoidance potential f of eq. (20) and its derivative.
+    """Collision-avoidance potential f of eq. (20) and its derivative, as printed.
+
+    ``f(x) = max{0, (R - x)^3 (x - D)^3 / ((x - r)(x - d))}`` for
+    ``r <= x <= d`` and ``f(x) = M`` otherwise; the denominator vanishes at r
+    and d, so the closed branches ``x <= r`` and ``x >= d`` take M.  f is
+    repulsive on ``(r, R)`` (unbounded as ``x -> r+``), zero on ``[R, D]`` and
+    attractive on ``(D, d)`` (unbounded as ``x -> d-``).
 
     Parameters
     ----------
     x : ndarray of shape (P,)
         Distances between agents.
     r, R, D, d : float
-        ``0 <= r < R <= D < d``: repulsive on (r, R), flat zero on [R, D],
-        attractive on (D, d).
+        ``0 <= r < R <= D < d``.
     M : float
-        Value outside (r, d), M > 0.
+        Value on the closed branches, M > 0.
 
     Returns
     -------
     value, slope : ndarray of shape (P,)
-        ``f' < 0`` on the repulsive band, ``> 0`` on the attractive band,
-        zero wherever f is capped at M.
+        ``f`` and ``f'``: with ``N = (R - x)^3 (x - D)^3`` and
+        ``Q = (x - r)(x - d)``, ``f' = (R - x)^2 (x - D)^2 [3 (R + D - 2x) Q
+        - (R - x)(x - D)(2x - r - d)] / Q^2`` on ``(r, R)`` and ``(D, d)``;
+        ``f' < 0`` on the repulsive band, ``> 0`` on the attractive one, 0 on
+        ``[R, D]`` and on the closed branches.  Finite everywhere (saturating at
+        the largest double where the formula exceeds it).
 
     Examples
     --------
@@ -247,21 +278,89 @@ def collision_potential(x, *, r, R, D, d, M):
     [True, 0.0, True, 100.0]
     """
     x = np.asarray(x, dtype=float)
-    value, slope = barrier(x, r=r, R=R, M=M)
-    far = x >= d
-    value[far] = M
-    band = (x > D) & (x < d)
+    value = np.zeros_like(x)
+    slope = np.zeros_like(x)
+    value[(x <= r) | (x >= d)] = M
+    band = ((x > r) & (x < R)) | ((x > D) & (x < d))
     if np.any(band):
         xb = x[band]
-        a = xb * xb - D * D
-        b = d * d - xb * xb
-        with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
-            q = a / b
-            g = q * q
-            gp = 4.0 * xb * q * (d * d - D * D) / (b * b)
-        capped = ~(g < M)
-        value[band] = np.where(capped, M, g)
-        slope[band] = np.where(capped, 0.0, gp)
+        a = R - xb
+        b = xb - D
+        q = (xb - r) * (xb - d)
+        with np.errstate(over="ignore", under="ignore", divide="ignore"):
+            value[band] = _saturate((a * a * a) * (b * b * b) / q)
+            num = (a * a) * (b * b) * (3.0 * (R + D - 2.0 * xb) * q - a * b * (2.0 * xb - r - d))
+            slope[band] = _saturate(num / (q * q))
+    return value, slope
+
+
+def capped_barrier(x, *, r, R, M):
+    """The capped avoidance function, the ``barrier: capped`` alternative to eq. (9).
+
+    ``min(M, ((R^2 - x^2) / (x^2 - r^2))^2)`` on ``(r, R)``, M for ``x <= r``
+    and 0 for ``x >= R``: the avoidance function of Stipanovic, Hokayem, Spong
+    and Siljak ("Cooperative avoidance control for multiagent systems",
+    J. Dyn. Sys., Meas., Control 129(5), 2007), ``(min{0, (x^2 - R^2)/(x^2 - r^2)})^2``,
+    capped at M.  It is C^1 at R but reaches the cap well before r (for r = 0.2,
+    R = 2, M = 5 on all of ``(0.2, 1.124]``), where its slope, and so u_obs, is
+    zero.  This is *not* the paper's h (see :func:`h` and docs/theory.md).
+
+    Returns
+    -------
+    value, slope : ndarray of shape (K,)
+        Zero slope wherever the cap holds.
+
+    Examples
+    --------
+    >>> value, slope = capped_barrier(np.array([0.5, 1.5]), r=0.2, R=2.0, M=5.0)
+    >>> float(value[0]), bool(slope[1] < 0)
+    (5.0, True)
+    """
+    x = np.asarray(x, dtype=float)
+    value = np.zeros_like(x)
+    slope = np.zeros_like(x)
+    value[x <= r] = M
+    mid = (x > r) & (x < R)
+    if np.any(mid):
+        value[mid], slope[mid] = _capped_band(x[mid], r * r, R * R, M, sign=-1.0)
+    return value, slope
+
+
+def _capped_band(x, lo2, hi2, M, *, sign):
+    # ((hi2 - x^2) / (x^2 - lo2))^2 (sign -1: repulsive band) or ((x^2 - lo2) / (hi2 - x^2))^2
+    # (sign +1: attractive band), capped at M with zero slope there
+    if sign < 0:
+        a, b = hi2 - x * x, x * x - lo2
+    else:
+        a, b = x * x - lo2, hi2 - x * x
+    with np.errstate(over="ignore", under="ignore", divide="ignore", invalid="ignore"):
+        q = a / b
+        g = q * q
+        gp = sign * 4.0 * x * q * (hi2 - lo2) / (b * b)
+    capped = ~(g < M)
+    return np.where(capped, M, g), np.where(capped, 0.0, gp)
+
+
+def capped_collision_potential(x, *, r, R, D, d, M):
+    """The capped collision potential, the ``barrier: capped`` alternative to eq. (20).
+
+    :func:`capped_barrier` on ``(r, R)``, 0 on ``[R, D]``, the mirrored form
+    ``min(M, ((x^2 - D^2) / (d^2 - x^2))^2)`` on ``(D, d)`` and M outside
+    ``(r, d)``.  Bounded by M, so unlike eq. (20) it never grows without bound;
+    for Fig. 8's parameters f(7.5) = 0.669 where eq. (20) gives 69.4.
+
+    Examples
+    --------
+    >>> v, s = capped_collision_potential(np.array([0.5, 2.0, 6.0, 9.0]), r=0.3, R=1.0, D=4.0, d=8.0, M=100.0)
+    >>> [bool(s[0] < 0), float(v[1]), bool(s[2] > 0), float(v[3])]
+    [True, 0.0, True, 100.0]
+    """
+    x = np.asarray(x, dtype=float)
+    value, slope = capped_barrier(x, r=r, R=R, M=M)
+    value[x >= d] = M
+    band = (x > D) & (x < d)
+    if np.any(band):
+        value[band], slope[band] = _capped_band(x[band], D * D, d * d, M, sign=1.0)
     return value, slope
 
 
@@ -330,6 +429,10 @@ class Terms:
         Error, coverage, obstacle descriptor and target (zeroed on obstacles).
     pairs : NearestPoints
         The (agent, obstacle) pairs within R used by the obstacle term.
+    obstacle_switched_off : int
+        Pairs within R whose barrier slope is non-zero but whose u_obs is zero
+        because the weight clips f_e to 0 on every cell of the obstacle (eq. 13,
+        or eq. 15 once ``e <= -floor`` there): the obstacle term is off for them.
     """
 
     u_task: np.ndarray
@@ -344,6 +447,7 @@ class Terms:
     d_obs: np.ndarray
     dstar: np.ndarray
     pairs: NearestPoints
+    obstacle_switched_off: int = 0
 
 
 # ----------------------------------------------------------------- controller
@@ -439,16 +543,6 @@ class Controller:
         else:
             self.alpha = 0.0
             self.omega = 0.0
-        self.parameter_warning = None
-        if obstacle is not None and weight.kind == "clipped" and obstacle.M >= weight.floor:
-            self.parameter_warning = (
-                f"controller.obstacle.M = {obstacle.M:g} >= controller.weight.floor = {weight.floor:g}: "
-                "with the clipped weight the obstacle term switches itself off once the barrier "
-                "exceeds floor - D near an agent, so u_obs does not hold agents off obstacles there "
-                "(the safety guard still does); use M < floor or the quadratic weight "
-                "(docs/theory.md, finding 2)"
-            )
-            warnings.warn(self.parameter_warning, ParameterWarning, stacklevel=2)
         self.set_obstacles(obstacles)
 
     # ---------------------------------------------------------- obstacles
@@ -468,6 +562,7 @@ class Controller:
                     f"obstacles: {obstacles.dim}-D obstacles on a {self.m}-D grid"
                 )
             self.masks = sp.csr_array(masks if masks is not None else obstacles.masks(self.grid))
+        self._mask_cells = np.diff(self.masks.indptr)
         on_obstacle = np.zeros(G, dtype=bool)
         if self.masks.shape[0]:
             on_obstacle[self.masks.indices] = True
@@ -515,31 +610,36 @@ class Controller:
             return pairs, H, np.zeros(0), np.zeros(0)
         ob = self.obstacle
         x = np.maximum(pairs.distance, 0.0)
-        hv, hs = barrier(x, r=ob.r, R=ob.R, M=ob.M)
+        hv, hs = ob.law(x)
         H = np.bincount(pairs.obstacle, weights=hv, minlength=H.shape[0])
         return pairs, H, x, hs
 
     def obstacle_velocity(self, positions, pairs, x, hs, mask_weights):
-        """``u_obs (N, n)`` of eq. 10 from :meth:`barrier_sums`' pairs.
+        """``(u_obs (N, n), switched_off)``: eq. 10's obstacle term from :meth:`barrier_sums`' pairs.
 
         ``mask_weights(ks)`` gives ``sum_{c in Q_obs^k} f_e sigma dV`` for the
         obstacles ``ks`` (only those with an active pair are asked for).
+        ``switched_off`` counts the active pairs (``x > 0``, ``h'(x) != 0``) whose
+        obstacle covers grid cells but whose sum is exactly 0: the weight has
+        clipped f_e to 0 on all of them (see :class:`Terms`).
         """
         N, m = positions.shape[0], self.m
         u = np.zeros((N, self.n))
         if not len(pairs):
-            return u
+            return u, 0
         active = (x > 0) & (hs != 0)
         if not np.any(active):
-            return u
+            return u, 0
         ks = np.unique(pairs.obstacle[active]).astype(np.int64)
         wk = np.zeros(self.masks.shape[0])
         wk[ks] = mask_weights(ks)
+        k_act = pairs.obstacle[active]
+        switched_off = int(np.count_nonzero((wk[k_act] == 0.0) & (self._mask_cells[k_act] > 0)))
         coef = np.where(active, hs / np.where(active, x, 1.0), 0.0) * wk[pairs.obstacle]
         vec = positions[pairs.agent] - pairs.point
         for a in range(m):
             u[:, a] = np.bincount(pairs.agent, weights=coef * vec[:, a], minlength=N)
-        return u
+        return u, switched_off
 
     def collision_terms(self, positions):
         """``(u_ca (N, n), J_ca)`` of eqs. 19-21."""
@@ -556,7 +656,7 @@ class Controller:
         i, j = pairs[:, 0], pairs[:, 1]
         diff = positions[i] - positions[j]
         x = np.sqrt(np.einsum("ij,ij->i", diff, diff))
-        f, fp = collision_potential(x, r=c.r, R=c.R, D=c.D, d=c.d, M=c.M)
+        f, fp = c.law(x)
         J_ca = 2.0 * (f.sum() + c.M * (n_all - pairs.shape[0]))
         with np.errstate(invalid="ignore", divide="ignore"):
             coef = np.where(x > 0, fp / x, 0.0)
@@ -603,11 +703,12 @@ class Controller:
         for i, (win, grad) in enumerate(parts):
             u_task[i] = w[win.index] @ grad
 
-        u_obs = self.obstacle_velocity(positions, pairs, x, hs, lambda ks: self.masks[ks] @ w)
+        u_obs, off = self.obstacle_velocity(positions, pairs, x, hs, lambda ks: self.masks[ks] @ w)
         u_ca, J_ca = self.collision_terms(positions)
         u = self.beta * (u_task + u_obs) + u_ca
         J = J_df + self.omega * J_ca
-        return Terms(u_task, u_obs, u_ca, u, J_df, J_ca, J, e, D, d_obs, dstar, pairs)
+        return Terms(u_task, u_obs, u_ca, u, J_df, J_ca, J, e, D, d_obs, dstar, pairs,
+                     obstacle_switched_off=off)
 
     def cost(self, states, dstar) -> float:
         """J at ``states`` (convenience for finite differences)."""

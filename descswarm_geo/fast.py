@@ -538,7 +538,7 @@ class FastController(Controller):
         u_task = U[:, :n] * scale
         J_df = self._J * scale
 
-        u_obs = self.obstacle_velocity(
+        u_obs, off = self.obstacle_velocity(
             positions, pairs, x, hs,
             lambda ks: self._k.mask_weights(self._indptr, self._indices, ks, self._e, self._imp,
                                             self._has_imp, self._gobs) * scale)
@@ -547,7 +547,7 @@ class FastController(Controller):
         u = self.beta * (u_task + u_obs) + u_ca
         J = J_df + self.omega * J_ca
         return _Terms(u_task, u_obs, u_ca, u, J_df, J_ca, J, _readonly(self._e), None,
-                      _readonly(self._dobs), _readonly(self._ds), pairs)
+                      _readonly(self._dobs), _readonly(self._ds), pairs, obstacle_switched_off=off)
 
     def support(self) -> Region:
         """The cells of the windows of the last call: where ``D`` may be non-zero.

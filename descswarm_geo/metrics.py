@@ -87,7 +87,7 @@ def _num(x):
 
 
 def compute_metrics(result, *, wall_time_s, guard_interventions, deadlock, deadlock_step, stopped,
-                    gain_warning=None, sensor=None) -> dict:
+                    gain_warning=None, sensor=None, switched_off=None) -> dict:
     """The metrics of a finished run (see ``docs/outputs.md`` for each key)."""
     sc = result.scenario
     m = sc.grid.dim
@@ -114,6 +114,11 @@ def compute_metrics(result, *, wall_time_s, guard_interventions, deadlock, deadl
         "min_pair_distance": _num(lo),
         "max_pair_distance": _num(hi) if N > 1 else None,
         "guard_interventions": int(guard_interventions),
+        # the run-time form of finding 2 (docs/theory.md): recorded states at which some
+        # (agent, obstacle) pair within R had a non-zero barrier slope but u_obs = 0, because the
+        # weight clipped f_e to 0 on every cell of that obstacle, and those pairs summed over states
+        "obstacle_term_switched_off_steps": 0 if switched_off is None else int(np.count_nonzero(switched_off)),
+        "obstacle_term_switched_off_pairs": 0 if switched_off is None else int(np.sum(switched_off)),
         "deadlock": bool(deadlock),
         "deadlock_step": deadlock_step,
         "stopped": stopped,

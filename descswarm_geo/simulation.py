@@ -426,6 +426,7 @@ class Simulation:
         stopped = "steps"
         deadlock = False
         deadlock_step = None
+        switched_off = np.zeros(T, dtype=np.int64)  # (agent, obstacle) pairs clipped off, per state
         k = 0
         last_full = -1
         try:
@@ -440,6 +441,7 @@ class Simulation:
                 costs["J_df"][k] = terms.J_df
                 costs["J_ca"][k] = terms.J_ca
                 costs["J"][k] = terms.J
+                switched_off[k] = terms.obstacle_switched_off
                 t[k] = self.t
                 if detected is not None:
                     detected[k] = self.sensor.fractions()
@@ -508,6 +510,7 @@ class Simulation:
             stopped=stopped,
             gain_warning=self.controller.gain_warning,
             sensor=self.sensor,
+            switched_off=switched_off[:T],
         )
         return result
 

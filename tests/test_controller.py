@@ -6,25 +6,19 @@ import warnings
 import numpy as np
 import pytest
 from discs import Discs
-from hypothesis import example, given
+from hypothesis import assume, example, given
 from strategies import agent_states
 
-from descswarm_geo import ConfigError, GainWarning, Grid, ParameterWarning
+from descswarm_geo import ConfigError, GainWarning, Grid
 from descswarm_geo.controller import (
     CollisionTerm,
     Controller,
     ObstacleTerm,
     Weight,
-    barrier,
-    collision_potential,
     gain_matrix,
     weight,
 )
 from descswarm_geo.descriptors import Gaussian, Sigmoid, SigmoidFOV
-
-# several tests set M >= floor on purpose (finding 2 is what they check); the warning itself
-# is tested in test_obstacle_cap_at_or_above_the_clipped_floor_warns
-pytestmark = pytest.mark.filterwarnings("ignore::descswarm_geo.errors.ParameterWarning")
 
 GRID = Grid.from_bounds([[0, 0], [12, 8]], 0.2)
 DESCS = [
@@ -46,31 +40,7 @@ def fd_grad(fun, p, eps=1e-5):
     return g
 
 
-# ----------------------------------------------------------------- barrier
-def test_barrier_shape_eq9():
-    """h = M on [0, r], decreasing on (r, R), zero with zero slope beyond R (eq. 9)."""
-    x = np.linspace(0, 10, 2001)
-    v, s = barrier(x, r=1.0, R=4.0, M=50.0)
-    assert np.all(v[x <= 1.0] == 50.0) and np.all(s[x <= 1.0] == 0.0)
-    assert np.all(v[x >= 4.0] == 0.0) and np.all(s[x >= 4.0] == 0.0)
-    assert np.all(np.diff(v) <= 1e-12)
-    assert np.all(s <= 0)
-    # slope is the derivative of the value where uncapped
-    mid = (v < 50.0) & (x > 1.0) & (x < 4.0)
-    num = np.gradient(v, x)
-    assert np.allclose(s[mid][2:-2], num[mid][2:-2], rtol=2e-2, atol=1e-3)
-
-
-def test_collision_potential_eq20():
-    """f = M outside (r, d), repulsive on (r, R), zero on [R, D], attractive on (D, d) (eq. 20)."""
-    x = np.linspace(0, 12, 4801)
-    v, s = collision_potential(x, r=0.3, R=1.0, D=4.0, d=8.0, M=100.0)
-    assert np.all(v[(x <= 0.3) | (x >= 8.0)] == 100.0)
-    flat = (x >= 1.0) & (x <= 4.0)
-    assert np.all(v[flat] == 0.0) and np.all(s[flat] == 0.0)
-    rep = (x > 0.3) & (x < 1.0) & (v < 100)
-    att = (x > 4.0) & (x < 8.0) & (v < 100)
-    assert np.all(s[rep] < 0) and np.all(s[att] > 0)
+# the scalar laws h (eq. 9) and f (eq. 20) are tested in test_laws.py
 
 
 def test_weights_eqs12_15():
@@ -86,31 +56,37 @@ def test_weights_eqs12_15():
 
 
 # -------------------------------------------------------------- gradients
-def _controller(kind, *, obstacle=True, collision=None, descs=DESCS, grid=GRID, obstacles=OBST):
+def _controller(kind, *, obstacle=True, collision=None, descs=DESCS, grid=GRID, obstacles=OBST,
+                law="paper"):
     return Controller(
         grid,
         descs,
         beta=1.0,
         weight=Weight(kind, floor=3.0),
-        obstacle=ObstacleTerm(r=0.3, R=2.0, M=20.0) if obstacle else None,
+        obstacle=ObstacleTerm(r=0.3, R=2.0, M=20.0, barrier=law) if obstacle else None,
         collision=collision,
         obstacles=obstacles,
     )
 
 
+@pytest.mark.parametrize("law", ["paper", "capped"])
 @pytest.mark.parametrize("kind", ["quadratic", "clipped"])
 @given(states=agent_states(3, [0, 0], [12, 8], margin=0.5))
-def test_task_and_obstacle_terms_are_minus_grad_Jdf(kind, states):
+# inside the capped law's dead band (0.3, 0.897] m of the first disc, and nearer r for eq. 9
+@example(states=[(7.8, 4.0, 0.5), (3.1, 6.2, 1.0), (10.3, 5.5, -2.0)])
+@example(states=[(6.0, 5.62, 0.0), (9.5, 3.3, 2.0), (2.0, 2.0, 0.0)])
+def test_task_and_obstacle_terms_are_minus_grad_Jdf(law, kind, states):
     """u_task + u_obs = -dJ_df/dp by central differences (eq. 10), heading included."""
     # the field-of-view descriptor is discontinuous at rho = 0 (the angle is
     # undefined there), so keep agents off cell centres
     p = np.array(states) + [0.0037, 0.0041, 0.0]
-    c = _controller(kind)
-    # stay clear of the measure-zero set where a nearest point is not unique
-    # (agent at a disc centre) and of the barrier's cap kink
+    c = _controller(kind, law=law)
+    # stay clear of the measure-zero set where a nearest point is not unique (agent at a disc
+    # centre, i.e. deep inside) and of r, where both laws jump to M
     d = OBST.signed_distance(p[:, :2])
-    if np.any(d < 0.4):
-        return
+    assume(np.all(d > 0.4))
+    if law == "capped":  # and of the capped law's kink where it meets its cap (x = 0.897)
+        assume(np.all(np.abs(d - 0.8972) > 1e-3))
     dstar = np.ones(GRID.size)
     t = c.evaluate(p, dstar)
     num = -fd_grad(lambda q: c.evaluate(q, dstar).J_df, p)
@@ -143,71 +119,7 @@ def test_collision_repulsive_inside_R_attractive_beyond_D():
         assert u[1, 0] == pytest.approx(-u[0, 0])
 
 
-@pytest.mark.parametrize("kind", ["quadratic", "clipped"])
-def test_obstacle_term_points_away_proposition4(kind):
-    """With f_e <= 0 on the obstacle's cells, u_obs is along S p - c, away from the obstacle."""
-    c = Controller(GRID, [Gaussian(sigma=0.5)], weight=Weight(kind, floor=1e6),
-                   obstacle=ObstacleTerm(r=0.3, R=2.0, M=1e4), obstacles=OBST)
-    for pos in ([6.0, 6.0], [7.7, 4.0], [4.2, 3.0], [6.3, 1.9]):
-        p = np.array([[*pos, 0.0]])
-        dstar = np.zeros(GRID.size)  # no demand: e <= 0 everywhere
-        t = c.evaluate(p, dstar)
-        pairs = t.pairs
-        assert len(pairs)
-        away = p[0, :2] - pairs.point[pairs.obstacle == 0][0]
-        assert np.all(t.e <= 0)
-        v = t.u_obs[0, :2]
-        assert np.linalg.norm(v) > 0
-        cosang = v @ away / (np.linalg.norm(v) * np.linalg.norm(away))
-        assert cosang == pytest.approx(1.0, abs=1e-9)
-
-
-def test_clipped_weight_switches_obstacle_term_off_quadratic_does_not():
-    """Clipped weight (eq. 15): once d_obs exceeds floor - D the repulsion vanishes;
-    with the quadratic weight (eq. 12) it keeps growing as the agent nears r."""
-    d_c = 1.0  # distance from the obstacle boundary, inside R
-    radii = []
-    for kind in ("clipped", "quadratic"):
-        c = Controller(
-            GRID,
-            [Gaussian(sigma=0.5)],
-            weight=Weight(kind, floor=3.0),
-            obstacle=ObstacleTerm(r=0.3, R=2.0, M=1e4),
-            obstacles=Discs([[6.0, 4.0]], [1.2]),
-        )
-        norms = []
-        for dist in (1.5, d_c, 0.6, 0.45):  # h stays below its cap M here
-            p = np.array([[6.0 + 1.2 + dist, 4.0, 0.0]])
-            t = c.evaluate(p, np.zeros(GRID.size))
-            norms.append(np.linalg.norm(t.u_obs[0]))
-        radii.append(norms)
-    clipped, quad = radii
-    assert np.all(np.diff(quad) > 0)  # grows as the agent approaches
-    assert clipped[-1] == 0.0 and clipped[0] > 0  # switched off near the barrier
-
-
-# ------------------------------------------------------- Proposition 1
-@given(states=agent_states(3, [0, 0], [12, 8], margin=0.5))
-@example(states=[(1.54, 1.37, 0.0), (1.65, 1.51, 0.0), (0.5, 0.5, 3.12413936106985)])
-def test_small_step_does_not_increase_J_proposition1(states):
-    """Static task, alpha = omega beta: a small Euler step of u does not increase J."""
-    p = np.array(states) + [0.0037, 0.0041, 0.0]
-    if np.any(OBST.signed_distance(p[:, :2]) < 0.4):
-        return
-    col = CollisionTerm(omega=0.5, r=0.1, R=0.5, D=4.0, d=20.0, M=100.0)
-    c = Controller(GRID, DESCS, beta=0.7, weight=Weight("quadratic"),
-                   obstacle=ObstacleTerm(r=0.3, R=2.0, M=20.0), collision=col, obstacles=OBST)
-    dstar = np.ones(GRID.size)
-    t = c.evaluate(p, dstar)
-    speed2 = float(np.sum(t.u**2))
-    # a step of 1e-5 m: the field-of-view descriptor curves J strongly near its agent (angular
-    # gradient ~ 1/rho), so at 1e-4 m the second-order term reached 5 % (agent on a grid corner,
-    # found by hypothesis; the gap shrank 10x with the step, as a second-order term does)
-    dt = 1e-5 / max(1.0, math.sqrt(speed2))
-    J1 = c.evaluate(p + dt * t.u, dstar).J
-    # first order: J1 - J0 = -dt |u|^2 / beta + O(dt^2)
-    assert J1 <= t.J + 1e-12 * abs(t.J)
-    assert J1 - t.J == pytest.approx(-dt * speed2 / c.beta, rel=0.05, abs=1e-9)
+# Propositions 1-4 and the clipped-weight switch-off: test_propositions.py
 
 
 # ------------------------------------------------------------- windows
@@ -302,20 +214,6 @@ def test_alpha_defaults_to_omega_beta_and_other_alpha_warns():
     with pytest.warns(GainWarning, match="eigenvalues"):
         c = Controller(GRID, [Gaussian()], beta=2.0, collision=CollisionTerm(omega=0.5, alpha=3.0))
     assert "Lyapunov" in c.gain_warning
-
-
-def test_obstacle_cap_at_or_above_the_clipped_floor_warns():
-    """M >= floor with the clipped weight switches u_obs off near the barrier (theory.md, finding 2)."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        for kw in ({"weight": Weight("clipped", floor=10.0), "obstacle": ObstacleTerm(0.2, 2.0, 5.0)},
-                   {"weight": Weight("quadratic"), "obstacle": ObstacleTerm(0.2, 2.0, 50.0)},
-                   {"weight": Weight("clipped", floor=1.0)}):
-            assert Controller(GRID, [Gaussian()], **kw).parameter_warning is None
-    with pytest.warns(ParameterWarning, match=r"obstacle.M = 10 >= controller.weight.floor = 10"):
-        c = Controller(GRID, [Gaussian()], weight=Weight("clipped", floor=10.0),
-                       obstacle=ObstacleTerm(0.2, 2.0, 10.0))
-    assert "finding 2" in c.parameter_warning
 
 
 def test_3d_controller_gradient():
