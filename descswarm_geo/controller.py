@@ -60,12 +60,12 @@ from .errors import ConfigError, GainWarning
 from .geometry.base import NearestPoints, ObstacleSet, empty_nearest
 
 __all__ = [
+    "BARRIERS",
     "CollisionTerm",
     "Controller",
     "ObstacleTerm",
     "Terms",
     "Weight",
-    "BARRIERS",
     "capped_barrier",
     "capped_collision_potential",
     "collision_potential",

@@ -19,9 +19,9 @@ from descswarm_geo.controller import (
     h,
 )
 
-FIG2 = dict(r=2.0, R=8.0, M=1e3)  # Fig. 2 of the paper
-SHIPPED = dict(r=0.2, R=2.0, M=5.0)  # the shipped maps' obstacle term
-FIG8 = dict(r=0.5, R=1.5, D=6.0, d=9.0, M=100.0)  # maps/fig8.yaml's collision term
+FIG2 = {"r": 2.0, "R": 8.0, "M": 1e3}  # Fig. 2 of the paper
+SHIPPED = {"r": 0.2, "R": 2.0, "M": 5.0}  # the shipped maps' obstacle term
+FIG8 = {"r": 0.5, "R": 1.5, "D": 6.0, "d": 9.0, "M": 100.0}  # maps/fig8.yaml's collision term
 
 
 def _h_formula(x, r, R):
@@ -165,7 +165,7 @@ def test_laws_finite_without_warnings_everywhere():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         with np.errstate(all="raise"):
-            for fn, kw in ((h, FIG2), (h, dict(r=0.0, R=2.0, M=5.0)), (collision_potential, FIG8),
+            for fn, kw in ((h, FIG2), (h, {"r": 0.0, "R": 2.0, "M": 5.0}), (collision_potential, FIG8),
                            (collision_potential, dict(FIG8, r=0.0)), (capped_barrier, SHIPPED),
                            (capped_collision_potential, FIG8)):
                 v, s = fn(x, **kw)
