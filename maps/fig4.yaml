@@ -39,4 +39,4 @@ controller:
   obstacle: {r: 0.2, R: 1.5, M: 5.0}
 simulation:
   dt: 0.04
-  steps: 600
+  steps: 1200

@@ -47,7 +47,7 @@ def assert_terms_close(a, b, tol, fields=False, what="", floor=1e-300):
         assert err <= tol, f"{what}{name}: relative difference {err:.3g} > {tol:g}"
 
 
-def setup(dim, weight="clipped", importance=1.0):
+def setup(dim, weight="clipped", importance=1.0, law="paper"):
     grid, descs, obst = (GRID2, DESCS2, OBST2) if dim == 2 else (GRID3, DESCS3, OBST3)
     rng = np.random.default_rng(7 + dim)
     hi = grid.hi
@@ -58,10 +58,11 @@ def setup(dim, weight="clipped", importance=1.0):
     p[0, :dim] = obst.centers[0] + np.array([obst.radii[0] + 1.1] + [0.0] * (dim - 1))
     if dim == 3:  # keep the others from capping H_0 in the small box
         p[1:, :3] = [[1.5, 3.8, 2.5], [4.5, 1.0, 1.0]]
-    col = CollisionTerm(omega=0.5, r=0.1, R=0.4, D=1.5, d=4.0, M=50.0)
+    col = CollisionTerm(omega=0.5, r=0.1, R=0.4, D=1.5, d=4.0, M=50.0, barrier=law)
     if callable(importance):
         importance = importance(grid)
-    kw = {"beta": 0.8, "weight": Weight(weight, floor=3.0), "obstacle": ObstacleTerm(0.2, 1.5, 2.5),
+    kw = {"beta": 0.8, "weight": Weight(weight, floor=3.0),
+          "obstacle": ObstacleTerm(0.2, 1.5, 2.5, barrier=law),
               "collision": col, "obstacles": obst, "importance": importance}
     return grid, descs, p, kw
 
@@ -80,12 +81,13 @@ def varying_importance(grid):
 
 
 # ------------------------------------------------------------- agreement
+@pytest.mark.parametrize("law", ["paper", "capped"])
 @pytest.mark.parametrize("dim", [2, 3])
 @pytest.mark.parametrize("task", ["static", "effective"])
 @pytest.mark.parametrize("weight", ["clipped", "quadratic"])
-def test_fast_agrees_with_full_grid_controller_over_moving_steps(dim, task, weight):
+def test_fast_agrees_with_full_grid_controller_over_moving_steps(dim, task, weight, law):
     """Every term within 1e-6 relative of the full-grid exact path (window_tol = 0), step after step."""
-    grid, descs, p, kw = setup(dim, weight)
+    grid, descs, p, kw = setup(dim, weight, law=law)
     full = Controller(grid, descs, window_tol=0.0, **kw)
     fast = FastController(grid, descs, resync=4, **kw)
     tk = StaticTask(1.2) if task == "static" else EffectiveTask(1.2)
@@ -110,11 +112,12 @@ def test_fast_agrees_with_full_grid_controller_over_moving_steps(dim, task, weig
     assert np.all(seen > 0)  # and the obstacle and collision terms were on
 
 
+@pytest.mark.parametrize("law", ["paper", "capped"])
 @pytest.mark.parametrize("dim", [2, 3])
 @pytest.mark.parametrize("weight", ["positive", "clipped"])
-def test_fast_matches_exact_path_with_the_same_windows(dim, weight):
+def test_fast_matches_exact_path_with_the_same_windows(dim, weight, law):
     """Same window_tol: the fast terms are the exact path's up to rounding, with an importance field."""
-    grid, descs, p, kw = setup(dim, weight, importance=varying_importance)
+    grid, descs, p, kw = setup(dim, weight, importance=varying_importance, law=law)
     exact = Controller(grid, descs, **kw)
     fast = FastController(grid, descs, **kw)
     dstar = np.full(grid.size, 1.3)

@@ -243,3 +243,17 @@ def test_switch_off_is_reported_in_metrics():
     assert dist.min() >= 0.2
     res, _ = _wall_mission(demand=2000.0, dt=0.05, steps=100, guard=True, kind="quadratic")
     assert res.metrics["obstacle_term_switched_off_steps"] == 0
+
+
+def test_quadratic_weight_repulsion_grows_toward_r_clipped_switches_off():
+    """Eq. 9: with eq. 12 |u_obs| grows as the agent nears r; with eq. 15 it vanishes once
+    h exceeds floor - D (Finding 2)."""
+    norms = {}
+    for kind in ("clipped", "quadratic"):
+        c = Controller(GRID, [Gaussian(sigma=0.5)], weight=Weight(kind, floor=3.0),
+                       obstacle=ObstacleTerm(r=0.3, R=2.0, M=5.0), obstacles=Discs([[6.0, 4.0]], [1.2]))
+        norms[kind] = [np.linalg.norm(c.evaluate(np.array([[6.0 + 1.2 + gap, 4.0, 0.0]]),
+                                                 np.zeros(GRID.size)).u_obs[0])
+                       for gap in (1.5, 1.0, 0.6, 0.45, 0.35)]
+    assert np.all(np.diff(norms["quadratic"]) > 0)
+    assert norms["clipped"][0] > 0 and norms["clipped"][-1] == 0.0
