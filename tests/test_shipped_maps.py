@@ -156,3 +156,12 @@ def test_readme_lists_every_map():
     readme = (ROOT / "maps" / "README.md").read_text()
     for p in MAPS:
         assert f"`{p.name}`" in readme, p.name
+
+
+def test_plot_laws_draws_figs_2_and_7(tmp_path):
+    """examples/plot_laws.py: the figure of h and f in docs/ is drawn from the package's laws."""
+    out = _example("plot_laws").main(out=tmp_path / "laws.png")
+    assert (tmp_path / "laws.png").stat().st_size > 10_000
+    assert out["h_capped"] == [5.0, 5.0]  # the capped law's plateau at 0.6 and 1.12 m
+    assert out["h_paper"][0] == pytest.approx(1.4**3 / 0.4)
+    assert out["f_paper_7.5"] == pytest.approx(69.42857142857143)
