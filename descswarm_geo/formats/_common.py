@@ -8,11 +8,13 @@ or after that file alone when ``where`` is not given.
 from __future__ import annotations
 
 import math
+import os
+import stat
 from pathlib import Path
 
 from ..errors import MapError
 
-__all__ = ["head", "kind", "number", "read_bytes"]
+__all__ = ["check_regular_file", "head", "kind", "number", "read_bytes"]
 
 
 def head(path, where) -> str:
@@ -25,24 +27,59 @@ def head(path, where) -> str:
     return where if path in where else f"{where}: {path}"
 
 
-def read_bytes(path: Path, prefix: str) -> bytes:
-    """The contents of ``path``; a :class:`MapError` if it cannot be read."""
+#: pseudo-file systems whose "regular files" are views of the running system, never map data
+_SYSTEM_DIRS = ("/proc", "/sys", "/dev")
+
+
+def check_regular_file(path, prefix: str) -> Path:
+    """``path`` if it is a regular file outside /proc, /sys and /dev, else a :class:`MapError`.
+
+    Device nodes, FIFOs and sockets are refused before they are opened (a FIFO would block,
+    a device could be endless), and so are the kernel's pseudo-files, whose contents are the
+    process's environment or the machine's state, never a map.
+    """
+    path = Path(path)
     try:
-        return Path(path).read_bytes()
+        st = os.stat(path)
     except FileNotFoundError:
         raise MapError(f"{prefix}: file not found") from None
-    except IsADirectoryError:
-        raise MapError(f"{prefix}: expected a file, got a directory") from None
     except OSError as exc:
-        raise MapError(f"{prefix}: cannot read file: {exc.strerror or exc}") from exc
+        raise MapError(f"{prefix}: cannot read file: {exc.strerror or exc}") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise MapError(f"{prefix}: expected a file, got a directory")
+    real = os.path.realpath(path)
+    if not stat.S_ISREG(st.st_mode) or any(real == d or real.startswith(d + os.sep)
+                                           for d in _SYSTEM_DIRS):
+        raise MapError(f"{prefix}: not a regular file (devices, FIFOs and /proc, /sys, /dev "
+                       "are not read)")
+    return path
+
+
+def read_bytes(path: Path, prefix: str) -> bytes:
+    """The contents of ``path``; a :class:`MapError` if it is not a readable regular file."""
+    path = check_regular_file(path, prefix)
+    try:
+        return path.read_bytes()
+    except OSError as exc:
+        raise MapError(f"{prefix}: cannot read file: {exc.strerror or exc}") from None
 
 
 def kind(value) -> str:
-    """Short description of a parsed value for messages: ``'list [1, 2]'``."""
-    text = repr(value)
-    if len(text) > 60:
-        text = text[:57] + "..."
-    return f"{type(value).__name__} {text}"
+    """What a parsed value is, for messages, without its contents: ``'a string of 12 characters'``.
+
+    Messages about a file say what it is not, never what it holds (a file that is not a map may
+    be anything, an environment or a password file): numbers, booleans and null are shown,
+    strings and containers only by type and size.
+    """
+    if value is None or isinstance(value, (bool, int, float)):
+        return f"{type(value).__name__} {value!r}"
+    if isinstance(value, str):
+        return f"a string of {len(value)} characters"
+    if isinstance(value, (list, tuple)):
+        return f"a list of {len(value)} items"
+    if isinstance(value, dict):
+        return f"a mapping of {len(value)} keys"
+    return f"a value of type {type(value).__name__}"
 
 
 def number(value, where: str, *, positive: bool = False, unit: tuple | None = None) -> float:
