@@ -22,7 +22,7 @@ arguments of the Python API itself (not of a file) raise ``ValueError`` /
 from .geojson import TangentPlane, VectorMap, read_geojson
 from .movingai import read_movingai
 from .raster import RasterMap, occupancy_to_polygons, raster_extent
-from .ros import read_pgm_ascii, read_ros_map
+from .ros import read_ros_map
 
 __all__ = [
     "RasterMap",
@@ -32,6 +32,5 @@ __all__ = [
     "raster_extent",
     "read_geojson",
     "read_movingai",
-    "read_pgm_ascii",
     "read_ros_map",
 ]

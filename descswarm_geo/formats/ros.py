@@ -49,7 +49,6 @@ RGB, RGBA, palette) and whatever else Pillow opens.
 from __future__ import annotations
 
 import io
-import re
 from pathlib import Path
 
 import numpy as np
@@ -58,18 +57,18 @@ from ..errors import MapError
 from ._common import head, kind, number, read_bytes
 from .raster import RasterMap, occupancy_to_polygons, raster_extent
 
-__all__ = ["read_pgm_ascii", "read_ros_map"]
+__all__ = ["read_ros_map"]
 
 _MODES = ("trinary", "scale", "raw")
 _REQUIRED = ("image", "resolution", "origin", "negate", "occupied_thresh", "free_thresh")
 _MAGIC = (
     (b"\x89PNG", "PNG"),
     (b"P5", "binary PGM"),
+    (b"P2", "ASCII PGM"),
     (b"P6", "binary PPM"),
     (b"BM", "BMP"),
     (b"\xff\xd8", "JPEG"),
 )
-_COMMENT = re.compile(rb"#[^\r\n]*")
 
 
 def read_ros_map(yaml_path, *, where=None, simplify=True) -> RasterMap:
@@ -211,9 +210,6 @@ def _read_shade(path: Path, prefix: str):
     data = read_bytes(path, prefix)
     if not data:
         raise MapError(f"{prefix}: image file is empty")
-    if data[:2] == b"P2":
-        values, maxval = read_pgm_ascii(data, prefix=prefix)
-        return values / float(maxval), None
     from PIL import Image, UnidentifiedImageError
 
     try:
@@ -224,11 +220,14 @@ def _read_shade(path: Path, prefix: str):
         if known is not None:
             raise MapError(f"{prefix}: cannot decode image: truncated or corrupt {known}") from None
         raise MapError(
-            f"{prefix}: not an image: expected PGM (magic P5 or P2) or PNG, "
-            f"got magic bytes {data[:4]!r}"
+            f"{prefix}: not an image: expected PGM (magic P5 or P2) or PNG, and the file "
+            f"({len(data)} bytes) starts with neither"
         ) from None
-    except (OSError, ValueError, SyntaxError, EOFError) as exc:
-        raise MapError(f"{prefix}: cannot decode image ({exc})") from None
+    except (OSError, ValueError, SyntaxError, EOFError):
+        # the decoder's own message can quote the file's bytes: say what it is not instead
+        known = next((name for magic, name in _MAGIC if data.startswith(magic)), "image")
+        raise MapError(f"{prefix}: cannot decode image: truncated or corrupt {known} "
+                       f"({len(data)} bytes)") from None
     except Image.DecompressionBombError as exc:
         raise MapError(f"{prefix}: image too large ({exc})") from None
     mode = img.mode
@@ -256,60 +255,3 @@ def _read_shade(path: Path, prefix: str):
             raise MapError(f"{prefix}: integer image values outside 0..65535")
         return array / 65535.0, None
     raise MapError(f"{prefix}: unsupported image mode {mode!r} (expected grey, RGB or RGBA)")
-
-
-def read_pgm_ascii(data: bytes, *, prefix: str = "<pgm>"):
-    """Parse an ASCII (``P2``) PGM image.
-
-    Parameters
-    ----------
-    data : bytes
-        File contents, starting with the magic ``P2``; ``#`` starts a comment
-        that runs to the end of the line, anywhere in the file.
-    prefix : str
-        Prefix of error messages (the file, and the key that named it).
-
-    Returns
-    -------
-    values : ndarray of shape (H, W), int64
-        Grey values, row 0 = top of the image.
-    maxval : int
-        The maximum grey value declared in the header (1..65535).
-
-    Examples
-    --------
-    >>> v, m = read_pgm_ascii(b"P2\\n# c\\n3 2\\n255\\n0 128 255\\n255 255 0\\n")
-    >>> v.tolist(), m
-    ([[0, 128, 255], [255, 255, 0]], 255)
-    """
-    if data[:2] != b"P2":
-        raise MapError(f"{prefix}: not an ASCII PGM: expected magic 'P2', got {data[:2]!r}")
-    tokens = _COMMENT.sub(b" ", data[2:]).split()
-    if len(tokens) < 3:
-        raise MapError(f"{prefix}: truncated PGM header: expected width, height and maxval")
-    try:
-        width, height, maxval = (int(t) for t in tokens[:3])
-    except ValueError:
-        raise MapError(
-            f"{prefix}: PGM header: expected integers width height maxval, got "
-            f"{b' '.join(tokens[:3]).decode('latin-1')!r}"
-        ) from None
-    if width <= 0 or height <= 0 or not 0 < maxval < 65536:
-        raise MapError(
-            f"{prefix}: PGM header: expected width, height > 0 and 0 < maxval < 65536, "
-            f"got {width} {height} {maxval}"
-        )
-    samples = tokens[3:]
-    if len(samples) != width * height:
-        what = "truncated" if len(samples) < width * height else "too many samples"
-        raise MapError(
-            f"{prefix}: {what}: expected {width}x{height} = {width * height} grey values, "
-            f"got {len(samples)}"
-        )
-    bad = next((t for t in samples if not t.isdigit()), None)
-    if bad is not None:
-        raise MapError(f"{prefix}: expected integer grey values, got {bad.decode('latin-1')!r}")
-    values = np.array([int(t) for t in samples], dtype=np.int64)
-    if values.max() > maxval:
-        raise MapError(f"{prefix}: grey values must be <= maxval {maxval}, got {values.max()}")
-    return values.reshape(height, width), maxval

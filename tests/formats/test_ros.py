@@ -16,7 +16,7 @@ from PIL import Image
 from shapely import affinity
 
 from descswarm_geo.errors import MapError
-from descswarm_geo.formats.ros import read_pgm_ascii, read_ros_map
+from descswarm_geo.formats.ros import read_ros_map
 
 REALMAPS = Path(__file__).resolve().parents[1] / "data" / "realmaps"
 ROS = REALMAPS / "ros"
@@ -265,9 +265,13 @@ def test_ascii_pgm_scales_by_maxval(tmp_path):
     assert m.unknown.tolist() == [[False, True, False]]
 
 
-def test_read_pgm_ascii_values():
-    values, maxval = read_pgm_ascii(b"P2 2 2 # c\n 7 0 1\n2 3")
-    assert maxval == 7 and values.tolist() == [[0, 1], [2, 3]]
+def test_ascii_pgm_is_read_by_pillow_with_comments_and_odd_maxval(tmp_path):
+    """P2 with a comment inside the header and maxval 7: shades are v / 7 (to Pillow's 8 bits)."""
+    (tmp_path / "m.pgm").write_bytes(b"P2 4 1 # c\n 7 0 1 6\n7")
+    m = read_ros_map(write_map(tmp_path, BASE_YAML.format(image="m.pgm")))
+    # p = 1 - v / 7 = 1, 0.857, 0.143, 0; occupied above 0.65, free below 0.196
+    assert m.occupied.tolist() == [[True, True, False, False]]
+    assert m.free.tolist() == [[False, False, True, True]]
 
 
 # ------------------------------------------------------------------ YAML forms
@@ -354,13 +358,12 @@ def test_missing_yaml_file(tmp_path):
     [
         (lambda: TB3.with_name("map.pgm").read_bytes()[:5000], "cannot decode image"),
         (lambda: b"this is not an image\n", "not an image"),
-        (lambda: b"P2 3 2 255 0 0 0 0", "truncated"),
-        (lambda: b"P2 2 1 255 0 300", "maxval"),
-        (lambda: b"P2 2 1 255 0 x", "integer grey values"),
-        (lambda: b"P2 2 # only a width", "truncated PGM header"),
-        (lambda: b"P2 2 a 255 0 0", "PGM header"),
-        (lambda: b"P2 0 1 255", "width, height > 0"),
-        (lambda: b"P2 1 1 255 0 0", "too many samples"),
+        (lambda: b"P2 3 2 255 0 0 0 0", "truncated or corrupt ASCII PGM"),
+        (lambda: b"P2 2 1 255 0 300", "truncated or corrupt ASCII PGM"),
+        (lambda: b"P2 2 1 255 0 x", "truncated or corrupt ASCII PGM"),
+        (lambda: b"P2 2 # only a width", "truncated or corrupt ASCII PGM"),
+        (lambda: b"P2 2 a 255 0 0", "truncated or corrupt ASCII PGM"),
+        (lambda: b"P2 0 1 255", "truncated or corrupt ASCII PGM"),
         (lambda: TESTMAP.with_name("testmap.png").read_bytes()[:60], "cannot decode image"),
     ],
 )
