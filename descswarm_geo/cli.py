@@ -22,7 +22,8 @@ from .errors import DescswarmError, ResourceError
 
 __all__ = ["main"]
 
-EXIT_OK, EXIT_INTERNAL, EXIT_INPUT, EXIT_RESOURCE, EXIT_INTERRUPT = 0, 1, 2, 3, 130
+# 1 (an unexpected internal error) is Python's own exit code for an uncaught exception
+EXIT_OK, EXIT_INPUT, EXIT_RESOURCE, EXIT_INTERRUPT = 0, 2, 3, 130
 
 
 def _err(msg):
@@ -46,6 +47,7 @@ def _compile_kernels(quiet):
 
 def _cmd_run(args):
     from .mapfile import load_map, parse_overrides
+    from .rundir import save_run
     from .simulation import Simulation
 
     overrides = parse_overrides(args.set)
@@ -63,7 +65,7 @@ def _cmd_run(args):
         print(f"{sc.name}: {sc.n_agents} agents, {len(sc.obstacles)} obstacles, grid {sc.grid.shape}, "
               f"{sc.simulation.steps} steps of dt = {sc.simulation.dt:g}", file=sys.stderr)
     result = sim.run(progress=not args.quiet)
-    files = result.save(out, plots=not args.no_plots, animate=args.animate)
+    files = save_run(result, out, plots=not args.no_plots, animate=args.animate)
     m = result.metrics
     if not args.quiet:
         for f in files:
@@ -129,9 +131,9 @@ def _cmd_info(args):
 
 
 def _cmd_plot(args):
-    from .plotting import plot_saved_run
+    from .rundir import replot
 
-    for f in plot_saved_run(args.run_dir, animate=args.animate):
+    for f in replot(args.run_dir, animate=args.animate):
         print(f"wrote {f}", file=sys.stderr)
     return EXIT_OK
 

@@ -25,7 +25,7 @@ import numpy as np
 
 from .errors import ConfigError, DescswarmError, GeometryError, MapError, ResourceError
 
-__all__ = ["apply_overrides", "load_map", "memory_estimate", "parse_overrides", "run_mission"]
+__all__ = ["apply_overrides", "load_map", "memory_estimate", "parse_overrides"]
 
 _REQUIRED = object()
 
@@ -829,15 +829,3 @@ def apply_overrides(raw: dict, overrides, *, file="<map>") -> dict:
                         node[part] = {}
                     node = node[part]
     return out
-
-
-def run_mission(path, *, steps=None, progress=False, seed=None, **overrides):
-    """Load a map, apply ``overrides`` (``controller__beta=2`` means ``controller.beta``) and run it.
-
-    Returns the :class:`~descswarm_geo.simulation.Result`.
-    """
-    from .simulation import Simulation
-
-    ov = {k.replace("__", "."): v for k, v in overrides.items()}
-    sc = load_map(path, ov, seed=seed)
-    return Simulation(sc).run(steps=steps, progress=progress)

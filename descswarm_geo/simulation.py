@@ -78,6 +78,9 @@ class Progress:
 class Result:
     """A recorded mission.  T = number of recorded states (steps + 1).
 
+    A plain record: :func:`descswarm_geo.rundir.save_run` writes it to a run
+    directory and :func:`descswarm_geo.rundir.load_run` reads that back.
+
     Attributes
     ----------
     t : ndarray of shape (T,)
@@ -124,12 +127,6 @@ class Result:
     @property
     def steps(self) -> int:
         return int(self.t.shape[0]) - 1
-
-    def save(self, out_dir, *, plots=True, animate=False, quiet=True):
-        """Write ``trajectory.npz``, ``metrics.json``, ``resolved.yaml`` and figures."""
-        from .results import save_result
-
-        return save_result(self, out_dir, plots=plots, animate=animate, quiet=quiet)
 
 
 def _kept(a):

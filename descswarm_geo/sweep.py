@@ -529,7 +529,7 @@ def _error_text(exc):
 def _run_files(result):
     import yaml
 
-    from .results import trajectory_arrays
+    from .rundir import trajectory_arrays
 
     buf = io.BytesIO()
     np.savez_compressed(buf, **trajectory_arrays(result))

@@ -25,13 +25,13 @@ from descswarm_geo.plotting import (
     OBSTACLE_COLOR,
     UNDETECTED_COLOR,
     MissionView,
-    _face_budget,
     animate_mission,
     cost_figure,
     mission_figure,
     plot_cost,
     plot_mission,
 )
+from descswarm_geo.plotting.three_d import _face_budget
 
 RING = box([2, 2], [10, 10]).difference(box([4, 4], [8, 8]))  # a square with a square hole
 PILLAR = circle([15.0, 15.0], 2.5)

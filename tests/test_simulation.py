@@ -11,7 +11,7 @@ from test_mapfile import BASE
 
 from descswarm_geo.fileio import atomic_write
 from descswarm_geo.mapfile import apply_overrides, load_map
-from descswarm_geo.results import load_run
+from descswarm_geo.rundir import load_run, save_run
 from descswarm_geo.simulation import Simulation
 
 QUICK = apply_overrides(BASE, {"simulation.steps": 30, "simulation.dt": 0.05, "domain.resolution": 0.25})
@@ -127,20 +127,21 @@ def test_keyboard_interrupt_keeps_what_was_simulated(tmp_path, monkeypatch):
     res = sim.run(progress=False)
     assert res.interrupted and res.steps == 6 and res.metrics["stopped"] == "interrupted"
     out = tmp_path / "run"
-    res.save(out, plots=False)
-    data = load_run(out)
-    assert data["arrays"]["p"].shape[0] == 7 and data["metrics"]["interrupted"] is True
+    save_run(res, out, plots=False)
+    run = load_run(out)
+    assert run.arrays["p"].shape[0] == 7 and run.metrics["interrupted"] is True
 
 
 def test_run_files_and_atomic_write(tmp_path):
     res = Simulation(scenario(tmp_path)).run(progress=False)
     out = tmp_path / "run"
-    res.save(out, plots=False)
-    data = load_run(out)
+    save_run(res, out, plots=False)
+    run = load_run(out)
+    assert run.dir == out
     for key in ("t", "p", "u_task", "u_obs", "u_ca", "u", "J_df", "J_ca", "J"):
-        assert np.array_equal(data["arrays"][key], getattr(res, key))
-    assert data["metrics"]["steps"] == 30 and "versions" in data["metrics"]
-    json.dumps(data["metrics"])
+        assert np.array_equal(run.arrays[key], getattr(res, key))
+    assert run.metrics["steps"] == 30 and "versions" in run.metrics
+    json.dumps(run.metrics)
     assert load_map(out / "resolved.yaml").n_agents == res.scenario.n_agents
     # an exception while writing leaves the previous file intact and no temp file
     target = out / "metrics.json"
@@ -179,7 +180,7 @@ def test_animation_of_a_detection_run_shows_detection_growing(tmp_path):
     sc = load_map(root / "maps" / "fig6a.yaml", {"simulation.steps": 40})
     res = Simulation(sc).run(progress=False)
     assert res.detected[-1].sum() > res.detected[0].sum()
-    res.save(tmp_path, plots=False, animate=True)
+    save_run(res, tmp_path, plots=False, animate=True)
     with Image.open(tmp_path / "mission.gif") as im:
         frames = []
         for i in (0, im.n_frames - 1):
