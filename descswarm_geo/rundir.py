@@ -139,7 +139,12 @@ def save_run(result, out_dir, *, plots=True, animate=False) -> list:
         view = mission_view(result.scenario, trajectory_arrays(result), known=result.known_geometry)
         history = None
         sensor = result.sensor
-        if animate and sensor is not None and view.dim == 2 and getattr(sensor, "history", None) is not None:
+        if (
+            animate
+            and sensor is not None
+            and view.dim == 2
+            and getattr(sensor, "history", None) is not None
+        ):
             steps = frame_steps(view.t.shape[0], 60)
             history = ([sensor.known_at(int(k)) for k in steps], steps)
         written += _figures(view, out, plots=plots, animate=animate, history=history)
@@ -152,6 +157,7 @@ def _figures(view, out, *, plots, animate, history=None):
     if plots:
         jobs += [(plot_mission, "mission.png"), (plot_cost, "cost.png")]
     if animate:
+
         def gif(v, path):
             if history is None:
                 return animate_mission(v, path)
@@ -228,8 +234,13 @@ def load_run(run_dir) -> Run:
     with np.load(run / "trajectory.npz") as data:
         arrays = {k: data[k] for k in data.files}
     metrics = _read(run / "metrics.json", json.loads) or {}
-    return Run(dir=run, arrays=arrays, metrics=metrics, resolved=_read(run / "resolved.yaml", yaml.safe_load),
-               known=_read(run / "known.json", json.loads))
+    return Run(
+        dir=run,
+        arrays=arrays,
+        metrics=metrics,
+        resolved=_read(run / "resolved.yaml", yaml.safe_load),
+        known=_read(run / "known.json", json.loads),
+    )
 
 
 def _read(path, parse):

@@ -18,7 +18,9 @@ from descswarm_geo.rundir import Run, load_run, mission_view, replot, run_missio
 from descswarm_geo.simulation import Result, Simulation
 
 ROOT = Path(__file__).resolve().parents[1]
-QUICK = apply_overrides(BASE, {"simulation.steps": 6, "simulation.dt": 0.05, "domain.resolution": 0.25})
+QUICK = apply_overrides(
+    BASE, {"simulation.steps": 6, "simulation.dt": 0.05, "domain.resolution": 0.25}
+)
 
 
 @pytest.fixture
@@ -45,7 +47,7 @@ def test_flat_api_names_resolve_to_their_modules():
 
 
 def test_import_loads_no_heavy_dependency_until_a_name_is_used():
-    """``import descswarm_geo`` loads none of matplotlib, shapely, numba, scipy; the names then resolve."""
+    """``import descswarm_geo`` loads no matplotlib, shapely, numba or scipy; the names resolve."""
     heavy = "('matplotlib', 'shapely', 'numba', 'scipy')"
     code = (
         "import sys, descswarm_geo as ds\n"
@@ -53,11 +55,19 @@ def test_import_loads_no_heavy_dependency_until_a_name_is_used():
         "names = [ds.load_map, ds.Simulation, ds.run_mission, ds.load_run]\n"
         "print([f'{f.__module__}.{f.__name__}' for f in names])\n"
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    ).stdout
     before, names = out.strip().splitlines()
     assert before == "[]"
-    assert names == str(["descswarm_geo.mapfile.load_map", "descswarm_geo.simulation.Simulation",
-                         "descswarm_geo.rundir.run_mission", "descswarm_geo.rundir.load_run"])
+    assert names == str(
+        [
+            "descswarm_geo.mapfile.load_map",
+            "descswarm_geo.simulation.Simulation",
+            "descswarm_geo.rundir.run_mission",
+            "descswarm_geo.rundir.load_run",
+        ]
+    )
 
 
 def _package_imports(path):
@@ -80,7 +90,8 @@ def test_plotting_imports_nothing_above_the_grid():
     for path in files:
         for mod in _package_imports(path):
             assert mod in ("descswarm_geo.errors", "descswarm_geo.grid") or mod.startswith(
-                "descswarm_geo.plotting."), f"{path.name} imports {mod}"
+                "descswarm_geo.plotting."
+            ), f"{path.name} imports {mod}"
 
 
 def test_result_is_a_plain_record():
@@ -92,12 +103,29 @@ def test_save_then_load_gives_the_same_run(quick_map, tmp_path):
     result = run_mission(quick_map, controller__beta=2.0)
     out = tmp_path / "run"
     files = save_run(result, out)
-    assert [f.name for f in files] == ["trajectory.npz", "metrics.json", "resolved.yaml", "mission.png",
-                                       "cost.png"]
+    assert [f.name for f in files] == [
+        "trajectory.npz",
+        "metrics.json",
+        "resolved.yaml",
+        "mission.png",
+        "cost.png",
+    ]
     run = load_run(out)
     assert isinstance(run, Run) and run.dir == out and run.known is None
-    assert set(run.arrays) == {"t", "p", "u_task", "u_obs", "u_ca", "u", "J_df", "J_ca", "J", "final_dstar",
-                               "final_coverage", "task_state"}
+    assert set(run.arrays) == {
+        "t",
+        "p",
+        "u_task",
+        "u_obs",
+        "u_ca",
+        "u",
+        "J_df",
+        "J_ca",
+        "J",
+        "final_dstar",
+        "final_coverage",
+        "task_state",
+    }
     for key, value in run.arrays.items():
         assert np.array_equal(value, getattr(result, key)), key
     assert run.metrics == json.loads(json.dumps(result.metrics))

@@ -79,7 +79,9 @@ def _add_polygons(ax, geoms, color, *, label=None, zorder=1.0):
         return None
     # the outline is a darker shade of the fill, so thin walls keep their colour
     edge = tuple(0.6 * c for c in to_rgb(color))
-    patch = PathPatch(path, facecolor=color, edgecolor=edge, linewidth=0.6, label=label, zorder=zorder)
+    patch = PathPatch(
+        path, facecolor=color, edgecolor=edge, linewidth=0.6, label=label, zorder=zorder
+    )
     ax.add_patch(patch)
     return patch
 
@@ -140,8 +142,8 @@ def _planar_geoms(obstacles):
     geoms = getattr(obstacles, "geoms", None)
     if geoms is None:
         raise ConfigError(
-            f"obstacles: cannot draw a 2-D {type(obstacles).__name__}; expected an attribute 'geoms' "
-            "of shapely polygons (PolygonObstacles)"
+            f"obstacles: cannot draw a 2-D {type(obstacles).__name__}; "
+            "expected an attribute 'geoms' of shapely polygons (PolygonObstacles)"
         )
     return tuple(geoms)
 
@@ -156,7 +158,9 @@ def _limits(view):
 def _background(view, which):
     """The 2-D background field ``(G,)`` and its label, or ``(None, None)``."""
     if which not in ("auto", "dstar", "coverage", "none"):
-        raise ConfigError(f"background: expected 'auto', 'dstar', 'coverage' or 'none', got {which!r}")
+        raise ConfigError(
+            f"background: expected 'auto', 'dstar', 'coverage' or 'none', got {which!r}"
+        )
     if which == "auto":
         which = "dstar" if view.dstar_final is not None else "coverage"
     field = {"dstar": view.dstar_final, "coverage": view.coverage_final}.get(which)
@@ -173,7 +177,9 @@ def _proxy(ax, label, **kw):
 def _check_path(path, suffixes=None):
     path = pathlib.Path(os.fspath(path))
     if suffixes is not None and path.suffix.lower() not in suffixes:
-        raise ConfigError(f"path: expected a file name ending in {' or '.join(suffixes)}, got {str(path)!r}")
+        raise ConfigError(
+            f"path: expected a file name ending in {' or '.join(suffixes)}, got {str(path)!r}"
+        )
     return path
 
 
@@ -196,5 +202,11 @@ def _map_figsize(view):
 def _legend(fig, ax):
     handles, labels = ax.get_legend_handles_labels()
     if handles:
-        fig.legend(handles, labels, loc="outside lower center", ncols=min(4, len(handles)), fontsize=8,
-                   frameon=False)
+        fig.legend(
+            handles,
+            labels,
+            loc="outside lower center",
+            ncols=min(4, len(handles)),
+            fontsize=8,
+            frameon=False,
+        )

@@ -24,7 +24,7 @@ __all__ = ["animate_mission", "frame_steps"]
 
 
 def frame_steps(T, frames):
-    """Indices of at most ``frames`` steps spread evenly over ``T`` recorded steps, first and last included.
+    """Indices of at most ``frames`` of ``T`` recorded steps, evenly spread, ends included.
 
     Examples
     --------
@@ -44,7 +44,9 @@ def _history_lookup(view, known_history, known_steps):
         raise ConfigError("known_history: expected at least one entry, got none")
     for f, h in enumerate(hist):
         if len(h) != K:
-            raise ConfigError(f"known_history[{f}]: expected {K} geometries (one per obstacle), got {len(h)}")
+            raise ConfigError(
+                f"known_history[{f}]: expected {K} geometries (one per obstacle), got {len(h)}"
+            )
     if known_steps is None:
         steps = np.linspace(0, T - 1, len(hist)).round().astype(np.int64)
     else:
@@ -54,7 +56,9 @@ def _history_lookup(view, known_history, known_steps):
                 f"known_steps: expected {len(hist)} integer step indices, got shape {steps.shape}"
             )
         if np.any(np.diff(steps) < 0) or (steps.size and (steps[0] < 0 or steps[-1] >= T)):
-            raise ConfigError(f"known_steps: expected non-decreasing indices in [0, {T}), got {steps.tolist()}")
+            raise ConfigError(
+                f"known_steps: expected non-decreasing indices in [0, {T}), got {steps.tolist()}"
+            )
     return hist, steps
 
 
@@ -142,8 +146,9 @@ def _animation_2d(fig, view, hist, hist_steps):
     n = view.n_agents
     colors = _agent_colors(n)
     trails = [ax.plot([], [], color=colors[i], lw=1.2, zorder=3)[0] for i in range(n)]
-    heads = ax.scatter(view.p[0, :, 0], view.p[0, :, 1], s=28, c=colors, edgecolors="k", linewidths=0.6,
-                       zorder=4)
+    heads = ax.scatter(
+        view.p[0, :, 0], view.p[0, :, 1], s=28, c=colors, edgecolors="k", linewidths=0.6, zorder=4
+    )
     state = {"known": None, "entry": None, "foot": None}
 
     def update(s):
@@ -152,8 +157,11 @@ def _animation_2d(fig, view, hist, hist_steps):
             if entry != state["entry"]:
                 if state["known"] is not None:
                     state["known"].remove()
-                state["known"] = _add_polygons(ax, hist[entry], DETECTED_COLOR, zorder=1.1) if entry >= 0 \
+                state["known"] = (
+                    _add_polygons(ax, hist[entry], DETECTED_COLOR, zorder=1.1)
+                    if entry >= 0
                     else None
+                )
                 state["entry"] = entry
         for i, line in enumerate(trails):
             line.set_data(view.p[: s + 1, i, 0], view.p[: s + 1, i, 1])
@@ -181,8 +189,12 @@ def _animation_3d(fig, view):
 
     def update(s):
         for i in range(n):
-            trails[i].set_data_3d(view.p[: s + 1, i, 0], view.p[: s + 1, i, 1], view.p[: s + 1, i, 2])
-            heads[i].set_data_3d(view.p[s : s + 1, i, 0], view.p[s : s + 1, i, 1], view.p[s : s + 1, i, 2])
+            trails[i].set_data_3d(
+                view.p[: s + 1, i, 0], view.p[: s + 1, i, 1], view.p[: s + 1, i, 2]
+            )
+            heads[i].set_data_3d(
+                view.p[s : s + 1, i, 0], view.p[s : s + 1, i, 1], view.p[s : s + 1, i, 2]
+            )
         ax.set_title(_title(view, s), fontsize=10)
 
     return update

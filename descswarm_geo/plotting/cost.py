@@ -23,11 +23,18 @@ def cost_figure(view, *, dpi=120):
         ``view`` has no costs.
     """
     if view.J is None or view.J_df is None or view.J_ca is None:
-        raise ConfigError("MissionView: plot_cost needs J, J_df and J_ca, got None for at least one")
+        raise ConfigError(
+            "MissionView: plot_cost needs J, J_df and J_ca, got None for at least one"
+        )
     series = [
         (view.J, "J", "k", "-"),
         (view.J_df, r"$J_{df}$", "#1f77b4", "--"),
-        (view.omega * view.J_ca, rf"$\omega J_{{ca}}$  ($\omega$ = {view.omega:g})", "#ff7f0e", "-."),
+        (
+            view.omega * view.J_ca,
+            rf"$\omega J_{{ca}}$  ($\omega$ = {view.omega:g})",
+            "#ff7f0e",
+            "-.",
+        ),
     ]
     fig = _figure((7.0, 4.0), dpi)
     ax = fig.add_subplot()

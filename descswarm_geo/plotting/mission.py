@@ -94,7 +94,16 @@ def _draw_agents_2d(ax, view):
         x, y, th = view.p[:, i, 0], view.p[:, i, 1], view.p[-1, i, 2]
         ax.plot(x, y, color=colors[i], lw=1.3, zorder=3, label=f"agent {i}" if labelled else None)
         ax.plot(x[0], y[0], "o", ms=5, mfc=colors[i], mec="k", mew=0.6, zorder=4)
-        ax.plot(x[-1], y[-1], marker=_heading_marker(th), ms=11, color=colors[i], mec="k", mew=0.6, zorder=4)
+        ax.plot(
+            x[-1],
+            y[-1],
+            marker=_heading_marker(th),
+            ms=11,
+            color=colors[i],
+            mec="k",
+            mew=0.6,
+            zorder=4,
+        )
     if not labelled:
         _proxy(ax, f"trajectories ({n} agents)", color=colors[n // 2], lw=1.3)
     _proxy(ax, "start", marker="o", ls="none", ms=5, mfc="white", mec="k")

@@ -18,7 +18,10 @@ def _meshes(obstacles):
         if items is not None:
             items = list(items)
             if all(hasattr(m, "vertices") and hasattr(m, "faces") for m in items):
-                return [(np.asarray(m.vertices, dtype=float), np.asarray(m.faces, dtype=np.int64)) for m in items]
+                return [
+                    (np.asarray(m.vertices, dtype=float), np.asarray(m.faces, dtype=np.int64))
+                    for m in items
+                ]
     raise ConfigError(
         f"obstacles: cannot draw a 3-D {type(obstacles).__name__}; expected an attribute 'meshes' "
         "(or 'geoms') of meshes with .vertices and .faces"

@@ -107,7 +107,9 @@ class MissionView:
         m = self.grid.dim
         t = _array("t", self.t, 1)
         if t.shape[0] == 0 or not np.all(np.isfinite(t)):
-            raise ConfigError(f"MissionView.t: expected at least one finite time, got {t.shape[0]} values")
+            raise ConfigError(
+                f"MissionView.t: expected at least one finite time, got {t.shape[0]} values"
+            )
         T = t.shape[0]
         p = _array("p", self.p, 3)
         if p.shape[0] != T or p.shape[2] != m + 1:
@@ -129,7 +131,8 @@ class MissionView:
         descs = tuple(self.descriptors or ())
         if len(descs) not in (0, 1, p.shape[1]):
             raise ConfigError(
-                f"MissionView.descriptors: expected 0, 1 or N = {p.shape[1]} descriptors, got {len(descs)}"
+                f"MissionView.descriptors: expected 0, 1 or N = {p.shape[1]} descriptors, "
+                f"got {len(descs)}"
             )
         set_(self, "descriptors", descs)
         if self.threshold is not None:
@@ -139,14 +142,20 @@ class MissionView:
             set_(self, "threshold", tau)
         obs = self.obstacles
         if obs is not None and getattr(obs, "dim", m) != m:
-            raise ConfigError(f"MissionView.obstacles: expected {m}-D obstacles for a {m}-D grid, got {obs.dim}-D")
+            raise ConfigError(
+                f"MissionView.obstacles: expected {m}-D obstacles for a {m}-D grid, got {obs.dim}-D"
+            )
         K = 0 if obs is None else len(obs)
         if self.known is not None:
             if m != 2:
-                raise ConfigError("MissionView.known: known geometry is drawn in 2-D only; pass None in 3-D")
+                raise ConfigError(
+                    "MissionView.known: known geometry is drawn in 2-D only; pass None in 3-D"
+                )
             known = tuple(self.known)
             if len(known) != K:
-                raise ConfigError(f"MissionView.known: expected {K} entries (one per obstacle), got {len(known)}")
+                raise ConfigError(
+                    f"MissionView.known: expected {K} entries (one per obstacle), got {len(known)}"
+                )
             set_(self, "known", known)
         for key in ("dstar_final", "coverage_final"):
             if getattr(self, key) is not None:
@@ -154,7 +163,9 @@ class MissionView:
         if self.detected is not None:
             set_(self, "detected", _array("detected", self.detected, 2, (T, K)))
         if not isinstance(self.name, str):
-            raise ConfigError(f"MissionView.name: expected a string, got {type(self.name).__name__}")
+            raise ConfigError(
+                f"MissionView.name: expected a string, got {type(self.name).__name__}"
+            )
 
     @property
     def dim(self) -> int:
