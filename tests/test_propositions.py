@@ -166,10 +166,10 @@ def test_explicit_euler_with_the_paper_law_and_the_guard_keeps_r():
 
 
 # ------------------------------------------------------- Proposition 4
-def _clipping_floor(term, gap):
-    # just above the barrier h(gap): eq. 15 then clips the obstacle cells where D > 0.3, the
-    # ones the agent's Gaussian (sigma 0.5) reaches within 0.78 m, and keeps the others
-    return float(term.law(np.array([gap]))[0][0]) + 0.3
+def _clipping_floor(term, gap, D_on):
+    # above the barrier h(gap) by half the largest coverage on the obstacle's cells: eq. 15 then
+    # clips the cells where D exceeds that half (the ones nearest the agent) and keeps the others
+    return float(term.law(np.array([gap]))[0][0]) + 0.5 * float(D_on.max())
 
 
 @pytest.mark.parametrize("law", ["paper", "capped"])
@@ -182,18 +182,18 @@ def test_proposition4_obstacle_term_points_away(law, kind, angle, gap, demand):
     """f_e <= 0 on Q_obs (eq. 12, and eq. 15 with a floor that clips some of its cells):
     u_obs is gamma (S p - c) / |S p - c| with gamma >= 0 (eq. 11)."""
     disc = Discs([[6.0, 4.0]], [1.2])
-    term = ObstacleTerm(r=0.3, R=2.0, M=5.0, barrier=law)
-    floor = _clipping_floor(term, gap) if kind == "clipped" else 10.0
-    c = Controller(GRID, [Gaussian(sigma=0.5)], weight=Weight(kind, floor=floor),
-                   obstacle=term, obstacles=disc)
+    on = disc.masks(GRID).toarray()[0] > 0
     a = math.radians(angle)
     p = np.array([[6.0 + (1.2 + gap) * math.cos(a), 4.0 + (1.2 + gap) * math.sin(a), 0.0]])
     assume(0.5 <= p[0, 0] <= 11.5 and 0.5 <= p[0, 1] <= 7.5)
+    desc = Gaussian(sigma=0.5)
+    term = ObstacleTerm(r=0.3, R=2.0, M=5.0, barrier=law)
+    floor = _clipping_floor(term, gap, desc.value(p[0], GRID.centres()[on])) if kind == "clipped" else 10.0
+    c = Controller(GRID, [desc], weight=Weight(kind, floor=floor), obstacle=term, obstacles=disc)
     t = c.evaluate(p, np.full(GRID.size, demand))
-    on = disc.masks(GRID).toarray()[0] > 0
     fe = 2.0 * np.where(t.e > c.g, t.e, 0.0) if kind == "clipped" else 2.0 * t.e
     assert np.all(fe[on] <= 0)
-    if kind == "clipped" and gap <= 0.7:  # the floor really clips: some cells, not all
+    if kind == "clipped":  # the floor really clips: some cells, not all
         assert 0 < np.count_nonzero(fe[on] == 0) < np.count_nonzero(on)
     away = p[0, :2] - t.pairs.point[0]
     v = t.u_obs[0, :2]
