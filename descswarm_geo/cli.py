@@ -137,7 +137,7 @@ def _cmd_plot(args):
 
 
 def _cmd_schema(args):
-    from .schema import json_schema
+    from .spec import json_schema
 
     text = json.dumps(json_schema(), indent=2)
     if args.out:
@@ -204,7 +204,7 @@ def build_parser():
     pl.add_argument("--animate", action="store_true")
     pl.set_defaults(func=_cmd_plot)
 
-    s = sub.add_parser("schema", help="print the JSON Schema of the map format")
+    s = sub.add_parser("schema", help="print the JSON Schema of the map format (generated from the spec)")
     s.add_argument("--out", help="write it to this file instead")
     s.set_defaults(func=_cmd_schema)
 

@@ -14,7 +14,7 @@ from test_mapfile import BASE
 
 from descswarm_geo.cli import main
 from descswarm_geo.mapfile import apply_overrides
-from descswarm_geo.schema import json_schema
+from descswarm_geo.spec import json_schema
 
 ROOT = Path(__file__).resolve().parents[1]
 QUICK = apply_overrides(BASE, {"simulation.steps": 8, "domain.resolution": 0.5})

@@ -147,7 +147,7 @@ def _paths(node, prefix=""):
 
 
 def _get(node, path):
-    from descswarm_geo.mapfile import _split_path
+    from descswarm_geo.overrides import split_path as _split_path
 
     for part in _split_path(path):
         node = node[part]
@@ -155,7 +155,7 @@ def _get(node, path):
 
 
 def _delete(node, path):
-    from descswarm_geo.mapfile import _split_path
+    from descswarm_geo.overrides import split_path as _split_path
 
     parts = _split_path(path)
     for part in parts[:-1]:

@@ -1,0 +1,526 @@
+"""The map format, version 1: one pydantic model per section, one field per key.
+
+Each field states its type, default, range and the equation of the paper it
+comes from; defaults are read from the parameter dataclasses (``Weight``,
+``ObstacleTerm``, ``CollisionTerm``, ``Sensing``, ``SimulationSettings``, ...)
+so each lives in one place.  ``build()`` methods turn a checked section into
+those dataclasses.  :func:`dimension_rules` holds the rules that depend on the
+domain's dimension.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, ClassVar, Literal, Optional, Union
+
+import annotated_types as at
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Discriminator,
+    Tag,
+    model_serializer,
+    model_validator,
+)
+
+from .. import descriptors as _desc
+from .. import scenario as _scn
+from .. import tasks as _tasks
+from ..controller import BARRIERS, CollisionTerm, ObstacleTerm, Weight
+from ..errors import ConfigError
+from ._types import (
+    Bool,
+    Count,
+    DataPath,
+    Either,
+    Filter,
+    Holes,
+    Name,
+    NonNeg,
+    NonNegInt,
+    Number,
+    Point,
+    Point2,
+    Point3,
+    Positive,
+    Ring,
+    Spec,
+    Text,
+    by_key,
+    by_type,
+    choice,
+    default_of,
+    fail,
+    key,
+    list_of,
+    number,
+    section,
+    show,
+)
+
+__all__ = ["VERSION", "FixedAgent", "MapSpec", "RandomGroup"]
+
+VERSION = 1
+OBSTACLES_2D = ("polygon", "circle", "box", "geojson", "occupancy", "movingai")
+OBSTACLES_3D = ("box", "sphere", "mesh")
+REGIONS_2D = ("polygon", "circle", "box")
+REGIONS_3D = ("box", "sphere")
+
+
+# --------------------------------------------------------------- shapes
+class Circle(Spec):
+    center: Point2 = key(..., "centre [x, y]")
+    radius: Positive = key(..., "radius, > 0")
+
+
+class Box(Spec):
+    min: Point = key(..., "lowest corner")
+    max: Point = key(..., "highest corner, > min on every axis")
+
+    @model_validator(mode="after")
+    def _ordered(self):
+        if len(self.min) == len(self.max) and not all(h > lo for lo, h in zip(self.min, self.max)):
+            raise fail(f"need min < max on every axis, got min {self.min}, max {self.max}")
+        return self
+
+
+class Sphere(Spec):
+    center: Point3 = key(..., "centre [x, y, z]")
+    radius: Positive = key(..., "radius, > 0")
+
+
+class PolygonShape(Spec):
+    kind: ClassVar[str] = "polygon"
+    polygon: Ring = key(..., "outer ring [[x, y], ...], at least 3 distinct points (2-D)")
+    holes: Holes = key([], "inner rings")
+
+
+class CircleShape(Spec):
+    kind: ClassVar[str] = "circle"
+    circle: Circle = key(..., "a disc, as a 64-gon with its vertices on the circle (2-D)")
+
+
+class BoxShape(Spec):
+    kind: ClassVar[str] = "box"
+    box: Box = key(..., "an axis-aligned box (2-D or 3-D)")
+
+
+class SphereShape(Spec):
+    kind: ClassVar[str] = "sphere"
+    sphere: Sphere = key(..., "a ball (3-D)")
+
+
+Region = by_key(polygon=PolygonShape, circle=CircleShape, box=BoxShape, sphere=SphereShape)
+
+
+class _Valued(Spec):
+    value: NonNeg = key(..., "demand on the region, >= 0; regions add up, 0 elsewhere", eq="eq. 1")
+
+
+class DemandPolygon(_Valued, PolygonShape):
+    pass
+
+
+class DemandCircle(_Valued, CircleShape):
+    pass
+
+
+class DemandBox(_Valued, BoxShape):
+    pass
+
+
+class DemandSphere(_Valued, SphereShape):
+    pass
+
+
+def _demand_tag(v):
+    if isinstance(v, (int, float)) and not isinstance(v, bool):
+        return "number"
+    if isinstance(v, list) and v:
+        return "regions"
+    return None
+
+
+DemandRegions = Annotated[list[by_key(polygon=DemandPolygon, circle=DemandCircle, box=DemandBox,
+                                      sphere=DemandSphere)], at.MinLen(1)]
+Demand = Annotated[Union[Annotated[NonNeg, Tag("number")], Annotated[DemandRegions, Tag("regions")]],  # noqa: UP007
+                   Discriminator(_demand_tag), Either("a number >= 0 or a list of regions with values")]
+
+
+# ------------------------------------------------------------- obstacles
+class _Obstacle(Spec):
+    name: Optional[Text] = key(None, "name of the obstacle (default: obstacle_<i>, or from the file)")  # noqa: UP045
+    known: Optional[Bool] = key(  # noqa: UP045
+        None, "known at the start (default: unknown when sensing.detection is on, known otherwise)")
+
+
+class PolygonObstacle(_Obstacle, PolygonShape):
+    pass
+
+
+class CircleObstacle(_Obstacle, CircleShape):
+    pass
+
+
+class BoxObstacle(_Obstacle, BoxShape):
+    pass
+
+
+class SphereObstacle(_Obstacle, SphereShape):
+    pass
+
+
+class _Geojson(Spec):
+    kind: ClassVar[str] = "geojson"
+    geojson: DataPath = key(..., "GeoJSON file; each Polygon / MultiPolygon feature is an obstacle (2-D)")
+    select: Optional[Filter] = key(None, "keep only features whose property has one of the values")  # noqa: UP045
+    exclude: Optional[Filter] = key(None, "drop features whose property has one of the values")  # noqa: UP045
+
+
+class _Occupancy(Spec):
+    kind: ClassVar[str] = "occupancy"
+    occupancy: DataPath = key(..., "ROS map_server YAML; each occupied region is a polygon (2-D)")
+
+
+class _Movingai(Spec):
+    kind: ClassVar[str] = "movingai"
+    movingai: DataPath = key(..., "MovingAI .map file; each blocked region is a polygon (2-D)")
+    cell_size: Positive = key(1.0, "cell width in the map's unit, > 0")
+
+
+class _Mesh(Spec):
+    kind: ClassVar[str] = "mesh"
+    mesh: DataPath = key(..., "STL / OBJ / PLY file read with trimesh (3-D)")
+    scale: Positive = key(1.0, "scale factor applied first, > 0")
+    translate: Point3 = key([0.0, 0.0, 0.0], "then translated by [x, y, z]")
+
+
+class GeojsonObstacle(_Obstacle, _Geojson):
+    pass
+
+
+class OccupancyObstacle(_Obstacle, _Occupancy):
+    pass
+
+
+class MovingaiObstacle(_Obstacle, _Movingai):
+    pass
+
+
+class MeshObstacle(_Obstacle, _Mesh):
+    pass
+
+
+Obstacle = by_key(polygon=PolygonObstacle, circle=CircleObstacle, box=BoxObstacle, sphere=SphereObstacle,
+                  geojson=GeojsonObstacle, occupancy=OccupancyObstacle, movingai=MovingaiObstacle,
+                  mesh=MeshObstacle)
+
+
+# ----------------------------------------------------------- descriptors
+class GaussianSpec(Spec):
+    type: Literal["gaussian"] = key(..., "A exp(-rho^2 / (2 sigma^2))")
+    peak: Positive = key(default_of(_desc.Gaussian, "peak"), "peak value A, > 0")
+    sigma: Positive = key(..., "spread sigma, > 0")
+
+    def build(self):
+        return _desc.Gaussian(peak=self.peak, sigma=self.sigma)
+
+
+class SigmoidSpec(Spec):
+    type: Literal["sigmoid"] = key(..., "A sig(k (Rs - rho))")
+    peak: Positive = key(default_of(_desc.Sigmoid, "peak"), "peak value A, > 0")
+    range: Positive = key(..., "sensing range Rs, > 0")
+    steepness: Positive = key(..., "steepness k, > 0")
+
+    def build(self):
+        return _desc.Sigmoid(peak=self.peak, range=self.range, steepness=self.steepness)
+
+
+class SigmoidFOVSpec(Spec):
+    type: Literal["sigmoid_fov"] = key(..., "A sig(k (Rs - rho)) sig(k_t (phi/2 - alpha)) (Fig. 1)")
+    peak: Positive = key(default_of(_desc.SigmoidFOV, "peak"), "peak value A, > 0")
+    range: Positive = key(..., "sensing range Rs, > 0")
+    steepness: Positive = key(..., "steepness k, > 0")
+    fov_deg: number(gt=0, le=360) = key(..., "field of view phi in degrees, in (0, 360]")
+    angular_steepness: Positive = key(..., "angular steepness k_t, > 0")
+
+    def build(self):
+        return _desc.SigmoidFOV(peak=self.peak, range=self.range, steepness=self.steepness,
+                                fov=math.radians(self.fov_deg), angular_steepness=self.angular_steepness)
+
+
+Descriptor = by_type(gaussian=GaussianSpec, sigmoid=SigmoidSpec, sigmoid_fov=SigmoidFOVSpec)
+
+
+# ---------------------------------------------------------------- agents
+class FixedAgent(Spec):
+    position: Point = key(..., "[x, y] or [x, y, z], inside the domain")
+    heading_deg: Number = key(0.0, "heading (2-D) or yaw (3-D) in degrees")
+    descriptor: Descriptor = key(..., "the agent's descriptor function d_i")
+
+
+class RandomPlacement(Spec):
+    count: Count = key(..., "number of agents, an integer > 0")
+    region: Region = key(..., "where they start: polygon, circle or box (2-D); box or sphere (3-D)")
+    seed: NonNegInt = key(0, "seed of the draw, an integer >= 0 (combined with the map's seed)")
+
+
+class RandomGroup(Spec):
+    random: RandomPlacement = key(..., "agents placed uniformly at random in free space")
+    heading_deg: Optional[Number] = key(None, "heading of all of them in degrees (null: drawn too)")  # noqa: UP045
+    descriptor: Descriptor = key(..., "the descriptor function of each")
+
+
+def _agent_tag(v):
+    if isinstance(v, BaseModel):
+        return "random" if isinstance(v, RandomGroup) else "position"
+    return "random" if isinstance(v, dict) and "random" in v else "position"
+
+
+Agent = Annotated[Union[Annotated[FixedAgent, Tag("position")], Annotated[RandomGroup, Tag("random")]],  # noqa: UP007
+                  Discriminator(_agent_tag)]
+
+
+# -------------------------------------------------------------- sections
+def _check_bounds(v):
+    if not isinstance(v, (list, tuple)) or len(v) != 2:
+        raise fail(f"expected [[min...], [max...]], got {show(v)}")
+    return list(v)
+
+
+class DomainSpec(Spec):
+    bounds: Optional[Annotated[list[Point], BeforeValidator(_check_bounds), at.Len(2, 2)]] = key(  # noqa: UP045
+        None, "[[min...], [max...]], 2 or 3 numbers each; fixes the dimension "
+        "(default: the extent of the first occupancy or movingai obstacle)")
+    resolution: Optional[Positive] = key(  # noqa: UP045
+        None, "cell width h > 0; round((hi - lo) / h) cells per axis (default: the raster's resolution)")
+    importance: Positive = key(1.0, "importance sigma(q) of every cell, > 0", eq="eqs. 5-6")
+
+    @model_validator(mode="after")
+    def _box(self):
+        if self.bounds is not None:
+            lo, hi = self.bounds
+            if len(hi) != len(lo):
+                raise fail(f"expected {len(lo)} coordinates (the domain is {len(lo)}-D), got {len(hi)}",
+                            ("bounds", 1))
+            if not all(h > low for low, h in zip(lo, hi)):
+                raise fail(f"need min < max on every axis, got {lo}, {hi}", ("bounds",))
+        return self
+
+
+class TaskSpec(Spec):
+    type: choice("static", "effective", "dynamic") = key(
+        "static", "static; effective (eq. 7); dynamic (coverage decays)")
+    demand: Demand = key(default_of(_tasks.StaticTask, "demand"), "a number >= 0, or a list of regions "
+                         "{polygon|circle|box|sphere: ..., value: v}", eq="eq. 1")
+    decay: Optional[NonNeg] = key(  # noqa: UP045
+        None, f"decay lambda >= 0 of a dynamic task (default {default_of(_tasks.DynamicTask, 'decay')})")
+
+    @model_validator(mode="after")
+    def _decay(self):
+        if self.decay is not None and self.type != "dynamic":
+            raise fail(f"only a dynamic task has a decay, this one is {self.type!r}", ("decay",))
+        return self
+
+    @model_serializer(mode="wrap")
+    def _dump(self, handler):
+        out = handler(self)
+        if self.type != "dynamic":
+            out.pop("decay", None)
+        elif out.get("decay") is None:
+            out["decay"] = default_of(_tasks.DynamicTask, "decay")
+        return out
+
+    def build(self, demand):
+        params = {"demand": demand}
+        if self.decay is not None:
+            params["decay"] = self.decay
+        return _tasks.make_task(self.type, **params)
+
+
+class WeightSpec(Spec):
+    kind: choice("quadratic", "positive", "clipped") = key(
+        default_of(Weight, "kind"), "error weight f(e): quadratic (eq. 12), positive (eq. 13), clipped (eq. 15)")
+    floor: NonNeg = key(default_of(Weight, "floor"), "depth -g on known obstacle cells (clipped only), >= 0",
+                        eq="eq. 15")
+
+    def build(self):
+        return Weight(self.kind, self.floor)
+
+
+def _term(cls, **values):
+    try:
+        return cls(**values)
+    except ConfigError as exc:
+        raise fail(str(exc).split(": ", 1)[-1]) from None
+
+
+class ObstacleTermSpec(Spec):
+    r: NonNeg = key(..., "safety distance r >= 0: h = M within it", eq="eq. 9")
+    R: Positive = key(..., "influence distance R > r: h = 0 beyond it", eq="eq. 9")
+    M: Positive = key(default_of(ObstacleTerm, "M"), "value of h within r, > 0", eq="eq. 9")
+    barrier: choice(*BARRIERS) = key(default_of(ObstacleTerm, "barrier"),
+                                     "the scalar law: paper (eq. 9) or capped")
+
+    @model_validator(mode="after")
+    def _rule(self):
+        self.build()
+        return self
+
+    def build(self):
+        return _term(ObstacleTerm, r=self.r, R=self.R, M=self.M, barrier=self.barrier)
+
+
+def _c(name):
+    return default_of(CollisionTerm, name)
+
+
+class CollisionTermSpec(Spec):
+    omega: Positive = key(_c("omega"), "weight omega of J_ca in J, > 0", eq="eq. 16")
+    r: NonNeg = key(_c("r"), "safety distance between agents", eq="eq. 20")
+    R: Positive = key(_c("R"), "end of the repulsive band (r, R)", eq="eq. 20")
+    D: Positive = key(_c("D"), "start of the attractive band (D, d)", eq="eq. 20")
+    d: Positive = key(_c("d"), "largest distance between agents; 0 <= r < R <= D < d", eq="eq. 20")
+    M: Positive = key(_c("M"), "value of f_ca outside (r, d), > 0", eq="eq. 20")
+    alpha: Optional[Positive] = key(_c("alpha"), "gain alpha of u_ca (null: omega * beta)",  # noqa: UP045
+                                    eq="eq. 21")
+    barrier: choice(*BARRIERS) = key(_c("barrier"), "the scalar law: paper (eq. 20) or capped")
+
+    @model_validator(mode="after")
+    def _rule(self):
+        self.build()
+        return self
+
+    def build(self):
+        return _term(CollisionTerm, omega=self.omega, r=self.r, R=self.R, D=self.D, d=self.d,
+                     M=self.M, alpha=self.alpha, barrier=self.barrier)
+
+
+class ControllerSpec(Spec):
+    beta: Positive = key(default_of(_scn.Scenario, "beta"), "gain of the task and obstacle terms, > 0",
+                         eq="eq. 2")
+    weight: section(WeightSpec) = key(WeightSpec, "the error weight f(e)")
+    obstacle: Optional[ObstacleTermSpec] = key(  # noqa: UP045
+        None, "the obstacle term u_obs {r, R, M} (null: off)", eq="eqs. 8-10")
+    collision: Optional[CollisionTermSpec] = key(  # noqa: UP045
+        None, "the collision term u_ca {omega, r, R, D, d, M, alpha} (null: off)", eq="eqs. 16-21")
+
+
+class SensingSpec(Spec):
+    detection: Bool = key(default_of(_scn.Sensing, "detection"),
+                          "obstacles start unknown and become known when seen (Section II-E)")
+    threshold: Positive = key(default_of(_scn.Sensing, "threshold"),
+                              "tau > 0: the sensed region is {q : d_i(p_i, q) >= tau}")
+    occlusion: Bool = key(default_of(_scn.Sensing, "occlusion"), "what is hidden behind an obstacle is not sensed")
+
+
+class StopWhenSpec(Spec):
+    cost_below: Optional[Number] = key(default_of(_scn.StopWhen, "cost_below"),  # noqa: UP045
+                                       "stop once J is below this (null: never)")
+    speed_below: Optional[Positive] = key(default_of(_scn.StopWhen, "speed_below"),  # noqa: UP045
+                                          "stop once every agent is slower than this for patience steps")
+    patience: Count = key(default_of(_scn.StopWhen, "patience"),
+                          "steps of stillness for speed_below and for deadlock detection, an integer > 0")
+
+    def build(self):
+        return _scn.StopWhen(cost_below=self.cost_below, speed_below=self.speed_below, patience=self.patience)
+
+
+def _s(name):
+    return default_of(_scn.SimulationSettings, name)
+
+
+class SimulationSpec(Spec):
+    dt: Positive = key(_s("dt"), "explicit Euler step, > 0")
+    steps: NonNegInt = key(_s("steps"), "number of steps, an integer >= 0 (steps + 1 recorded states)")
+    max_speed: Optional[Positive] = key(_s("max_speed"),  # noqa: UP045
+                                        "cap on the norm of each agent's position velocity (null: none)")
+    guard: Bool = key(_s("guard"), "the safety guard (docs/outputs.md)")
+    stop_when: section(StopWhenSpec) = key(StopWhenSpec, "early-stop rules")
+
+    def build(self):
+        return _scn.SimulationSettings(dt=self.dt, steps=self.steps, max_speed=self.max_speed,
+                                       guard=self.guard, stop_when=self.stop_when.build())
+
+
+def _check_version(v):
+    if v != VERSION or isinstance(v, bool):
+        raise fail(f"only version {VERSION} is supported, got {show(v)}")
+    return v
+
+
+class MapSpec(Spec):
+    """A map file, version 1."""
+
+    model_config = ConfigDict(extra="forbid", title=f"descswarm_geo map file, version {VERSION}")
+
+    version: Annotated[Literal[1], BeforeValidator(_check_version)] = key(VERSION, "format version; only 1")
+    name: Optional[Name] = key(None, "mission name, used for the run directory (default: the file's stem)")  # noqa: UP045
+    seed: Optional[NonNegInt] = key(  # noqa: UP045
+        None, "seed combined with each random group's own (descswarm run --seed; null: none)")
+    domain: section(DomainSpec) = key(DomainSpec, "the grid")
+    obstacles: Annotated[Optional[Annotated[list[Obstacle], list_of("obstacles")]],  # noqa: UP045
+                         AfterValidator(lambda v: [] if v is None else v)] = key([], "the true obstacles")
+    task: section(TaskSpec) = key(TaskSpec, "the task descriptor function d*")
+    agents: Annotated[list[Agent], list_of("agents", nonempty=True), at.MinLen(1)] = key(
+        ..., "agents and random groups of agents")
+    controller: section(ControllerSpec) = key(ControllerSpec, "gains and terms of the control law")
+    sensing: section(SensingSpec) = key(SensingSpec, "obstacle detection (Section II-E)")
+    simulation: section(SimulationSpec) = key(SimulationSpec, "integration settings")
+
+    @model_validator(mode="after")
+    def _whole_map(self, info):
+        if self.name is None:
+            self.name = (info.context or {}).get("stem", "mission")
+        dimension_rules(self)
+        return self
+
+    @property
+    def dim(self) -> int:
+        return len(self.domain.bounds[0]) if self.domain.bounds is not None else 2
+
+
+def dimension_rules(m):
+    """The rules that depend on the domain's dimension (and on a domain being given at all)."""
+    raster = any(o.kind in ("occupancy", "movingai") for o in m.obstacles)
+    if m.domain.bounds is None and not raster:
+        raise fail("missing required key (only maps with an occupancy or movingai obstacle take the "
+                    "domain from the map's extent)", ("domain", "bounds"))
+    if m.domain.resolution is None and not raster:
+        raise fail("missing required key", ("domain", "resolution"))
+    dim = m.dim
+    other = 3 if dim == 2 else 2
+
+    def box(b, where):
+        for k in ("min", "max"):
+            n = len(getattr(b, k))
+            if n != dim:
+                raise fail(f"expected {dim} coordinates (the domain is {dim}-D), got {n}", (*where, "box", k))
+
+    allowed = OBSTACLES_2D if dim == 2 else OBSTACLES_3D
+    for i, o in enumerate(m.obstacles):
+        if o.kind not in allowed:
+            raise fail(f"a {o.kind} obstacle needs a {other}-D domain; in {dim}-D use one of {list(allowed)}",
+                        ("obstacles", i, o.kind))
+        if o.kind == "box":
+            box(o.box, ("obstacles", i))
+    regions = REGIONS_2D if dim == 2 else REGIONS_3D
+
+    def region(r, where):
+        if r.kind not in regions:
+            raise fail(f"a {r.kind} region needs a {other}-D domain; in {dim}-D use one of {list(regions)}",
+                        (*where, r.kind))
+        if r.kind == "box":
+            box(r.box, where)
+
+    if isinstance(m.task.demand, list):
+        for i, r in enumerate(m.task.demand):
+            region(r, ("task", "demand", i))
+    for i, a in enumerate(m.agents):
+        if isinstance(a, RandomGroup):
+            region(a.random.region, ("agents", i, "random", "region"))
+        elif len(a.position) != dim:
+            raise fail(f"expected {dim} coordinates (the domain is {dim}-D), got {len(a.position)}",
+                        ("agents", i, "position"))
