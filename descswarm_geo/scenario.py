@@ -2,14 +2,15 @@
 every parameter, as :func:`descswarm_geo.mapfile.load_map` makes it from a map
 file (or as a user builds it in Python).
 
-The scenario holds objects, not file text; ``resolved`` keeps the map with
-every default filled in, which is what ``resolved.yaml`` records.
+The scenario holds objects, not file text; ``resolved`` keeps the checked map
+(:mod:`descswarm_geo.spec`) with every default filled in, which is what
+``resolved.yaml`` records.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -161,9 +162,3 @@ class Scenario:
             importance=self.importance,
             **kw,
         )
-
-    def with_settings(self, **changes) -> Scenario:
-        """A copy with some simulation settings changed (e.g. ``steps=100``)."""
-        new = replace(self.simulation, **changes)
-        out = replace(self, simulation=new)
-        return out

@@ -51,6 +51,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import ConfigError, DescswarmError, MapError
+from .overrides import parse_assignment, parse_value
 
 __all__ = [
     "KEY_METRICS",
@@ -177,8 +178,6 @@ def parse_values(text, *, key="value"):
     >>> parse_values("0:10:3")
     [0, 5, 10]
     """
-    import yaml
-
     out = []
     for piece in _split_top(str(text)):
         if not piece:
@@ -203,10 +202,7 @@ def parse_values(text, *, key="value"):
             else:
                 out.extend(_tidy(v) for v in np.linspace(float(lo), float(hi), n))
             continue
-        try:
-            out.append(yaml.safe_load(piece))
-        except yaml.YAMLError:
-            out.append(piece)
+        out.append(parse_value(piece))
     return out
 
 
@@ -254,12 +250,7 @@ def parse_grid(items) -> dict:
     if isinstance(items, str):
         items = [items]
     for item in items:
-        if "=" not in item:
-            raise ConfigError(f"--set {item}: expected KEY.PATH=V1,V2,... or KEY.PATH=LO:HI:N")
-        key, text = item.split("=", 1)
-        key = key.strip()
-        if not key:
-            raise ConfigError(f"--set {item}: empty key path")
+        key, text = parse_assignment(item, form="KEY.PATH=V1,V2,... or KEY.PATH=LO:HI:N", error=ConfigError)
         if key in grid:
             raise ConfigError(f"--set {item}: {key} is set twice; give all its values in one --set")
         grid[key] = parse_values(text, key=key)
