@@ -14,7 +14,7 @@ import dataclasses
 import math
 import os
 from pathlib import Path
-from typing import Annotated, Any, Literal, Optional, Union
+from typing import Annotated, Any, Literal, Union
 
 import annotated_types as at
 from pydantic import (
@@ -304,7 +304,7 @@ def by_type(**members):
 
 def section(model):
     """A section that may be left out or null: its keys then take their defaults."""
-    return Annotated[Optional[model], AfterValidator(lambda v: model() if v is None else v)]  # noqa: UP045
+    return Annotated[model | None, AfterValidator(lambda v: model() if v is None else v)]
 
 
 class Spec(BaseModel):

@@ -10,6 +10,7 @@ listed on a typo.
 
 from __future__ import annotations
 
+import types
 from pathlib import Path
 from typing import Annotated, Union, get_args, get_origin
 
@@ -33,7 +34,7 @@ def _unwrap(tp):
             tp, meta = args[0], meta + list(args[1:])
             continue
         args = get_args(tp)
-        if get_origin(tp) is Union and type(None) in args and len(args) == 2:
+        if get_origin(tp) in (Union, types.UnionType) and type(None) in args and len(args) == 2:
             tp = next(a for a in args if a is not type(None))
             continue
         return tp, meta

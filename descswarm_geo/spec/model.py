@@ -11,7 +11,7 @@ domain's dimension.
 from __future__ import annotations
 
 import math
-from typing import Annotated, ClassVar, Literal, Optional, Union
+from typing import Annotated, ClassVar, Literal, Union
 
 import annotated_types as at
 from pydantic import (
@@ -151,8 +151,8 @@ Demand = Annotated[Union[Annotated[NonNeg, Tag("number")], Annotated[DemandRegio
 
 # ------------------------------------------------------------- obstacles
 class _Obstacle(Spec):
-    name: Optional[Text] = key(None, "name of the obstacle (default: obstacle_<i>, or from the file)")  # noqa: UP045
-    known: Optional[Bool] = key(  # noqa: UP045
+    name: Text | None = key(None, "name of the obstacle (default: obstacle_<i>, or from the file)")
+    known: Bool | None = key(
         None, "known at the start (default: unknown when sensing.detection is on, known otherwise)")
 
 
@@ -175,8 +175,8 @@ class SphereObstacle(_Obstacle, SphereShape):
 class _Geojson(Spec):
     kind: ClassVar[str] = "geojson"
     geojson: DataPath = key(..., "GeoJSON file; each Polygon / MultiPolygon feature is an obstacle (2-D)")
-    select: Optional[Filter] = key(None, "keep only features whose property has one of the values")  # noqa: UP045
-    exclude: Optional[Filter] = key(None, "drop features whose property has one of the values")  # noqa: UP045
+    select: Filter | None = key(None, "keep only features whose property has one of the values")
+    exclude: Filter | None = key(None, "drop features whose property has one of the values")
 
 
 class _Occupancy(Spec):
@@ -269,7 +269,7 @@ class RandomPlacement(Spec):
 
 class RandomGroup(Spec):
     random: RandomPlacement = key(..., "agents placed uniformly at random in free space")
-    heading_deg: Optional[Number] = key(None, "heading of all of them in degrees (null: drawn too)")  # noqa: UP045
+    heading_deg: Number | None = key(None, "heading of all of them in degrees (null: drawn too)")
     descriptor: Descriptor = key(..., "the descriptor function of each")
 
 
@@ -291,10 +291,10 @@ def _check_bounds(v):
 
 
 class DomainSpec(Spec):
-    bounds: Optional[Annotated[list[Point], BeforeValidator(_check_bounds), at.Len(2, 2)]] = key(  # noqa: UP045
+    bounds: Annotated[list[Point], BeforeValidator(_check_bounds), at.Len(2, 2)] | None = key(
         None, "[[min...], [max...]], 2 or 3 numbers each; fixes the dimension "
         "(default: the extent of the first occupancy or movingai obstacle)")
-    resolution: Optional[Positive] = key(  # noqa: UP045
+    resolution: Positive | None = key(
         None, "cell width h > 0; round((hi - lo) / h) cells per axis (default: the raster's resolution)")
     importance: Positive = key(1.0, "importance sigma(q) of every cell, > 0", eq="eqs. 5-6")
 
@@ -315,7 +315,7 @@ class TaskSpec(Spec):
         "static", "static; effective (eq. 7); dynamic (coverage decays)")
     demand: Demand = key(default_of(_tasks.StaticTask, "demand"), "a number >= 0, or a list of regions "
                          "{polygon|circle|box|sphere: ..., value: v}", eq="eq. 1")
-    decay: Optional[NonNeg] = key(  # noqa: UP045
+    decay: NonNeg | None = key(
         None, f"decay lambda >= 0 of a dynamic task (default {default_of(_tasks.DynamicTask, 'decay')})")
 
     @model_validator(mode="after")
@@ -384,7 +384,7 @@ class CollisionTermSpec(Spec):
     D: Positive = key(_c("D"), "start of the attractive band (D, d)", eq="eq. 20")
     d: Positive = key(_c("d"), "largest distance between agents; 0 <= r < R <= D < d", eq="eq. 20")
     M: Positive = key(_c("M"), "value of f_ca outside (r, d), > 0", eq="eq. 20")
-    alpha: Optional[Positive] = key(_c("alpha"), "gain alpha of u_ca (null: omega * beta)",  # noqa: UP045
+    alpha: Positive | None = key(_c("alpha"), "gain alpha of u_ca (null: omega * beta)",
                                     eq="eq. 21")
     barrier: choice(*BARRIERS) = key(_c("barrier"), "the scalar law: paper (eq. 20) or capped")
 
@@ -402,9 +402,9 @@ class ControllerSpec(Spec):
     beta: Positive = key(default_of(_scn.Scenario, "beta"), "gain of the task and obstacle terms, > 0",
                          eq="eq. 2")
     weight: section(WeightSpec) = key(WeightSpec, "the error weight f(e)")
-    obstacle: Optional[ObstacleTermSpec] = key(  # noqa: UP045
+    obstacle: ObstacleTermSpec | None = key(
         None, "the obstacle term u_obs {r, R, M} (null: off)", eq="eqs. 8-10")
-    collision: Optional[CollisionTermSpec] = key(  # noqa: UP045
+    collision: CollisionTermSpec | None = key(
         None, "the collision term u_ca {omega, r, R, D, d, M, alpha} (null: off)", eq="eqs. 16-21")
 
 
@@ -417,9 +417,9 @@ class SensingSpec(Spec):
 
 
 class StopWhenSpec(Spec):
-    cost_below: Optional[Number] = key(default_of(_scn.StopWhen, "cost_below"),  # noqa: UP045
+    cost_below: Number | None = key(default_of(_scn.StopWhen, "cost_below"),
                                        "stop once J is below this (null: never)")
-    speed_below: Optional[Positive] = key(default_of(_scn.StopWhen, "speed_below"),  # noqa: UP045
+    speed_below: Positive | None = key(default_of(_scn.StopWhen, "speed_below"),
                                           "stop once every agent is slower than this for patience steps")
     patience: Count = key(default_of(_scn.StopWhen, "patience"),
                           "steps of stillness for speed_below and for deadlock detection, an integer > 0")
@@ -435,7 +435,7 @@ def _s(name):
 class SimulationSpec(Spec):
     dt: Positive = key(_s("dt"), "explicit Euler step, > 0")
     steps: NonNegInt = key(_s("steps"), "number of steps, an integer >= 0 (steps + 1 recorded states)")
-    max_speed: Optional[Positive] = key(_s("max_speed"),  # noqa: UP045
+    max_speed: Positive | None = key(_s("max_speed"),
                                         "cap on the norm of each agent's position velocity (null: none)")
     guard: Bool = key(_s("guard"), "the safety guard (docs/outputs.md)")
     stop_when: section(StopWhenSpec) = key(StopWhenSpec, "early-stop rules")
@@ -457,11 +457,11 @@ class MapSpec(Spec):
     model_config = ConfigDict(extra="forbid", title=f"descswarm_geo map file, version {VERSION}")
 
     version: Annotated[Literal[1], BeforeValidator(_check_version)] = key(VERSION, "format version; only 1")
-    name: Optional[Name] = key(None, "mission name, used for the run directory (default: the file's stem)")  # noqa: UP045
-    seed: Optional[NonNegInt] = key(  # noqa: UP045
+    name: Name | None = key(None, "mission name, used for the run directory (default: the file's stem)")
+    seed: NonNegInt | None = key(
         None, "seed combined with each random group's own (descswarm run --seed; null: none)")
     domain: section(DomainSpec) = key(DomainSpec, "the grid")
-    obstacles: Annotated[Optional[Annotated[list[Obstacle], list_of("obstacles")]],  # noqa: UP045
+    obstacles: Annotated[Annotated[list[Obstacle], list_of("obstacles")] | None,
                          AfterValidator(lambda v: [] if v is None else v)] = key([], "the true obstacles")
     task: section(TaskSpec) = key(TaskSpec, "the task descriptor function d*")
     agents: Annotated[list[Agent], list_of("agents", nonempty=True), at.MinLen(1)] = key(
