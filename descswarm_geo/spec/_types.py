@@ -216,14 +216,18 @@ Point3 = point((3,), "[x, y, z]")
 
 
 def _check_ring(v):
-    distinct = {tuple(p) for p in v}
+    if not isinstance(v, (list, tuple)):
+        raise fail(f"expected a list of [x, y] points, got {show(v)}")
+    try:
+        distinct = {tuple(p) if isinstance(p, (list, tuple)) else p for p in v}
+    except TypeError:  # a point that is no point: its own check says so
+        return list(v)
     if len(distinct) < 3:
         raise fail(f"ring needs at least 3 distinct points, got {len(distinct)}")
-    return v
+    return list(v)
 
 
-Ring = Annotated[list[Point2], list_of("[x, y] points"), AfterValidator(_check_ring),
-                 Field(json_schema_extra={"minItems": 3})]
+Ring = Annotated[list[Point2], BeforeValidator(_check_ring), at.MinLen(3)]
 Holes = Annotated[list[Ring], list_of("rings")]
 
 
@@ -233,7 +237,7 @@ def _check_filter(v):
     return v
 
 
-Filter = Annotated[dict[str, Any], BeforeValidator(_check_filter), at.MinLen(1)]
+Filter = Annotated[dict[str, Any], BeforeValidator(_check_filter)]
 
 
 # --------------------------------------------------------------- unions

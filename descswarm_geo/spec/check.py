@@ -68,7 +68,7 @@ def _locate(loc):
         field = None
         if isinstance(tp, type) and issubclass(tp, BaseModel):
             parent = tp
-            parts.append(item)
+            parts.append(str(item))
             field = tp.model_fields.get(item) if isinstance(item, str) else None
             tp = _field_type(field) if field is not None else None
         elif get_origin(tp) in (list, tuple):
