@@ -8,8 +8,7 @@ agents:
   - 6
   - 5
 controller:
-  beta:
-  - 1
+  beta: 1.0
   obstacle:
     M: 5.0
     R: 2.0
@@ -26,14 +25,7 @@ domain:
   resolution: 0.2
 name: fig5-symmetric-deadlock
 obstacles:
-- box:
-    max:
-    - 9.6
-    - 7.5
-    min:
-    - 9
-    - 2.5
-  name: wall
+- - 1
 simulation:
   dt: 0.025
   steps: 400
