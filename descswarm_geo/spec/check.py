@@ -62,7 +62,7 @@ def _locate(loc):
     parts, parent, field, tp = [], None, None, MapSpec
     for item in loc:
         tp, meta = _unwrap(tp)
-        if get_origin(tp) is Union and any(isinstance(m, Discriminator) for m in meta):
+        if get_origin(tp) in (Union, types.UnionType) and any(isinstance(m, Discriminator) for m in meta):
             tp = _member(tp, item)
             continue
         field = None
