@@ -176,8 +176,8 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
-from .errors import ConfigError, GeometryError
-from .geometry.base import NearestPoints, ObstacleSet, empty_nearest
+from ..errors import ConfigError, GeometryError
+from ..geometry.base import NearestPoints, ObstacleSet, empty_nearest
 
 __all__ = [
     "KnownSurfaces",
@@ -1056,7 +1056,7 @@ class PlanarSensor(Sensor):
         The names are the true obstacles' names; :attr:`known_index` gives
         the true ids.  Rebuilt only after a change.
         """
-        from .geometry.planar import PolygonObstacles
+        from ..geometry.planar import PolygonObstacles
 
         if self._known_set is None:
             idx = np.array([k for k in range(self.K) if self._known[k] is not None], dtype=np.intp)
@@ -1529,7 +1529,7 @@ class MeshSensor(Sensor):
     def _surface(self, k):
         import trimesh
 
-        from .geometry.mesh import MeshObstacles
+        from ..geometry.mesh import MeshObstacles
 
         if self._surfaces[k] is None:
             f0, f1 = self._face_offsets[k], self._face_offsets[k + 1]
@@ -1625,11 +1625,11 @@ def make_sensor(scenario, *, history=False, **options) -> Sensor:
     obstacles = sc.obstacles
     if obstacles is None:
         if sc.grid.dim == 2:
-            from .geometry.planar import PolygonObstacles
+            from ..geometry.planar import PolygonObstacles
 
             obstacles = PolygonObstacles([])
         else:
-            from .geometry.mesh import MeshObstacles
+            from ..geometry.mesh import MeshObstacles
 
             obstacles = MeshObstacles([])
     cls = PlanarSensor if sc.grid.dim == 2 else MeshSensor

@@ -50,7 +50,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ConfigError, DescswarmError, MapError
+from ..errors import ConfigError, DescswarmError, MapError
 
 __all__ = [
     "KEY_METRICS",
@@ -456,7 +456,7 @@ def plan(map_path, grid=None, seeds=None, *, steps=None) -> list:
         A malformed grid or seed list.
     """
     path = Path(map_path).resolve()
-    from .mapfile import read_raw
+    from ..mapfile import read_raw
 
     raw = read_raw(path)
     grid = parse_grid(grid)
@@ -475,7 +475,7 @@ def plan(map_path, grid=None, seeds=None, *, steps=None) -> list:
         if steps is not None:
             overrides["simulation.steps"] = steps
         try:
-            from .mapfile import apply_overrides
+            from ..mapfile import apply_overrides
 
             resolved = {"map": apply_overrides(raw, overrides, file=str(path))}
         except MapError:  # the worker reports it; hash what was asked
@@ -529,7 +529,7 @@ def _error_text(exc):
 def _run_files(result):
     import yaml
 
-    from .results import trajectory_arrays
+    from ..results import trajectory_arrays
 
     buf = io.BytesIO()
     np.savez_compressed(buf, **trajectory_arrays(result))
@@ -557,8 +557,8 @@ def run_task(run, *, keep_trajectories=False) -> dict:
         that fails has ``row["status"]`` set to its error text and no files.
         Never raises for an error of the run itself.
     """
-    from .mapfile import load_map
-    from .simulation import Simulation
+    from ..mapfile import load_map
+    from ..simulation import Simulation
 
     t0 = time.perf_counter()
     row = {"id": run.id, "status": None, "seed": run.seed, **run.columns}
@@ -646,7 +646,7 @@ def _write_results(path, table):
     _require("pyarrow")
     import pyarrow.parquet as pq
 
-    from .fileio import atomic_write
+    from ..fileio import atomic_write
 
     with atomic_write(path, "wb") as fh:
         pq.write_table(table, fh)
@@ -683,7 +683,7 @@ def _read_sweep_info(out_dir):
 
 
 def _write_sweep_info(out_dir, map_path, parameters):
-    from .fileio import write_json
+    from ..fileio import write_json
 
     info = _read_sweep_info(out_dir)
     params = list(info.get("parameters", []))
@@ -696,7 +696,7 @@ def _write_sweep_info(out_dir, map_path, parameters):
 
 
 def _write_run_files(out_dir, rid, files):
-    from .fileio import atomic_write
+    from ..fileio import atomic_write
 
     run_dir = Path(out_dir) / "runs" / rid
     for name, data in files.items():
@@ -1054,7 +1054,7 @@ def _plot_report(df, values, params, metrics, png):
     import pandas as pd
     from matplotlib.figure import Figure
 
-    from .fileio import atomic_write
+    from ..fileio import atomic_write
 
     xs = params or ["seed"]
     nr, nc = len(metrics), len(xs)
