@@ -14,7 +14,7 @@
 # The guard caps every step at r = 0.2 m and the sensing disk (1.5 m) is wider
 # than r + r with no occlusion: every point within r of the next state is
 # known at the current one, so no agent comes within r of any obstacle,
-# known or not (descswarm_geo/sensing.py, "Safety").
+# known or not (docs/sensing.md, "Safety").
 # Checked by examples/fig6_detection.py.
 version: 1
 name: fig6a-detection-effective

@@ -2,11 +2,20 @@
 
 The backends are imported lazily, so importing this package (or the
 controller, which only needs :mod:`.base`) does not load shapely or trimesh.
+:class:`~.known.KnownSurfaces` is the known part of 3-D obstacles that a
+sensor builds.
 """
 
-from .base import NearestPoints, ObstacleSet, empty_nearest, nearest
+from .base import NearestPoints, ObstacleSet, empty_nearest
 
-__all__ = ["MeshObstacles", "NearestPoints", "ObstacleSet", "PolygonObstacles", "empty_nearest", "nearest"]
+__all__ = [
+    "KnownSurfaces",
+    "MeshObstacles",
+    "NearestPoints",
+    "ObstacleSet",
+    "PolygonObstacles",
+    "empty_nearest",
+]
 
 
 def __getattr__(name):
@@ -18,4 +27,8 @@ def __getattr__(name):
         from .mesh import MeshObstacles
 
         return MeshObstacles
+    if name == "KnownSurfaces":
+        from .known import KnownSurfaces
+
+        return KnownSurfaces
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

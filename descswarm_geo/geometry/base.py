@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["NearestPoints", "ObstacleSet", "empty_nearest", "nearest"]
+__all__ = ["NearestPoints", "ObstacleSet", "empty_nearest"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -142,10 +142,3 @@ def subset_indices(indices, K: int) -> np.ndarray:
         raise ConfigError(f"indices: expected integers in [0, {K}), got {idx.tolist()}")
     return idx
 
-
-def nearest(obstacles: ObstacleSet, points, *, within: float) -> NearestPoints:
-    """Nearest points c_i^k of every (agent, obstacle) pair within ``within``.
-
-    Function form of :meth:`ObstacleSet.nearest`.
-    """
-    return obstacles.nearest(points, within=within)

@@ -310,9 +310,38 @@ class PolygonObstacles(ObstacleSet):
         self._mask_cache = weakref.WeakKeyDictionary()
 
     @classmethod
-    def _from_valid(cls, geoms, names, repairs=()):
+    def from_valid(cls, geoms, names) -> PolygonObstacles:
+        """A set of regions that are already valid obstacles, built without checking them again.
+
+        For geometry that comes out of this package's own overlays of valid
+        obstacles (a subset, the sensor's known parts), where the checks of
+        the constructor would only cost time.
+
+        Parameters
+        ----------
+        geoms : sequence of shapely.Polygon or shapely.MultiPolygon, length K
+            Valid, non-empty, finite 2-D polygonal regions: what the
+            constructor would accept unchanged.  They are not checked.
+        names : sequence of str, length K
+
+        Returns
+        -------
+        PolygonObstacles
+            With no :attr:`repairs`.
+
+        Examples
+        --------
+        >>> obs = PolygonObstacles.from_valid([box([0, 0], [1, 1])], ["crate"])
+        >>> obs.names, obs.measures().tolist()
+        (('crate',), [1.0])
+        """
+        geoms, names = list(geoms), list(names)
+        if len(names) != len(geoms):
+            raise ConfigError(
+                f"names: expected {len(geoms)} names (one per obstacle), got {len(names)}"
+            )
         obj = cls.__new__(cls)
-        obj._setup(list(geoms), list(names), list(repairs))
+        obj._setup(geoms, names, [])
         return obj
 
     @property
@@ -523,6 +552,6 @@ class PolygonObstacles(ObstacleSet):
         ('b',)
         """
         idx = subset_indices(indices, len(self))
-        return PolygonObstacles._from_valid(
+        return PolygonObstacles.from_valid(
             [self.geoms[i] for i in idx], [self._names[i] for i in idx]
         )
