@@ -20,7 +20,16 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["atomic_write", "plain", "write_json", "write_npz", "write_yaml"]
+__all__ = [
+    "atomic_write",
+    "json_text",
+    "npz_bytes",
+    "plain",
+    "write_json",
+    "write_npz",
+    "write_yaml",
+    "yaml_text",
+]
 
 
 @contextlib.contextmanager
@@ -59,17 +68,39 @@ def _json_default(x):
     raise TypeError(f"not JSON serialisable: {type(x).__name__}")
 
 
+def json_text(obj, *, indent=2, sort_keys=False) -> str:
+    """``obj`` as JSON text with the package's policy: a NaN is an error, numpy and paths converted.
+
+    With ``indent`` (default 2) the text ends with a newline, as the files
+    :func:`write_json` writes; ``indent=None`` gives one line without it.
+
+    Examples
+    --------
+    >>> json_text({"b": np.float64(0.5), "a": [1, 2]}, indent=None, sort_keys=True)
+    '{"a": [1, 2], "b": 0.5}'
+    """
+    text = json.dumps(obj, indent=indent, sort_keys=sort_keys, default=_json_default,
+                      allow_nan=False)
+    return text if indent is None else text + "\n"
+
+
 def write_json(path, obj):
-    text = json.dumps(obj, indent=2, default=_json_default, allow_nan=False) + "\n"
+    text = json_text(obj)
     with atomic_write(path, "w") as fh:
         fh.write(text)
 
 
-def write_npz(path, arrays: dict):
+def npz_bytes(arrays: dict) -> bytes:
+    """The bytes of a compressed ``.npz`` of ``arrays`` (what :func:`write_npz` writes)."""
     buf = io.BytesIO()
     np.savez_compressed(buf, **arrays)
+    return buf.getvalue()
+
+
+def write_npz(path, arrays: dict):
+    data = npz_bytes(arrays)
     with atomic_write(path, "wb") as fh:
-        fh.write(buf.getvalue())
+        fh.write(data)
 
 
 def plain(obj):
@@ -85,9 +116,14 @@ def plain(obj):
     return obj
 
 
-def write_yaml(path, obj):
+def yaml_text(obj) -> str:
+    """``obj`` as YAML text, keys in their order (what :func:`write_yaml` writes)."""
     import yaml
 
-    text = yaml.safe_dump(plain(obj), sort_keys=False, default_flow_style=None)
+    return yaml.safe_dump(plain(obj), sort_keys=False, default_flow_style=None)
+
+
+def write_yaml(path, obj):
+    text = yaml_text(obj)
     with atomic_write(path, "w") as fh:
         fh.write(text)

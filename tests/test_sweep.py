@@ -187,6 +187,32 @@ def test_run_task_in_process(quick_map):
     assert res["row"]["status"].startswith(f"{ok.map}: controller.collision: need 0 <= r < R <= D < d")
 
 
+def test_sweep_files_go_through_fileio(quick_map, tmp_path):
+    """runs/<id>/ and sweep.json: written atomically with a plain open's mode, JSON without NaN."""
+    from descswarm_geo.fileio import json_text
+    from descswarm_geo.sweep import storage
+
+    run = plan(quick_map, seeds=0)[0]
+    res = run_task(run, keep_trajectories=True)
+    assert res["row"]["status"] == "ok"
+    storage.write_run_files(tmp_path, run.id, res["files"])
+    storage.write_sweep_info(tmp_path, str(quick_map), ["controller.beta"])
+    run_dir = tmp_path / "runs" / run.id
+    assert sorted(p.name for p in run_dir.iterdir()) == ["metrics.json", "resolved.yaml",
+                                                          "trajectory.npz"]
+    metrics = json.loads((run_dir / "metrics.json").read_text())
+    assert (run_dir / "metrics.json").read_text() == json_text(metrics)  # one format for every run
+    assert metrics["steps"] == 20 and res["row"]["J_final"] == metrics["J_final"]
+    assert json.loads((tmp_path / "sweep.json").read_text())["parameters"] == ["controller.beta"]
+    umask = os.umask(0o022)
+    os.umask(umask)
+    for p in [*run_dir.iterdir(), tmp_path / "sweep.json"]:
+        assert stat.S_IMODE(p.stat().st_mode) == 0o666 & ~umask, p.name
+    assert not list(tmp_path.rglob(".*.tmp"))
+    with pytest.raises(ValueError, match="JSON"):  # a NaN is an error, not a non-standard token
+        storage.table_cell({"x": float("nan")})
+
+
 def test_import_stays_light():
     code = ("import sys, descswarm_geo.sweep; "
             "print(sorted(m for m in ('dask', 'distributed', 'pandas', 'pyarrow', 'matplotlib') "
@@ -238,7 +264,7 @@ def test_resume_skips_what_is_done(client2, quick_map, tmp_path):
 
 def test_interrupted_sweep_keeps_finished_rows_and_resumes(client2, quick_map, tmp_path,
                                                            monkeypatch):
-    import descswarm_geo.sweep as sw
+    import descswarm_geo.sweep.driver as sw
 
     out = tmp_path / "sw"
     grid = {"controller.beta": [0.5, 1.0, 2.0]}
@@ -333,6 +359,7 @@ def test_killed_worker_loses_no_run(client2, quick_map, tmp_path):
                 seen["rows"] = n
                 seen["processing"] = len(client2.processing().get(victim_addr, ()))
                 os.kill(victim, signal.SIGKILL)
+                seen["killed"] = victim
                 return
             time.sleep(0.01)
 
@@ -346,6 +373,7 @@ def test_killed_worker_loses_no_run(client2, quick_map, tmp_path):
         thread.join(10)
         client2.wait_for_workers(2, timeout=120)
     assert "rows" in seen, "the sweep ended before the kill"
+    assert seen.get("killed") == victim, "the worker was not killed"
     assert seen["rows"] < len(expected) and seen["processing"] >= 1
     assert victim not in _worker_pids(client2).values()  # the nanny started a new one
     table = read_results(out)
@@ -417,14 +445,13 @@ def test_cli_killed_mid_sweep_leaves_a_readable_file(client2, quick_map, tmp_pat
             if (out / RESULTS_FILE).exists():
                 break
             time.sleep(0.02)
-        killed = proc.poll() is None
         proc.send_signal(signal.SIGKILL)
     finally:
         proc.wait(30)
+    # the kill must have hit a running sweep: one that had ended by itself exits with 0
+    assert proc.returncode == -signal.SIGKILL, f"the sweep ended before the kill ({proc.returncode})"
     first = pq.read_table(out / RESULTS_FILE)
-    assert first.num_rows >= 1
-    if killed:
-        assert first.num_rows < 12
+    assert 1 <= first.num_rows < 12
     assert cli.main(argv) == 0
     table = read_results(out)
     assert len(table) == 12 and table["id"].is_unique and (table["status"] == "ok").all()
