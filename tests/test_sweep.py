@@ -436,7 +436,8 @@ def test_cli_killed_mid_sweep_leaves_a_readable_file(client2, quick_map, tmp_pat
     addr = client2.scheduler.address
     argv = ["sweep", str(quick_map), "--set", "controller.beta=0.5,1,2", "--seeds", "0..3",
             "--out", str(out), "--scheduler", addr, "--steps", "80", "--quiet"]
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
+    env = dict(os.environ,
+               PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
     proc = subprocess.Popen([sys.executable, "-m", "descswarm_geo.cli", *argv], env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:

@@ -123,7 +123,7 @@ class KnownSurfaces(ObstacleSet):
         return out
 
     def contains(self, points) -> np.ndarray:
-        """``(N,)`` bool: the grid cell holding the point is a known voxel (points off the grid: False)."""
+        """``(N,)`` bool: the cell holding each point is a known voxel (off the grid: False)."""
         p = np.asarray(points, dtype=float).reshape(-1, 3)
         g = self.grid
         on = np.all((p >= g.lo) & (p <= g.hi), axis=1)

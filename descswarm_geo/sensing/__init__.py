@@ -103,9 +103,9 @@ def make_sensor(scenario, *, history=False, **options) -> Sensor:
         short = [i for i, ls in enumerate(sensor.level_sets) if ls.empty or ls.radius <= term.r]
         if short:
             warnings.warn(
-                f"sensing: agents {short[:5]}{'...' if len(short) > 5 else ''} sense no farther than the "
-                f"obstacle term's r = {term.r:g} at tau = {sensor.threshold:g}, so they can come within r of "
-                "an obstacle before detecting it",
+                f"sensing: agents {short[:5]}{'...' if len(short) > 5 else ''} sense no farther "
+                f"than the obstacle term's r = {term.r:g} at tau = {sensor.threshold:g}, so they "
+                "can come within r of an obstacle before detecting it",
                 UserWarning,
                 stacklevel=2,
             )

@@ -66,8 +66,9 @@ def _level_sets(descriptors, tau):
     if sets and all(ls.empty for ls in sets):
         peak = max(d.peak for d in descriptors)
         raise ConfigError(
-            f"sensing.threshold: tau = {tau:g} is at or above what every agent's descriptor reaches "
-            f"(largest peak {peak:g}), so no agent senses anything; choose tau below the peak"
+            f"sensing.threshold: tau = {tau:g} is at or above what every agent's descriptor "
+            f"reaches (largest peak {peak:g}), so no agent senses anything; choose tau below "
+            "the peak"
         )
     return sets
 
@@ -205,7 +206,8 @@ class Sensor(ABC):
             )
         if obstacles is not None and getattr(obstacles, "dim", self.dim) != self.dim:
             raise ConfigError(
-                f"obstacles: a {self.dim}-D sensor needs {self.dim}-D obstacles, got {obstacles.dim}-D"
+                f"obstacles: a {self.dim}-D sensor needs {self.dim}-D obstacles, "
+                f"got {obstacles.dim}-D"
             )
         self.obstacles = obstacles
         self.grid = grid
@@ -322,7 +324,10 @@ class Sensor(ABC):
 
     @abstractmethod
     def known_masks(self):
-        """``scipy.sparse.csr_array (J, G)`` masks of the known cells, rows as :meth:`known_obstacles`."""
+        """Masks of the known cells, ``scipy.sparse.csr_array (J, G)``.
+
+        Rows as :meth:`known_obstacles`.
+        """
 
     @abstractmethod
     def known_geometry(self) -> dict:

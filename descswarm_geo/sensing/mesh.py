@@ -330,7 +330,10 @@ class MeshSensor(Sensor):
         return self.known_obstacles().masks(self.grid)
 
     def known_at(self, step):
-        """Per obstacle ``(sub-face indices, cell indices)`` known after ``step`` (needs ``history=True``)."""
+        """Per obstacle ``(sub-face indices, cell indices)`` known after ``step``.
+
+        Needs ``history=True``.
+        """
         if self.history is None:
             raise ConfigError("known_at: build the sensor with history=True to look back in time")
         out = [(np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))] * self.K

@@ -24,7 +24,10 @@ _PRECISION = 1e-7
 
 
 def _raster(geom, grid) -> np.ndarray:
-    """Flat indices of the cells whose centre lies in ``geom``: one row of :meth:`PolygonObstacles.masks`."""
+    """Flat indices of the cells whose centre lies in ``geom``.
+
+    One row of :meth:`PolygonObstacles.masks`, rasterised the same way.
+    """
     import shapely
 
     b = np.asarray(shapely.bounds(geom), dtype=float).reshape(2, 2)
@@ -266,7 +269,10 @@ class PlanarSensor(Sensor):
         return tuple(self._known)
 
     def known_at(self, step):
-        """The known parts ``(K,)`` as they were after sensing at ``step`` (needs ``history=True``)."""
+        """The known parts ``(K,)`` as they were after sensing at ``step``.
+
+        Needs ``history=True``.
+        """
         if self.history is None:
             raise ConfigError("known_at: build the sensor with history=True to look back in time")
         out = [None] * self.K
@@ -328,7 +334,8 @@ class PlanarSensor(Sensor):
             (:func:`shapely.geometry.mapping`) or None, which is what the
             plotting module draws green; and ``obstacles``: per obstacle
             ``index``, ``name``, ``fraction``, ``first_seen_step`` and
-            ``known_at_start``.  :func:`~descswarm_geo.sensing.base.known_parts` turns ``parts`` back into
+            ``known_at_start``.  :func:`~descswarm_geo.sensing.base.known_parts` turns
+            ``parts`` back into
             shapely geometry.
         """
         return {

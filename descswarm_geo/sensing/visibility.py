@@ -29,11 +29,12 @@ _CAST_BLOCK = 1 << 20
 
 
 def _arc_angles(theta, half_angle, count):
-    """Angles of an arc ``theta +- half_angle``: both ends plus every multiple of ``2 pi / count`` between.
+    """Angles of an arc ``theta +- half_angle``: its ends and the multiples of ``2 pi / count``.
 
-    The vertices sit at the same absolute angles whatever the heading, so the
-    arcs of two agents (or of one agent at two steps) share their vertex
-    directions (see ``docs/sensing.md``, Sensed region).  A full turn is the ``count``
+    The multiples are those strictly between the ends.  The vertices sit at
+    the same absolute angles whatever the heading, so the arcs of two agents
+    (or of one agent at two steps) share their vertex directions (see
+    ``docs/sensing.md``, Sensed region).  A full turn is the ``count``
     multiples themselves.
     """
     step = 2.0 * math.pi / count
@@ -242,7 +243,7 @@ def _region_exit(ring, origin, angles, level_set, theta, segments):
 
 
 def _star_polygon(origin, angles, t, line, full):
-    """Polygon through the ray end points; interior points of runs on one edge are dropped (collinear)."""
+    """Polygon through the ray end points; inner points of runs on one edge dropped (collinear)."""
     import shapely
 
     pts = origin + t[:, None] * np.column_stack([np.cos(angles), np.sin(angles)])

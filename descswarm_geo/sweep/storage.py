@@ -196,7 +196,7 @@ def read_results(out_dir):
 
 # ------------------------------------------------------------- sweep.json
 def read_sweep_info(out_dir) -> dict:
-    """``DIR/sweep.json`` (``version``, ``parameters``, ``maps``), or ``{}`` if absent or unreadable."""
+    """``DIR/sweep.json`` (``version``, ``parameters``, ``maps``); ``{}`` if absent or bad."""
     p = Path(out_dir) / SWEEP_FILE
     try:
         return json.loads(p.read_text())
