@@ -1,6 +1,6 @@
 """The ``descswarm`` command.
 
-Sub-commands: ``run``, ``validate``, ``info``, ``plot``, ``schema``, ``bench``,
+Sub-commands: ``run``, ``validate``, ``info``, ``plot``, ``export``, ``schema``, ``bench``,
 ``sweep`` and ``sweep-report``.  ``descswarm COMMAND --help`` lists the
 options of each.
 
@@ -142,6 +142,34 @@ def _cmd_plot(args):
     return EXIT_OK
 
 
+def _cmd_export(args):
+    from .export import export_rosbag2, parse_epoch
+
+    summary = export_rosbag2(args.run_dir, args.out, coverage_every=args.coverage_every,
+                             path_every=args.path_every, epoch_ns=parse_epoch(args.epoch),
+                             coverage_scale=args.coverage_scale)
+    print(json.dumps(summary))
+    return EXIT_OK
+
+
+def _add_export(sub):
+    e = sub.add_parser("export", help="write a run as a ROS 2 bag (MCAP) for ros2 bag play, RViz "
+                       "and Foxglove (needs the 'ros' extra)")
+    e.add_argument("run_dir", metavar="RUN", help="run directory written by 'descswarm run'")
+    e.add_argument("--format", choices=("rosbag2",), default="rosbag2",
+                   help="output format (default rosbag2: a ROS 2 bag with MCAP storage)")
+    e.add_argument("--out", required=True, metavar="DIR", help="bag directory to create (must not exist)")
+    e.add_argument("--coverage-every", type=int, default=10, metavar="K",
+                   help="a /coverage frame every K recorded states and at the last (default 10; 0: none)")
+    e.add_argument("--coverage-scale", type=float, default=None, metavar="D",
+                   help="coverage D shown as 100 on /coverage (default: the largest demand d*)")
+    e.add_argument("--path-every", type=int, default=0, metavar="K",
+                   help="publish each agent's growing Path every K states (default 0: once, at the end)")
+    e.add_argument("--epoch", default="0", metavar="SECONDS",
+                   help="seconds since 1970 added to the run's time t for every stamp (default 0)")
+    e.set_defaults(func=_cmd_export)
+
+
 def _cmd_schema(args):
     from .schema import json_schema
 
@@ -209,6 +237,8 @@ def build_parser():
     pl.add_argument("run_dir")
     pl.add_argument("--animate", action="store_true")
     pl.set_defaults(func=_cmd_plot)
+
+    _add_export(sub)
 
     s = sub.add_parser("schema", help="print the JSON Schema of the map format")
     s.add_argument("--out", help="write it to this file instead")

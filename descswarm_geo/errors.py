@@ -7,6 +7,7 @@ working for callers who do not know this package.
 
 __all__ = [
     "ConfigError",
+    "DependencyError",
     "DescswarmError",
     "GainWarning",
     "GeometryError",
@@ -34,6 +35,10 @@ class MapError(DescswarmError, ValueError):
     The message starts with the file and the key path, e.g.
     ``maps/x.yaml: agents[3].descriptor.sigma: must be > 0, got -1``.
     """
+
+
+class DependencyError(DescswarmError, ImportError):
+    """An optional dependency is missing; the message names the extra that installs it."""
 
 
 class ResourceError(DescswarmError, MemoryError):

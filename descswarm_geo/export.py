@@ -1,0 +1,430 @@
+"""Export a run directory to the tools robotics users view results with.
+
+``descswarm export RUN --format rosbag2 --out DIR`` writes a ROS 2 bag with MCAP
+storage through the ``rosbags`` library (the ``ros`` extra); the messages are
+standard ROS 2 types only, so ``ros2 bag play``, RViz and Foxglove open it
+without extra message packages.  Topics, frames, stamps and the coverage scale
+are described in ``docs/outputs.md`` ("ROS 2 bag"); in short:
+
+* ``/map`` (``nav_msgs/msg/OccupancyGrid``): the true obstacles rasterised on
+  the grid, map_server's convention, once at the first stamp;
+* ``/coverage`` (``nav_msgs/msg/OccupancyGrid``): the coverage D every K steps,
+  ``round(100 * min(D / scale, 1))``;
+* ``/agents/poses`` (``geometry_msgs/msg/PoseArray``): every recorded state;
+* ``/agents/agent_<i>/path`` (``nav_msgs/msg/Path``): all poses of agent i, once
+  at the last stamp (or growing every K steps with ``path_every``);
+* ``/tf`` (``tf2_msgs/msg/TFMessage``): ``map -> agent_<i>/base_link`` per state;
+* ``/tf_static``: the identity ``world -> map``, once, transient local.
+
+Stamps are ``epoch_ns + round(t * 1e9)`` with ``t`` from ``trajectory.npz``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import shutil
+import tempfile
+from decimal import Decimal, InvalidOperation
+from pathlib import Path
+
+import numpy as np
+
+from .errors import ConfigError, DependencyError, MapError
+
+__all__ = ["FORMATS", "export_rosbag2", "map_raster", "parse_epoch"]
+
+FORMATS = ("rosbag2",)
+
+#: frame names (REP 105: ``map`` is the world-fixed frame the run's coordinates are in)
+WORLD_FRAME, MAP_FRAME = "world", "map"
+#: occupancy values of nav_msgs/OccupancyGrid
+OCCUPIED, FREE = 100, 0
+_INT32_MAX = 2**31 - 1
+
+
+def _field(run, name):
+    """``run.name`` or ``run[name]``: a run read back either as an object or as a dict."""
+    return run[name] if isinstance(run, dict) else getattr(run, name)
+
+
+# ------------------------------------------------------------------ reading
+def _load(run):
+    """``(dir, arrays, scenario)`` of a run directory path or of a run already read back."""
+    if isinstance(run, (str, os.PathLike)):
+        run = _read_run(Path(run))
+    run_dir = Path(_field(run, "dir"))
+    arrays = _field(run, "arrays")
+    _check_arrays(run_dir / "trajectory.npz", arrays)
+    return run_dir, arrays, _scenario(run_dir)
+
+
+def _read_run(run_dir: Path):
+    try:  # the run-directory module, once it replaces results.load_run
+        from .rundir import load_run
+    except ImportError:
+        from .results import load_run
+
+    if not run_dir.is_dir():
+        raise MapError(f"{run_dir}: not a run directory (no such directory)")
+    try:
+        return load_run(run_dir)
+    except _unreadable() as exc:  # a damaged file: name it
+        raise MapError(f"{_damaged(run_dir)}: cannot be read ({type(exc).__name__}: {exc})") from exc
+
+
+def _unreadable():
+    import zipfile
+
+    import yaml
+
+    return (OSError, EOFError, ValueError, KeyError, zipfile.BadZipFile, yaml.YAMLError)
+
+
+def _damaged(run_dir: Path) -> Path:
+    """The first file of a run directory that does not parse (for the error message)."""
+    import json
+
+    import yaml
+
+    parsers = {"trajectory.npz": lambda p: np.load(p).files, "metrics.json": lambda p:
+               json.loads(p.read_text()), "resolved.yaml": lambda p: yaml.safe_load(p.read_text()),
+               "known.json": lambda p: json.loads(p.read_text())}
+    for name, parse in parsers.items():
+        path = run_dir / name
+        if path.exists():
+            try:
+                parse(path)
+            except _unreadable():
+                return path
+    return run_dir
+
+
+def _check_arrays(file: Path, arrays):
+    missing = [k for k in ("t", "p") if k not in arrays]
+    if missing:
+        raise MapError(f"{file}: expected arrays t and p, got {sorted(arrays)}")
+    t, p = np.asarray(arrays["t"]), np.asarray(arrays["p"])
+    if p.ndim != 3 or p.shape[2] not in (3, 4) or t.shape != (p.shape[0],):
+        raise MapError(f"{file}: p: expected shape (T, N, 3 or 4) and t (T,), got p {p.shape} "
+                       f"and t {t.shape}")
+    if p.shape[0] == 0 or not (np.all(np.isfinite(p)) and np.all(np.isfinite(t))):
+        raise MapError(f"{file}: t, p: expected at least one state, all finite")
+    if np.any(t < 0) or np.any(np.diff(t) < 0):
+        raise MapError(f"{file}: t: expected non-negative and non-decreasing times")
+
+
+def _scenario(run_dir: Path):
+    from .mapfile import load_map
+
+    path = run_dir / "resolved.yaml"
+    if not path.exists():
+        raise MapError(f"{path}: missing; the map and the coverage need the run's resolved map")
+    return load_map(path, check_memory=False)
+
+
+# ------------------------------------------------------------------ rasters
+def export_grid(grid):
+    """The grid the occupancy rasters are drawn on.
+
+    ``nav_msgs/OccupancyGrid`` has one ``resolution`` for both axes.  When the
+    run's cells are square (x and y steps equal to 1e-9) that is the run's own
+    grid; otherwise a grid from the same lower corner with square cells of the
+    requested ``resolution`` that covers the domain (z, in 3-D, is kept).
+    """
+    from .grid import Grid
+
+    sx, sy = grid.step[:2]
+    if math.isclose(sx, sy, rel_tol=1e-9, abs_tol=0.0):
+        return grid
+    h = grid.resolution
+    n = np.ceil((grid.hi[:2] - grid.lo[:2]) / h - 1e-9)
+    hi = grid.hi.copy()
+    hi[:2] = grid.lo[:2] + n * h
+    return Grid(grid.lo, hi, h)
+
+
+def _rows(field, grid) -> np.ndarray:
+    """A flat ``(G,)`` field as map_server rows ``(height, width)``, row 0 at the lowest y.
+
+    3-D fields are projected along z by their maximum.
+    """
+    a = np.asarray(field).reshape(grid.shape)
+    if grid.dim == 3:
+        a = a.max(axis=2)
+    return a.T
+
+
+def map_raster(scenario, grid=None) -> np.ndarray:
+    """Occupancy of the true obstacles as map_server rows.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    grid : Grid, optional
+        Default :func:`export_grid` of the scenario's grid.
+
+    Returns
+    -------
+    ndarray of shape (ny, nx), int8
+        100 where the cell centre lies in an obstacle (the obstacle masks; in
+        3-D, any cell of the column), 0 elsewhere; ``[row, col]`` is the cell
+        with y index ``row`` and x index ``col``.
+    """
+    g = export_grid(scenario.grid) if grid is None else grid
+    occupied = np.zeros(g.size, dtype=bool)
+    obstacles = scenario.obstacles
+    if obstacles is not None and len(obstacles):
+        occupied[obstacles.masks(g).indices] = True
+    return np.where(_rows(occupied, g), OCCUPIED, FREE).astype(np.int8)
+
+
+def coverage_raster(coverage, grid, scale: float) -> np.ndarray:
+    """Coverage D ``(G,)`` as map_server rows, ``round(100 min(D / scale, 1))`` in 0..100."""
+    v = np.clip(np.rint(100.0 * _rows(coverage, grid) / scale), 0, 100)
+    return v.astype(np.int8)
+
+
+# ------------------------------------------------------------------ stamps
+def parse_epoch(value) -> int:
+    """Seconds since the Unix epoch (a number or a decimal string) as integer nanoseconds.
+
+    Examples
+    --------
+    >>> parse_epoch("1700000000.25"), parse_epoch(0)
+    (1700000000250000000, 0)
+    """
+    try:
+        d = Decimal(str(value).strip())
+    except InvalidOperation:
+        raise ConfigError(f"epoch: expected seconds since 1970 (e.g. 1700000000), got {value!r}")
+    if not d.is_finite() or d < 0:
+        raise ConfigError(f"epoch: expected seconds >= 0, got {value!r}")
+    return int((d * 1_000_000_000).to_integral_value())
+
+
+def stamps_ns(t, epoch_ns: int) -> np.ndarray:
+    """Integer nanosecond stamps ``epoch_ns + round(t * 1e9)``, ``(T,)`` int64."""
+    ns = np.rint(np.asarray(t, dtype=float) * 1e9).astype(np.int64) + int(epoch_ns)
+    if ns.size and int(ns.max()) // 1_000_000_000 > _INT32_MAX:
+        raise ConfigError(f"epoch: stamps past {_INT32_MAX} s do not fit builtin_interfaces/Time")
+    return ns
+
+
+# ------------------------------------------------------------------ writing
+def _rosbags():
+    try:
+        from rosbags.rosbag2 import StoragePlugin, Writer
+        from rosbags.typesys import Stores, get_typestore
+    except ImportError as exc:
+        raise DependencyError(
+            "export --format rosbag2 needs the 'rosbags' package: pip install 'descswarm_geo[ros]'"
+        ) from exc
+    return Writer, StoragePlugin, get_typestore(Stores.ROS2_HUMBLE)
+
+
+def _latched():
+    """QoS offered by a latched publisher (map_server, static tf): reliable, transient local."""
+    from rosbags.interfaces import (
+        Qos,
+        QosDurability,
+        QosHistory,
+        QosLiveliness,
+        QosReliability,
+        QosTime,
+    )
+
+    zero = QosTime(0, 0)  # RMW_DURATION_UNSPECIFIED: the middleware default (infinite)
+    return [Qos(QosHistory.KEEP_LAST, 1, QosReliability.RELIABLE, QosDurability.TRANSIENT_LOCAL,
+                zero, zero, QosLiveliness.AUTOMATIC, zero, False)]
+
+
+class _Messages:
+    """Builds the standard messages from arrays (typestore classes, no serialisation here)."""
+
+    def __init__(self, typestore, dim: int):
+        self.T = typestore.types
+        self.dim = dim
+
+    def time(self, ns):
+        ns = int(ns)
+        return self.T["builtin_interfaces/msg/Time"](sec=ns // 1_000_000_000,
+                                                      nanosec=ns % 1_000_000_000)
+
+    def header(self, ns, frame=MAP_FRAME):
+        return self.T["std_msgs/msg/Header"](stamp=self.time(ns), frame_id=frame)
+
+    def _xyz_q(self, state):
+        """Position ``(x, y, z)`` (z = 0 in 2-D) and the yaw quaternion of a state."""
+        x, y = float(state[0]), float(state[1])
+        z = float(state[2]) if self.dim == 3 else 0.0
+        half = 0.5 * float(state[self.dim])
+        return (x, y, z), (0.0, 0.0, math.sin(half), math.cos(half))
+
+    def pose(self, state):
+        (x, y, z), (qx, qy, qz, qw) = self._xyz_q(state)
+        return self.T["geometry_msgs/msg/Pose"](
+            position=self.T["geometry_msgs/msg/Point"](x=x, y=y, z=z),
+            orientation=self.T["geometry_msgs/msg/Quaternion"](x=qx, y=qy, z=qz, w=qw))
+
+    def transform(self, ns, parent, child, state=None):
+        (x, y, z), (qx, qy, qz, qw) = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0)) if state is None \
+            else self._xyz_q(state)
+        tf = self.T["geometry_msgs/msg/Transform"](
+            translation=self.T["geometry_msgs/msg/Vector3"](x=x, y=y, z=z),
+            rotation=self.T["geometry_msgs/msg/Quaternion"](x=qx, y=qy, z=qz, w=qw))
+        return self.T["geometry_msgs/msg/TransformStamped"](
+            header=self.header(ns, parent), child_frame_id=child, transform=tf)
+
+    def tf(self, transforms):
+        return self.T["tf2_msgs/msg/TFMessage"](transforms=transforms)
+
+    def pose_array(self, ns, states):
+        return self.T["geometry_msgs/msg/PoseArray"](header=self.header(ns),
+                                                     poses=[self.pose(s) for s in states])
+
+    def path(self, ns, stamps, states):
+        poses = [self.T["geometry_msgs/msg/PoseStamped"](header=self.header(s), pose=self.pose(q))
+                 for s, q in zip(stamps, states)]
+        return self.T["nav_msgs/msg/Path"](header=self.header(ns), poses=poses)
+
+    def occupancy(self, ns, rows, grid):
+        height, width = rows.shape
+        origin = self.T["geometry_msgs/msg/Pose"](
+            position=self.T["geometry_msgs/msg/Point"](
+                x=float(grid.lo[0]), y=float(grid.lo[1]), z=float(grid.lo[2]) if grid.dim == 3 else 0.0),
+            orientation=self.T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0))
+        info = self.T["nav_msgs/msg/MapMetaData"](
+            map_load_time=self.time(ns), resolution=float(grid.step[0]), width=width, height=height,
+            origin=origin)
+        return self.T["nav_msgs/msg/OccupancyGrid"](
+            header=self.header(ns), info=info, data=np.ascontiguousarray(rows, dtype=np.int8).ravel())
+
+
+def _coverage_steps(T: int, every: int) -> list:
+    """Recorded states with a ``/coverage`` frame: 0, K, 2K, ... and the last one."""
+    if every <= 0:
+        return []
+    steps = list(range(0, T, every))
+    if steps[-1] != T - 1:
+        steps.append(T - 1)
+    return steps
+
+
+def _path_steps(T: int, every: int) -> list:
+    """Recorded states after which each agent's ``Path`` is published (the last one always)."""
+    return _coverage_steps(T, every) if every > 0 else [T - 1]
+
+
+def export_rosbag2(run, out, *, coverage_every: int = 10, path_every: int = 0, epoch_ns: int = 0,
+                   coverage_scale: float | None = None) -> dict:
+    """Write a run as a ROS 2 bag (MCAP storage) in the new directory ``out``.
+
+    Parameters
+    ----------
+    run : str, Path, or a run read back (``load_run``: a dict or an object with
+        ``dir`` and ``arrays``)
+        The run directory; its ``resolved.yaml`` rebuilds the map.
+    out : str or Path
+        The bag directory to create (it must not exist); written beside it and
+        renamed into place when complete.
+    coverage_every : int
+        A ``/coverage`` frame every K recorded states (and at the last); 0: none.
+    path_every : int
+        0: each agent's ``Path`` once, at the last stamp; K > 0: the path so far
+        every K states (and at the last).
+    epoch_ns : int
+        Added to every stamp: ``stamp = epoch_ns + round(t * 1e9)`` nanoseconds.
+    coverage_scale : float, optional
+        D at which ``/coverage`` reads 100; default the largest demand d* on the
+        grid (1 when the demand is 0 everywhere).
+
+    Returns
+    -------
+    dict
+        ``bag`` (the directory), ``topics`` (message count per topic),
+        ``coverage_scale`` and ``resolution`` of the rasters.
+
+    Raises
+    ------
+    MapError
+        The run directory is missing or a file of it is damaged (named).
+    DependencyError
+        ``rosbags`` is not installed (the ``ros`` extra).
+    """
+    for name, v in (("coverage_every", coverage_every), ("path_every", path_every)):
+        if int(v) != v or v < 0:
+            raise ConfigError(f"{name}: expected an integer >= 0, got {v}")
+    if coverage_scale is not None and not (math.isfinite(coverage_scale) and coverage_scale > 0):
+        raise ConfigError(f"coverage_scale: expected a number > 0, got {coverage_scale}")
+    out = Path(out)
+    if out.exists():
+        raise ConfigError(f"{out}: exists already; the bag is written to a new directory")
+    Writer, StoragePlugin, typestore = _rosbags()
+    run_dir, arrays, sc = _load(run)
+    p = np.asarray(arrays["p"], dtype=float)
+    T, N, _ = p.shape
+    if N != sc.n_agents or p.shape[2] != sc.dim + 1:
+        raise MapError(f"{run_dir / 'trajectory.npz'}: p: expected {sc.n_agents} agents with "
+                       f"{sc.dim + 1} state components (resolved.yaml), got shape {p.shape}")
+    ns = stamps_ns(arrays["t"], epoch_ns)
+    grid = export_grid(sc.grid)
+    if coverage_scale is None:
+        dmax = float(np.max(sc.task.demand_field(sc.grid))) if sc.grid.size else 0.0
+        coverage_scale = dmax if dmax > 0 else 1.0
+
+    msg = _Messages(typestore, sc.dim)
+    plan = []  # (topic, msgtype, latched)
+    plan += [("/map", "nav_msgs/msg/OccupancyGrid", True),
+             ("/tf_static", "tf2_msgs/msg/TFMessage", True),
+             ("/tf", "tf2_msgs/msg/TFMessage", False),
+             ("/agents/poses", "geometry_msgs/msg/PoseArray", False)]
+    plan += [(f"/agents/agent_{i}/path", "nav_msgs/msg/Path", True) for i in range(N)]
+    cov_steps = _coverage_steps(T, int(coverage_every))
+    if cov_steps:
+        plan.append(("/coverage", "nav_msgs/msg/OccupancyGrid", True))
+
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
+    counts = {}
+    try:
+        writer = Writer(tmp / out.name, version=8, storage_plugin=StoragePlugin.MCAP)
+        writer.set_custom_data("descswarm.run", str(run_dir))
+        writer.set_custom_data("descswarm.coverage_scale", repr(float(coverage_scale)))
+        writer.set_custom_data("descswarm.epoch_ns", str(int(epoch_ns)))
+        with writer:
+            conns = {topic: writer.add_connection(topic, kind, typestore=typestore,
+                                                  offered_qos_profiles=_latched() if latched else ())
+                     for topic, kind, latched in plan}
+
+            def put(topic, stamp, message):
+                writer.write(conns[topic], int(stamp),
+                             typestore.serialize_cdr(message, message.__msgtype__))
+                counts[topic] = counts.get(topic, 0) + 1
+
+            put("/map", ns[0], msg.occupancy(ns[0], map_raster(sc, grid), grid))
+            put("/tf_static", ns[0], msg.tf([msg.transform(ns[0], WORLD_FRAME, MAP_FRAME)]))
+            if cov_steps:
+                from .controller import Controller
+
+                coverage = Controller(grid, sc.descriptors).coverage
+            path_at = set(_path_steps(T, int(path_every)))
+            cov_at = set(cov_steps)
+            for k in range(T):
+                put("/tf", ns[k], msg.tf([msg.transform(ns[k], MAP_FRAME, f"agent_{i}/base_link",
+                                                        p[k, i]) for i in range(N)]))
+                put("/agents/poses", ns[k], msg.pose_array(ns[k], p[k]))
+                if k in cov_at:
+                    D = coverage(p[k])[0]
+                    put("/coverage", ns[k], msg.occupancy(ns[k], coverage_raster(D, grid,
+                                                                                 coverage_scale), grid))
+                if k in path_at:
+                    for i in range(N):
+                        put(f"/agents/agent_{i}/path", ns[k], msg.path(ns[k], ns[: k + 1], p[: k + 1, i]))
+        os.rename(tmp / out.name, out)
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            shutil.rmtree(tmp)
+    return {"bag": str(out), "topics": counts, "coverage_scale": float(coverage_scale),
+            "resolution": float(grid.step[0])}
