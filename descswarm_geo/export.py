@@ -33,7 +33,15 @@ import numpy as np
 
 from .errors import ConfigError, DependencyError, MapError
 
-__all__ = ["FORMATS", "export_rosbag2", "map_raster", "parse_epoch"]
+__all__ = [
+    "FORMATS",
+    "coverage_raster",
+    "export_grid",
+    "export_rosbag2",
+    "map_raster",
+    "parse_epoch",
+    "stamps_ns",
+]
 
 FORMATS = ("rosbag2",)
 
@@ -88,10 +96,15 @@ def _damaged(run_dir: Path) -> Path:
 
     import yaml
 
-    parsers = {"trajectory.npz": lambda p: np.load(p).files, "metrics.json": lambda p:
-               json.loads(p.read_text()), "resolved.yaml": lambda p: yaml.safe_load(p.read_text()),
-               "known.json": lambda p: json.loads(p.read_text())}
-    for name, parse in parsers.items():
+    def npz(path):
+        with np.load(path) as data:
+            for key in data.files:
+                data[key]
+
+    parsers = (("trajectory.npz", npz), ("metrics.json", lambda p: json.loads(p.read_text())),
+               ("resolved.yaml", lambda p: yaml.safe_load(p.read_text())),
+               ("known.json", lambda p: json.loads(p.read_text())))
+    for name, parse in parsers:
         path = run_dir / name
         if path.exists():
             try:
@@ -198,7 +211,8 @@ def parse_epoch(value) -> int:
     try:
         d = Decimal(str(value).strip())
     except InvalidOperation:
-        raise ConfigError(f"epoch: expected seconds since 1970 (e.g. 1700000000), got {value!r}")
+        raise ConfigError(
+            f"epoch: expected seconds since 1970 (e.g. 1700000000), got {value!r}") from None
     if not d.is_finite() or d < 0:
         raise ConfigError(f"epoch: expected seconds >= 0, got {value!r}")
     return int((d * 1_000_000_000).to_integral_value())
@@ -385,8 +399,11 @@ def export_rosbag2(run, out, *, coverage_every: int = 10, path_every: int = 0, e
     if cov_steps:
         plan.append(("/coverage", "nav_msgs/msg/OccupancyGrid", True))
 
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
+    except OSError as exc:
+        raise ConfigError(f"{out}: cannot create the bag directory ({exc.strerror})") from exc
     counts = {}
     try:
         writer = Writer(tmp / out.name, version=8, storage_plugin=StoragePlugin.MCAP)

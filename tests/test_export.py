@@ -240,10 +240,9 @@ def test_3d_run_poses_have_z_and_the_map_is_the_column_projection(tmp_path_facto
 def test_export_accepts_a_loaded_run_as_dict_or_object(fig3_run, tmp_path):
     from types import SimpleNamespace
 
-    from descswarm_geo.results import load_run
-
-    loaded = load_run(fig3_run)
-    as_dict = dict(loaded) if isinstance(loaded, dict) else vars(loaded)
+    # load_run's fields, as today's dict and as the run-directory object's attributes
+    as_dict = {"dir": fig3_run, "arrays": _arrays(fig3_run), "metrics": {}, "known": None,
+               "resolved": yaml.safe_load((fig3_run / "resolved.yaml").read_text())}
     for k, run in enumerate([as_dict, SimpleNamespace(**as_dict)]):
         s = export_rosbag2(run, tmp_path / f"b{k}", coverage_every=0)
         assert s["topics"]["/agents/poses"] == 21
@@ -275,6 +274,11 @@ def test_errors_name_the_file(fig3_run, tmp_path, capsys):
     for b in ("b1", "b2", "b3", "b4"):
         assert not (tmp_path / b).exists()
     assert not list(tmp_path.glob(".b*"))  # no half-written bag left beside
+    for option in ("--coverage-every", "--path-every"):
+        assert main(["export", str(fig3_run), "--out", str(tmp_path / "b5"), option, "-1"]) == 2
+        assert f"{option[2:].replace('-', '_')}: expected an integer >= 0, got -1" in capsys.readouterr().err
+    assert main(["export", str(fig3_run), "--out", str(tmp_path / "b5"), "--epoch", "yesterday"]) == 2
+    assert "epoch: expected seconds since 1970" in capsys.readouterr().err
     (tmp_path / "taken").mkdir()
     assert main(["export", str(fig3_run), "--out", str(tmp_path / "taken")]) == 2
     assert "exists already" in capsys.readouterr().err
