@@ -78,6 +78,8 @@ def _read_run(run_dir: Path):
         raise MapError(f"{run_dir}: not a run directory (no such directory)")
     try:
         return load_run(run_dir)
+    except MapError:
+        raise
     except _unreadable() as exc:  # a damaged file: name it
         raise MapError(f"{_damaged(run_dir)}: cannot be read ({type(exc).__name__}: {exc})") from exc
 

@@ -254,6 +254,11 @@ def test_errors_name_the_file(fig3_run, tmp_path, capsys):
     missing = tmp_path / "nowhere"
     assert main(["export", str(missing), "--out", str(tmp_path / "b1")]) == 2
     assert str(missing) in capsys.readouterr().err
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert main(["export", str(empty), "--out", str(tmp_path / "b1")]) == 2
+    assert capsys.readouterr().err.strip() == \
+        f"descswarm: error: {empty}: not a run directory (no trajectory.npz)"
     damaged = tmp_path / "damaged"
     shutil.copytree(fig3_run, damaged)
     data = (damaged / "trajectory.npz").read_bytes()
