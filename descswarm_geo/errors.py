@@ -11,6 +11,7 @@ __all__ = [
     "DescswarmError",
     "GainWarning",
     "GeometryError",
+    "GeometryWarning",
     "MapError",
     "ParameterWarning",
     "ResourceError",
@@ -51,3 +52,7 @@ class GainWarning(UserWarning):
 
 class ParameterWarning(UserWarning):
     """Parameters that run, but defeat part of the method (see ``docs/theory.md``)."""
+
+
+class GeometryWarning(UserWarning):
+    """Input geometry was changed to make it usable (e.g. an invalid polygon repaired)."""

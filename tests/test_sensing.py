@@ -42,7 +42,7 @@ from strategies import (
     star_polygons,
 )
 
-from descswarm_geo import ConfigError, Grid
+from descswarm_geo import ConfigError, Grid, ParameterWarning
 from descswarm_geo.controller import Controller, ObstacleTerm
 from descswarm_geo.descriptors import Gaussian, LevelSet, Sigmoid, SigmoidFOV
 from descswarm_geo.geometry import mesh as meshmod
@@ -564,7 +564,7 @@ def test_S8_mesh_room_detect_map_runs_and_keeps_r_from_known_surfaces():
 def test_make_sensor_warns_when_range_is_below_r():
     sc = _mission(StaticTask(1.0), steps=0)
     sc.obstacle_term = ObstacleTerm(1.5, 2.0, 5.0)
-    with pytest.warns(UserWarning, match="sense no farther than"):
+    with pytest.warns(ParameterWarning, match="sense no farther than"):
         make_sensor(sc)
 
 

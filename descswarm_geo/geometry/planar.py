@@ -28,7 +28,7 @@ import weakref
 import numpy as np
 import shapely
 
-from ..errors import ConfigError, GeometryError
+from ..errors import ConfigError, GeometryError, GeometryWarning
 from .base import NearestPoints, ObstacleSet, empty_nearest, subset_indices
 
 __all__ = ["PolygonObstacles", "box", "circle", "from_coords"]
@@ -295,7 +295,7 @@ class PolygonObstacles(ObstacleSet):
                 repairs.append(note)
         self._setup(checked, names, repairs)
         if repairs:
-            warnings.warn("repaired invalid obstacles: " + "; ".join(repairs), UserWarning, stacklevel=2)
+            warnings.warn("repaired invalid obstacles: " + "; ".join(repairs), GeometryWarning, stacklevel=2)
 
     def _setup(self, geoms, names, repairs):
         self.geoms = tuple(geoms)

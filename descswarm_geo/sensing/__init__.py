@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import warnings
 
+from ..errors import ParameterWarning
 from ..geometry.known import KnownSurfaces
 from .base import Sensor, in_sensed_region, known_parts
 from .mesh import MeshSensor
@@ -106,7 +107,7 @@ def make_sensor(scenario, *, history=False, **options) -> Sensor:
                 f"sensing: agents {short[:5]}{'...' if len(short) > 5 else ''} sense no farther "
                 f"than the obstacle term's r = {term.r:g} at tau = {sensor.threshold:g}, so they "
                 "can come within r of an obstacle before detecting it",
-                UserWarning,
+                ParameterWarning,
                 stacklevel=2,
             )
     return sensor

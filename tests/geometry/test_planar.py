@@ -20,7 +20,7 @@ from scipy import sparse
 from shapely import affinity
 from strategies import planar_points, polygon_lists, polygons
 
-from descswarm_geo.errors import ConfigError, GeometryError
+from descswarm_geo.errors import ConfigError, GeometryError, GeometryWarning
 from descswarm_geo.geometry.base import NearestPoints, ObstacleSet
 from descswarm_geo.geometry.planar import PolygonObstacles, box, circle, from_coords
 from descswarm_geo.grid import Grid
@@ -433,7 +433,7 @@ def test_repair_does_not_hide_unrepairable_input(name):
 
 def test_repair_fixes_bowtie_and_reports_it():
     """repair=True turns a bowtie into its two triangles, records and warns about it."""
-    with pytest.warns(UserWarning, match=r"obstacle 1 \('bowtie'\): Self-intersection"):
+    with pytest.warns(GeometryWarning, match=r"obstacle 1 \('bowtie'\): Self-intersection"):
         obs = PolygonObstacles([box([5, 5], [6, 6]), BOWTIE], ["fine", "bowtie"], repair=True)
     assert len(obs.repairs) == 1
     assert obs.repairs[0].startswith("obstacle 1 ('bowtie'): Self-intersection[1 1]; repaired")
@@ -449,7 +449,7 @@ def test_repair_keeps_polygonal_parts_or_fails():
     with pytest.raises(GeometryError, match=r"^obstacle 0 \('flat'\): .*nothing polygonal remains"):
         PolygonObstacles([collapsed], ["flat"], repair=True)
     mixed = shapely.MultiPolygon([box([0, 0], [1, 1]), collapsed])
-    with pytest.warns(UserWarning, match="needs at least 3 distinct points"):
+    with pytest.warns(GeometryWarning, match="needs at least 3 distinct points"):
         obs = PolygonObstacles([mixed], ["mixed"], repair=True)
     assert obs.geoms[0].geom_type == "Polygon" and obs.measures().tolist() == [1.0]
 
