@@ -5,22 +5,32 @@ position.  For inside/outside queries it must be *watertight* and
 consistently wound (a closed, orientable surface); inverted meshes are turned
 outward on construction.
 
+Every query runs in the obstacle's **local frame**, ``(x - origin) / unit``
+with ``unit`` the power of two just above the mesh's largest side and
+``origin`` a multiple of ``unit`` near its centre: local coordinates are of
+order 1 whatever the mesh's size and distance from the world origin (a
+millimetre CAD mesh, a building 1000 km away), scaling by a power of two is
+exact, and the shift is exact to rounding of the mesh's size.  Results are
+turned back into metres at the end, so distances are accurate to rounding
+relative to the mesh, not to its coordinates.
+
 How each query is answered, and which library convention is converted:
 
 * **Nearest points** c_i^k and unsigned distances come from FCL distance
-  queries of a radius-0 sphere against a BVH of the mesh.  The binding has
-  traps, each handled here (and covered by a test):
+  queries of a radius-0 sphere against a BVH of the (local) mesh.  The
+  binding has traps, each handled here (and covered by a test):
 
-  - nearest points come back in the *mesh's local frame*: the BVH is built
-    from world coordinates and kept at the identity transform;
+  - nearest points come back in the *mesh's frame*: the BVH holds the local
+    coordinates at the identity transform, and queries are moved into it;
   - a reused ``fcl.DistanceResult`` only ever lowers ``min_distance`` and keeps
     the old points (a stale minimum): every query gets a fresh result;
   - ``nearest_points`` follow FCL's internal order (mesh first), not the
     argument order: the point on the mesh is found from ``result.o1/o2``;
   - touching or penetrating queries return distance 0 (or a denormal) with
-    garbage points: results closer than ``1e-6 * scale`` to the surface, or
-    inconsistent ones, are recomputed exactly with
-    :func:`trimesh.proximity.closest_point`;
+    garbage points: results closer than ``1e-6 * unit`` to the surface, or
+    inconsistent ones, are recomputed exactly by a scan of the candidate
+    triangles (:class:`._triangles.NearestFaces`: the true minimum over every
+    triangle that can be nearest, in coordinates relative to the query);
   - ``DistanceRequest.gjk_solver_type`` is silently ignored by the binding (it
     is passed positionally into FCL's ``rel_err`` slot), so it is never set;
   - a new ``fcl.CollisionObject`` leaks a few dozen bytes in the binding, so one
@@ -31,8 +41,10 @@ How each query is answered, and which library convention is converted:
   exact for a closed surface away from it; ``|w| > 1/2`` means inside.  Only
   points inside the obstacle's bounding box are tested; all others are
   outside.
-* **On the surface**: points within ``tol = 1e-12 * max(1, max |coordinate|)``
-  of a surface have distance exactly 0 and belong to the closed obstacle.
+* **On the surface**: points within ``tol = 1e-12 * size + 4 eps * max
+  |coordinate|`` of a surface (``size`` the mesh's largest side, ``eps`` the
+  float64 machine epsilon: a relative part and a few ulps of the coordinates
+  themselves) have distance exactly 0 and belong to the closed obstacle.
 * **Masks**: an exact ray-crossing count along the grid's z columns in float64
   (not embree, which is float32 and skips hits within an offset), with
   columns that pass within ``tol`` of a projected triangle edge or vertex
@@ -47,7 +59,7 @@ are not thread safe.
 
 from __future__ import annotations
 
-import itertools
+import math
 import os
 
 import fcl
@@ -55,19 +67,23 @@ import numpy as np
 import trimesh
 
 from ..errors import ConfigError, GeometryError
+from ._triangles import Crossings, NearestFaces, chunks, expand, winding_number
 from .base import NearestPoints, ObstacleSet, empty_nearest, subset_indices
 
 __all__ = ["MeshObstacles", "box", "load_mesh", "sphere"]
 
-#: points within this distance, relative to max(1, max |coordinate|) of a mesh,
-#: lie on its surface
+#: points within this distance, relative to a mesh's largest side, lie on its surface
 _REL_TOL = 1e-12
-#: FCL results closer than this (relative) to the surface are recomputed exactly
+#: ... and so do points within this many times the magnitude of its coordinates (a few ulps)
+_ULP_TOL = 4.0 * np.finfo(float).eps
+#: FCL results closer than this to the surface (local units) are recomputed exactly
 _FCL_RECHECK = 1e-6
-#: an FCL nearest point is trusted only if | |p - c| - d | is below this (relative)
+#: an FCL nearest point is trusted only if | |p - c| - d | is below this (local units)
 _FCL_CONSISTENT = 1e-10
-#: elements per vectorised block (bounds temporary memory to a few tens of MB)
-_CHUNK = 1 << 18
+#: trimesh merges vertices that agree to this many decimals (its tol.merge = 1e-8 m) ...
+_MERGE_DIGITS = 8
+#: ... and a mesh under 1 m gets one more decimal per factor of 10 (a relative 1e-8 or finer)
+_MERGE_COORD_LIMIT = 1e17  # coordinates times 10**digits must stay well inside int64
 
 _REPAIR_HINT = (
     "repair it first, e.g. trimesh.repair.fill_holes(mesh), trimesh.repair.fix_winding(mesh), "
@@ -113,67 +129,6 @@ def _check_within(within) -> float:
     return R
 
 
-def _expand(counts: np.ndarray):
-    """Enumerate ``(owner, local)`` for ``counts[o]`` items per owner ``o``."""
-    counts = np.asarray(counts, dtype=np.int64)
-    owner = np.repeat(np.arange(len(counts)), counts)
-    first = np.cumsum(counts) - counts
-    local = np.arange(int(counts.sum()), dtype=np.int64) - first[owner]
-    return owner, local
-
-
-def _chunks(counts: np.ndarray):
-    """Split owners into consecutive slices holding about ``_CHUNK`` items each."""
-    counts = np.asarray(counts, dtype=np.int64)
-    if len(counts) == 0:
-        return
-    group = (np.cumsum(counts) - counts) // _CHUNK
-    cuts = np.flatnonzero(np.diff(group)) + 1
-    bounds = np.concatenate([[0], cuts, [len(counts)]])
-    for s, e in itertools.pairwise(bounds):
-        yield slice(int(s), int(e))
-
-
-def _winding_number(triangles: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """Generalized winding number of a triangle surface at points.
-
-    Parameters
-    ----------
-    triangles : ndarray of shape (F, 3, 3)
-        Triangle corners.
-    points : ndarray of shape (N, 3)
-        Query points.
-
-    Returns
-    -------
-    ndarray of shape (N,)
-        ``(1/4 pi) sum_f Omega_f``, with the signed solid angle ``Omega_f`` of
-        Van Oosterom and Strackee (1983).  For a closed outward surface it is
-        1 inside and 0 outside (an integer away from the surface).
-    """
-    n, F = len(points), len(triangles)
-    out = np.zeros(n)
-    if n == 0 or F == 0:
-        return out
-    A, B, C = triangles[:, 0], triangles[:, 1], triangles[:, 2]
-    step = max(1, _CHUNK // F)
-    for s in range(0, n, step):
-        p = points[s : s + step, None, :]
-        a, b, c = A - p, B - p, C - p
-        la = np.sqrt(np.einsum("mfi,mfi->mf", a, a))
-        lb = np.sqrt(np.einsum("mfi,mfi->mf", b, b))
-        lc = np.sqrt(np.einsum("mfi,mfi->mf", c, c))
-        det = np.einsum("mfi,mfi->mf", a, np.cross(b, c))
-        den = (
-            la * lb * lc
-            + np.einsum("mfi,mfi->mf", a, b) * lc
-            + np.einsum("mfi,mfi->mf", b, c) * la
-            + np.einsum("mfi,mfi->mf", c, a) * lb
-        )
-        out[s : s + step] = np.arctan2(det, den).sum(axis=1)
-    return out / (2.0 * np.pi)
-
-
 def _mesh_point(result, mesh_geometry):
     """The nearest point on the mesh from an ``fcl.DistanceResult``.
 
@@ -187,6 +142,49 @@ def _mesh_point(result, mesh_geometry):
     if result.o2 is mesh_geometry:
         return result.nearest_points[1]
     return None
+
+
+def _local_frame(lo: np.ndarray, hi: np.ndarray):
+    """``(origin (3,), unit)`` of the local frame ``(x - origin) / unit`` of a box ``[lo, hi]``.
+
+    ``unit`` is the power of two in ``[size, 2 size)`` (``size`` the largest
+    side; 1 for a point), so dividing by it is exact; ``origin`` is the
+    multiple of ``unit`` nearest the centre (0 for a mesh around the world
+    origin), so local coordinates lie in ``[-1, 1]`` and ``x - origin`` is
+    exact to rounding of the mesh's size (exact when ``x`` and ``origin`` are
+    within a factor 2, as for a mesh far from the world origin).
+    """
+    size = float(np.max(hi - lo))
+    unit = math.ldexp(1.0, math.frexp(size)[1]) if size > 0 else 1.0
+    origin = unit * np.round(0.5 * (lo + hi) / unit)
+    return origin + 0.0, unit  # + 0.0: no -0.0
+
+
+def _volume(mesh: trimesh.Trimesh, origin: np.ndarray, unit: float) -> float:
+    """Signed volume of a closed mesh, computed in its local frame (exact to rounding of its size)."""
+    local = trimesh.Trimesh((np.asarray(mesh.vertices) - origin) / unit, mesh.faces, process=False)
+    return float(local.volume) * unit**3
+
+
+def _merge(mesh: trimesh.Trimesh) -> None:
+    """Merge vertices by position (ignoring normals and uv), in place.
+
+    trimesh's default compares 8 decimals (1e-8 m); a mesh smaller than 1 m
+    gets one decimal more per factor of 10 (coincidence then means 1e-8 of its
+    size or closer), and coordinates so large that ``x * 10**digits`` would
+    leave int64 get fewer (their ulp is coarser than the decimals dropped).
+    """
+    v = np.asarray(mesh.vertices)
+    digits = _MERGE_DIGITS
+    if len(v):
+        size = float(np.ptp(v, axis=0).max())
+        if 0 < size < 1:
+            digits += math.floor(-math.log10(size))
+        magnitude = float(np.abs(v).max())
+        if magnitude > 0:
+            digits = min(digits, math.floor(math.log10(_MERGE_COORD_LIMIT / magnitude)))
+    mesh.merge_vertices(merge_tex=True, merge_norm=True, digits_vertex=digits)
+    mesh.remove_unreferenced_vertices()
 
 
 def _open_edges(mesh: trimesh.Trimesh) -> int:
@@ -205,8 +203,7 @@ def _prepare(mesh, label: str, require_watertight: bool) -> trimesh.Trimesh:
         raise GeometryError(f"{label}: vertex coordinates must be finite")
     # positions only: normals and uv would keep coincident vertices apart
     m = trimesh.Trimesh(vertices=vertices.copy(), faces=faces.copy(), process=False)
-    m.merge_vertices(merge_tex=True, merge_norm=True)
-    m.remove_unreferenced_vertices()
+    _merge(m)
     if not require_watertight:
         return m
     if not m.is_watertight:
@@ -220,90 +217,13 @@ def _prepare(mesh, label: str, require_watertight: bool) -> trimesh.Trimesh:
             f"{label}: mesh is watertight but its faces are not consistently wound, so "
             f"inside/outside is undefined; {_REPAIR_HINT}"
         )
-    volume = m.volume
+    volume = _volume(m, *_local_frame(*m.bounds))
     if volume < 0:
         m.invert()
         volume = -volume
     if not volume > 0:
         raise GeometryError(f"{label}: closed mesh encloses no volume (got {volume}); {_REPAIR_HINT}")
     return m
-
-
-class _Crossings:
-    """Exact crossing tests of vertical (z) rays with the triangles of one mesh.
-
-    A ray through ``(x, y)`` crosses triangle t robustly when its distance to
-    each of t's projected edge lines is > ``tol`` and it lies on the inner side
-    of all three; it is *near* t (ambiguous: it may graze an edge or vertex)
-    when some distance is <= ``tol``.  A 2-D bucket index over the projected
-    triangle boxes (inflated by ``tol``) finds the candidates of a ray.
-    """
-
-    def __init__(self, triangles: np.ndarray, tol: float):
-        self.tol = tol
-        tri = triangles
-        self.a = tri[:, 0]
-        self.tmin, self.tmax = tri.min(axis=1), tri.max(axis=1)
-        self.start = tri[:, :, :2]  # (F, 3, 2): A, B, C
-        self.edge = np.roll(tri, -1, axis=1)[:, :, :2] - self.start  # AB, BC, CA
-        self.length = np.sqrt(np.einsum("fei,fei->fe", self.edge, self.edge))
-        normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-        self.zsign = np.sign(normal[:, 2]).astype(np.int64)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            # unit normal oriented upwards (n_z >= 0), so height > 0 means above
-            self.up = normal * (self.zsign / np.linalg.norm(normal, axis=1))[:, None]
-        self._index = None
-
-    def edge_test(self, q: np.ndarray, t: np.ndarray):
-        """``near, inside`` (both ``(n,)`` bool) for rays at ``q (n, 2)`` and triangles ``t``."""
-        rel = q[:, None, :] - self.start[t]
-        edge = self.edge[t]
-        cross = edge[:, :, 0] * rel[:, :, 1] - edge[:, :, 1] * rel[:, :, 0]
-        L = self.length[t]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            line = np.where(L > self.tol, np.abs(cross) / L, np.sqrt(np.einsum("nei,nei->ne", rel, rel)))
-        near = np.any(line <= self.tol, axis=1)
-        z = self.zsign[t]
-        inside = ~near & (z != 0) & np.all(np.sign(cross) == z[:, None], axis=1)
-        return near, inside
-
-    def height(self, p: np.ndarray, t: np.ndarray) -> np.ndarray:
-        """Signed distance ``(n,)`` of points ``p (n, 3)`` above the planes of triangles ``t``."""
-        return np.einsum("ni,ni->n", self.up[t], p - self.a[t])
-
-    def _build_index(self):
-        tol = self.tol
-        lo = self.tmin[:, :2].min(axis=0) - tol
-        hi = self.tmax[:, :2].max(axis=0) + tol
-        F = len(self.a)
-        ext = self.tmax[:, :2] - self.tmin[:, :2]
-        h = float(np.median(ext.max(axis=1)))
-        area = float(np.prod(hi - lo))
-        h = max(h, np.sqrt(area / (4.0 * F)), float((hi - lo).max()) / 4096.0, tol)
-        shape = np.maximum(1, np.ceil((hi - lo) / h)).astype(np.int64)
-        b0 = np.clip(np.floor((self.tmin[:, :2] - tol - lo) / h), 0, shape - 1).astype(np.int64)
-        b1 = np.clip(np.floor((self.tmax[:, :2] + tol - lo) / h), 0, shape - 1).astype(np.int64)
-        nb = b1 - b0 + 1
-        owner, local = _expand(nb[:, 0] * nb[:, 1])
-        bucket = (b0[owner, 0] + local // nb[owner, 1]) * shape[1] + b0[owner, 1] + local % nb[owner, 1]
-        order = np.argsort(bucket, kind="stable")
-        indptr = np.zeros(int(shape.prod()) + 1, dtype=np.int64)
-        np.add.at(indptr, bucket + 1, 1)
-        self._index = (lo, h, shape, np.cumsum(indptr), owner[order])
-
-    def candidates(self, q: np.ndarray):
-        """Yield ``(ray, triangle)`` index pairs, in blocks, for rays at ``q (n, 2)``."""
-        if self._index is None:
-            self._build_index()
-        lo, h, shape, indptr, tris = self._index
-        b = np.floor((q - lo) / h)
-        valid = np.all((b >= 0) & (b < shape), axis=1)
-        bucket = np.where(valid, (b[:, 0] * shape[1] + b[:, 1]), 0).astype(np.int64)
-        counts = np.where(valid, indptr[bucket + 1] - indptr[bucket], 0)
-        for part in _chunks(counts):
-            owner, local = _expand(counts[part])
-            ray = owner + part.start
-            yield ray, tris[indptr[bucket[ray]] + local]
 
 
 # --------------------------------------------------------------- constructors
@@ -417,8 +337,7 @@ def load_mesh(path, *, scale: float = 1.0, translate=(0.0, 0.0, 0.0)) -> trimesh
     if not np.all(np.isfinite(vertices)):
         raise GeometryError(f"{name}: vertex coordinates must be finite")
     mesh = trimesh.Trimesh(vertices=vertices * s + t, faces=faces.copy(), process=False)
-    mesh.merge_vertices(merge_tex=True, merge_norm=True)
-    mesh.remove_unreferenced_vertices()
+    _merge(mesh)
     mesh.metadata["file_name"] = os.path.basename(name)
     return mesh
 
@@ -445,9 +364,12 @@ class MeshObstacles(ObstacleSet):
 
     Notes
     -----
-    A point within ``1e-12 * max(1, max |coordinate of the mesh's box|)`` of a
-    surface lies on it: distance 0, contained.  See the module docstring for
-    how FCL's conventions are converted.
+    A point within ``1e-12 * size + 4 eps * max |coordinate|`` of a surface
+    (``size`` the largest side of the mesh's box, ``eps`` the float64 machine
+    epsilon, coordinates of the box) lies on it: distance 0, contained.  All
+    queries run in the mesh's local frame, so results are accurate to rounding
+    relative to the mesh's size wherever it lies.  See the module docstring
+    for the frame and how FCL's conventions are converted.
 
     Meshes should not intersect themselves.  If one mesh holds overlapping
     closed parts (e.g. a multi-object file concatenated by :func:`load_mesh`),
@@ -486,18 +408,26 @@ class MeshObstacles(ObstacleSet):
             _prepare(m, f"obstacle {n!r} (index {k})", self._solid) for k, (m, n) in enumerate(zip(meshes, names))
         )
         K = len(self._meshes)
-        self._triangles = [np.ascontiguousarray(m.triangles, dtype=float) for m in self._meshes]
         if K:
             self._lo = np.stack([m.bounds[0] for m in self._meshes]).astype(float)
             self._hi = np.stack([m.bounds[1] for m in self._meshes]).astype(float)
         else:
             self._lo = np.zeros((0, 3))
             self._hi = np.zeros((0, 3))
-        scale = np.maximum(1.0, np.abs(np.concatenate([self._lo, self._hi], axis=1)).max(axis=1, initial=0.0))
-        self._tol = _REL_TOL * scale
-        self._recheck = _FCL_RECHECK * scale
-        self._consistent = _FCL_CONSISTENT * scale
+        frames = [_local_frame(lo, hi) for lo, hi in zip(self._lo, self._hi)]
+        self._origin = np.array([f[0] for f in frames]).reshape(K, 3)
+        self._unit = np.array([f[1] for f in frames], dtype=float)
+        # triangles in the local frame, (F, 3, 3) per mesh
+        self._triangles = [
+            np.ascontiguousarray((np.asarray(m.triangles, dtype=float) - o) / u)
+            for m, o, u in zip(self._meshes, self._origin, self._unit)
+        ]
+        size = (self._hi - self._lo).max(axis=1, initial=0.0)
+        magnitude = np.abs(np.concatenate([self._lo, self._hi], axis=1)).max(axis=1, initial=0.0)
+        self._tol = _REL_TOL * size + _ULP_TOL * magnitude  # metres
+        self._tol_local = self._tol / self._unit
         self._bvh = [None] * K
+        self._exact = [None] * K
         self._crossings = [None] * K
         self._query = None
         self._request = fcl.DistanceRequest(enable_nearest_points=True)
@@ -529,12 +459,23 @@ class MeshObstacles(ObstacleSet):
             m = self._meshes[k]
             geom = fcl.BVHModel()
             geom.beginModel(len(m.vertices), len(m.faces))
-            geom.addSubModel(np.asarray(m.vertices, dtype=float), np.asarray(m.faces, dtype=np.int64))
+            local = (np.asarray(m.vertices, dtype=float) - self._origin[k]) / self._unit[k]
+            geom.addSubModel(local, np.asarray(m.faces, dtype=np.int64))
             geom.endModel()
-            # world coordinates in the BVH, identity pose: FCL reports mesh
-            # points in the mesh's local frame, which is then the world frame
+            # local coordinates in the BVH, identity pose: FCL reports mesh
+            # points in the mesh's frame, which is then our local frame
             self._bvh[k] = (geom, fcl.CollisionObject(geom, fcl.Transform()))
         return self._bvh[k]
+
+    def _to_local(self, k: int, p: np.ndarray) -> np.ndarray:
+        """World points ``(n, 3)`` in mesh k's local frame."""
+        return (p - self._origin[k]) / self._unit[k]
+
+    def _exact_closest(self, k: int, q: np.ndarray):
+        """Exact nearest points ``(n, 3)`` and distances ``(n,)`` of local points ``q`` to mesh k."""
+        if self._exact[k] is None:
+            self._exact[k] = NearestFaces(self._triangles[k])
+        return self._exact[k].closest(q)
 
     def _query_object(self):
         if self._query is None:
@@ -542,7 +483,7 @@ class MeshObstacles(ObstacleSet):
         return self._query
 
     def _closest(self, k: int, points: np.ndarray):
-        """Nearest surface points ``(n, 3)`` and unsigned distances ``(n,)`` to mesh k."""
+        """Nearest surface points ``(n, 3)`` and unsigned distances ``(n,)`` to mesh k, all local."""
         n = len(points)
         c = np.full((n, 3), np.nan)
         d = np.full(n, np.nan)
@@ -561,12 +502,10 @@ class MeshObstacles(ObstacleSet):
                 d[j] = dj
         with np.errstate(invalid="ignore", over="ignore"):
             gap = np.abs(np.linalg.norm(points - c, axis=1) - d)
-            redo = ~(d > self._recheck[k]) | ~(gap <= self._consistent[k])
+            redo = ~(d > _FCL_RECHECK) | ~(gap <= _FCL_CONSISTENT)
         if redo.any():
             # touching/penetrating (or otherwise unusable) FCL answers: exact scan
-            cc, dd, _ = trimesh.proximity.closest_point(self._meshes[k], points[redo])
-            c[redo] = cc
-            d[redo] = dd
+            c[redo], d[redo] = self._exact_closest(k, points[redo])
         return c, d
 
     # ------------------------------------------------------------ internals
@@ -585,34 +524,36 @@ class MeshObstacles(ObstacleSet):
         c = np.empty((P, 3))
         d = np.empty(P)
         for k in np.unique(obstacle):
+            k = int(k)
             sel = np.flatnonzero(obstacle == k)
-            q = p[agent[sel]]
-            ck, dk = self._closest(int(k), q)
-            on = dk <= self._tol[k]
+            pk = p[agent[sel]]
+            q = self._to_local(k, pk)
+            ck, dk = self._closest(k, q)
+            on = dk <= self._tol_local[k]
             dk[on] = 0.0
             if self._solid:
-                test = self._in_box(int(k), q) & ~on  # outside the box means outside
+                test = self._in_box(k, pk) & ~on  # outside the box means outside
                 if test.any():
                     idx = np.flatnonzero(test)
-                    idx = idx[self._inside(int(k), q[idx], distance=dk[idx])]
+                    idx = idx[self._inside(k, q[idx], distance=dk[idx])]
                     dk[idx] = -dk[idx]
-            c[sel] = ck
-            d[sel] = dk
+            c[sel] = ck * self._unit[k] + self._origin[k]  # back to metres
+            d[sel] = dk * self._unit[k]
         return c, d
 
-    def _crossing(self, k: int) -> _Crossings:
+    def _crossing(self, k: int) -> Crossings:
         if self._crossings[k] is None:
-            self._crossings[k] = _Crossings(self._triangles[k], float(self._tol[k]))
+            self._crossings[k] = Crossings(self._triangles[k], float(self._tol_local[k]))
         return self._crossings[k]
 
     def _inside(self, k: int, p: np.ndarray, distance=None) -> np.ndarray:
-        """``(n,)`` bool: points in the closed region of mesh k.
+        """``(n,)`` bool: local points ``p`` in the closed region of mesh k.
 
         Counts the oriented crossings of the upward ray from each point
         (winding number along the ray); a point within tol of a crossed
         triangle's plane is on the surface.  Rays that pass within tol of a
         projected edge or vertex are decided exactly instead: distance <= tol
-        (``distance``, if given, are the unsigned distances), else the
+        (``distance``, if given, are the unsigned local distances), else the
         generalized winding number.
         """
         n = len(p)
@@ -640,7 +581,7 @@ class MeshObstacles(ObstacleSet):
             rest = redo[~ok]
             out[redo[ok]] = True
             if len(rest):
-                out[rest] = np.abs(_winding_number(self._triangles[k], p[rest])) > 0.5
+                out[rest] = np.abs(winding_number(self._triangles[k], p[rest])) > 0.5
         return out
 
     def _require_solid(self, what: str):
@@ -730,7 +671,7 @@ class MeshObstacles(ObstacleSet):
         for k in range(len(self)):
             idx = np.flatnonzero(self._in_box(k, p) & ~out)
             if len(idx):
-                out[idx] = self._inside(k, p[idx])
+                out[idx] = self._inside(k, self._to_local(k, p[idx]))
         return out
 
     def masks(self, grid):
@@ -782,7 +723,7 @@ class MeshObstacles(ObstacleSet):
     def measures(self) -> np.ndarray:
         """Volume of each obstacle ``(K,)`` in cubic metres."""
         self._require_solid("measures")
-        return np.array([float(m.volume) for m in self._meshes], dtype=float)
+        return np.array([_volume(m, o, u) for m, o, u in zip(self._meshes, self._origin, self._unit)], dtype=float)
 
     def bounds(self) -> np.ndarray:
         """``(K, 2, 3)`` axis-aligned bounding boxes ``[lo, hi]`` per obstacle."""
@@ -803,7 +744,8 @@ class MeshObstacles(ObstacleSet):
         cell above its plane (by more than tol); cells within tol of the plane
         are on the surface.  Columns that pass within tol of a projected edge
         or vertex are ambiguous and their cells are decided by
-        :meth:`_inside` point by point.
+        :meth:`_inside` point by point.  Cropped to the box in metres, counted
+        in the local frame.
         """
         tol = self._tol[k]
         lo, hi = self._lo[k], self._hi[k]
@@ -814,10 +756,12 @@ class MeshObstacles(ObstacleSet):
             e = int(np.searchsorted(cen, hi[a] + tol, side="right"))
             starts.append(s)
             centres.append(cen[s:e])
-        xs, ys, zs = centres
-        nx, ny, nz = len(xs), len(ys), len(zs)
+        nx, ny, nz = (len(c) for c in centres)
         if nx * ny * nz == 0:
             return np.zeros(0, dtype=np.int64)
+        # the rest in the local frame (monotone, so the centres stay sorted)
+        xs, ys, zs = ((c - self._origin[k, a]) / self._unit[k] for a, c in enumerate(centres))
+        tol = self._tol_local[k]
 
         cr = self._crossing(k)
         i0 = np.searchsorted(xs, cr.tmin[:, 0] - tol, side="left")
@@ -830,8 +774,8 @@ class MeshObstacles(ObstacleSet):
         ambiguous = np.zeros(nx * ny, dtype=bool)
         on = np.zeros(nx * ny * nz, dtype=bool)
         wind = np.zeros((nx * ny, nz + 1), dtype=np.int64)
-        for part in _chunks(counts):
-            owner, local = _expand(counts[part])
+        for part in chunks(counts):
+            owner, local = expand(counts[part])
             t = owner + part.start
             ii = i0[t] + local // nj[t]
             jj = j0[t] + local % nj[t]
@@ -847,8 +791,8 @@ class MeshObstacles(ObstacleSet):
             kz1 = np.searchsorted(zs, cr.tmax[t, 2] + tol, side="right")
             span = kz1 - kz0
             above = np.zeros(len(t), dtype=np.int64)
-            for sub in _chunks(span):
-                o, m = _expand(span[sub])
+            for sub in chunks(span):
+                o, m = expand(span[sub])
                 o = o + sub.start
                 kz = kz0[o] + m
                 h = cr.height(np.column_stack([q[o], zs[kz]]), t[o])

@@ -21,7 +21,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from descswarm_geo.errors import ConfigError, GeometryError
-from descswarm_geo.geometry import mesh as mesh_module
 from descswarm_geo.geometry.base import NearestPoints
 from descswarm_geo.geometry.mesh import MeshObstacles, _mesh_point, box, load_mesh, sphere
 from descswarm_geo.grid import Grid
@@ -490,9 +489,8 @@ def test_fcl_trap_reused_distance_result_is_stale(monkeypatch):
     # the same near-then-far sequence through the backend, answered by FCL alone
     # (a stale result would only be rescued by the exact fallback)
     calls = []
-    exact = mesh_module.trimesh.proximity.closest_point
-    monkeypatch.setattr(mesh_module.trimesh.proximity, "closest_point",
-                        lambda *a: calls.append(a) or exact(*a))
+    exact = MeshObstacles._exact_closest
+    monkeypatch.setattr(MeshObstacles, "_exact_closest", lambda *a: calls.append(a) or exact(*a))
     obs = MeshObstacles([unit_box()])
     z = np.array([1.1, 1.5, 2.0, 4.0, 1.05])
     xy = np.array([[0.5, 0.5], [0.25, 0.75], [0.125, 0.5], [0.875, 0.375], [0.625, 0.25]])
@@ -506,7 +504,7 @@ def test_fcl_trap_reused_distance_result_is_stale(monkeypatch):
 
 def test_fcl_trap_nearest_points_in_local_frame():
     """With a non-identity pose FCL reports mesh points in the mesh frame; mesh.py keeps
-    world coordinates in the BVH and the identity pose."""
+    the BVH at the identity pose (in the mesh's local frame) and moves the queries."""
     geom, obj = _fcl_mesh(unit_box(), fcl.Transform(np.array([100.0, -50.0, 20.0])))
     result = fcl.DistanceResult()
     fcl.distance(_point_query([100.5, -49.5, 22.0]), obj, REQUEST, result)
