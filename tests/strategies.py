@@ -244,6 +244,42 @@ def mesh_lists(min_size=1, max_size=3):
     return _hyp.lists(meshes(), min_size=min_size, max_size=max_size)
 
 
+@_hyp.composite
+def mesh_placements(draw):
+    """``(scale, shift (3,))`` to place a metre-scale test mesh anywhere (issue 15).
+
+    Scale ``10**k`` for whole k in -3 .. 3 (a micro part to a building) and a
+    shift of ``10**j`` m, whole j in 0 .. min(6, k + 6), along a whole-degree
+    direction: coordinates up to 1e6 m but at most about 1e6 mesh sizes, where
+    the nearest point is still representable to 1e-9 of the mesh's size.
+    """
+    k = draw(_hyp.integers(-3, 3))
+    j = draw(_hyp.integers(0, min(6, k + 6)))
+    az, el = (_math.radians(draw(_hyp.integers(-a, a))) for a in (180, 89))
+    direction = _np.array([_math.cos(el) * _math.cos(az), _math.cos(el) * _math.sin(az), _math.sin(el)])
+    return 10.0**k, 10.0**j * direction
+
+
+def edge_probes(min_size=1, max_size=12):
+    """Points next to mesh edges, as ``(edge, t, direction, log_offset)`` arrays of length n.
+
+    ``edge`` in [0, 1) picks an edge (times the edge count), ``t`` in [0, 1]
+    the point along it (0.01 steps), ``direction (n, 3)`` a whole-degree unit
+    vector and ``log_offset`` in -8 .. -3 (0.25 steps) the distance from the
+    edge as ``10**log_offset`` times the mesh's size.
+    """
+    row = _hyp.tuples(_hyp.integers(0, 999), _hyp.integers(0, 100), _hyp.integers(-180, 180),
+                      _hyp.integers(-89, 89), _hyp.integers(-32, -12))
+
+    def build(rows):
+        a = _np.array(rows, dtype=float).reshape(-1, 5)
+        az, el = _np.radians(a[:, 2]), _np.radians(a[:, 3])
+        direction = _np.column_stack([_np.cos(el) * _np.cos(az), _np.cos(el) * _np.sin(az), _np.sin(el)])
+        return a[:, 0] / 1000.0, a[:, 1] / 100.0, direction, a[:, 4] / 4.0
+
+    return _hyp.lists(row, min_size=min_size, max_size=max_size).map(build)
+
+
 def box_fractions(min_size=1, max_size=20):
     """``(N, 3)`` positions as fractions of a bounding box, in [-0.5, 1.5] on a 0.01 lattice.
 
