@@ -10,10 +10,11 @@ rounding relative to the distances involved, not to the coordinates.
 from __future__ import annotations
 
 import itertools
+import math
 
 import numpy as np
 
-__all__ = ["Crossings", "NearestFaces", "chunks", "closest_relative", "expand", "winding_number"]
+__all__ = ["Crossings", "NearestFaces", "chunks", "closest_relative", "expand", "local_frame", "winding_number"]
 
 #: elements per vectorised block (bounds temporary memory to a few tens of MB)
 CHUNK = 1 << 18
@@ -38,6 +39,22 @@ def chunks(counts: np.ndarray):
     bounds = np.concatenate([[0], cuts, [len(counts)]])
     for s, e in itertools.pairwise(bounds):
         yield slice(int(s), int(e))
+
+
+def local_frame(lo: np.ndarray, hi: np.ndarray):
+    """``(origin (3,), unit)`` of the local frame ``(x - origin) / unit`` of a box ``[lo, hi]``.
+
+    ``unit`` is the power of two in ``(size, 2 size]`` (``size`` the largest
+    side; 1 for a point), so dividing by it is exact; ``origin`` is the
+    multiple of ``unit`` nearest the centre (0 for a mesh around the world
+    origin), so local coordinates lie in ``[-1, 1]`` and ``x - origin`` is
+    exact to rounding of the mesh's size (exact when ``x`` and ``origin`` are
+    within a factor 2, as for a mesh far from the world origin).
+    """
+    size = float(np.max(hi - lo))
+    unit = math.ldexp(1.0, math.frexp(size)[1]) if size > 0 else 1.0
+    origin = unit * np.round(0.5 * (lo + hi) / unit)
+    return origin + 0.0, unit  # + 0.0: no -0.0
 
 
 def _dot(u, v):

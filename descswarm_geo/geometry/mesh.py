@@ -5,14 +5,11 @@ position.  For inside/outside queries it must be *watertight* and
 consistently wound (a closed, orientable surface); inverted meshes are turned
 outward on construction.
 
-Every query runs in the obstacle's **local frame**, ``(x - origin) / unit``
-with ``unit`` the power of two just above the mesh's largest side and
-``origin`` a multiple of ``unit`` near its centre: local coordinates are of
-order 1 whatever the mesh's size and distance from the world origin (a
-millimetre CAD mesh, a building 1000 km away), scaling by a power of two is
-exact, and the shift is exact to rounding of the mesh's size.  Results are
-turned back into metres at the end, so distances are accurate to rounding
-relative to the mesh, not to its coordinates.
+Every query runs in the obstacle's **local frame** (:func:`._triangles.local_frame`:
+coordinates of order 1 whatever the mesh's size and distance from the world
+origin, by an exact power-of-two scaling and a shift exact to rounding of the
+mesh's size), so distances are accurate to rounding relative to the mesh, not
+to its coordinates (a millimetre CAD mesh, a building 1000 km away).
 
 How each query is answered, and which library convention is converted:
 
@@ -67,7 +64,7 @@ import numpy as np
 import trimesh
 
 from ..errors import ConfigError, GeometryError
-from ._triangles import Crossings, NearestFaces, chunks, expand, winding_number
+from ._triangles import Crossings, NearestFaces, chunks, expand, local_frame, winding_number
 from .base import NearestPoints, ObstacleSet, empty_nearest, subset_indices
 
 __all__ = ["MeshObstacles", "box", "load_mesh", "sphere"]
@@ -144,22 +141,6 @@ def _mesh_point(result, mesh_geometry):
     return None
 
 
-def _local_frame(lo: np.ndarray, hi: np.ndarray):
-    """``(origin (3,), unit)`` of the local frame ``(x - origin) / unit`` of a box ``[lo, hi]``.
-
-    ``unit`` is the power of two in ``[size, 2 size)`` (``size`` the largest
-    side; 1 for a point), so dividing by it is exact; ``origin`` is the
-    multiple of ``unit`` nearest the centre (0 for a mesh around the world
-    origin), so local coordinates lie in ``[-1, 1]`` and ``x - origin`` is
-    exact to rounding of the mesh's size (exact when ``x`` and ``origin`` are
-    within a factor 2, as for a mesh far from the world origin).
-    """
-    size = float(np.max(hi - lo))
-    unit = math.ldexp(1.0, math.frexp(size)[1]) if size > 0 else 1.0
-    origin = unit * np.round(0.5 * (lo + hi) / unit)
-    return origin + 0.0, unit  # + 0.0: no -0.0
-
-
 def _volume(mesh: trimesh.Trimesh, origin: np.ndarray, unit: float) -> float:
     """Signed volume of a closed mesh, computed in its local frame (exact to rounding of its size)."""
     local = trimesh.Trimesh((np.asarray(mesh.vertices) - origin) / unit, mesh.faces, process=False)
@@ -217,7 +198,7 @@ def _prepare(mesh, label: str, require_watertight: bool) -> trimesh.Trimesh:
             f"{label}: mesh is watertight but its faces are not consistently wound, so "
             f"inside/outside is undefined; {_REPAIR_HINT}"
         )
-    volume = _volume(m, *_local_frame(*m.bounds))
+    volume = _volume(m, *local_frame(*m.bounds))
     if volume < 0:
         m.invert()
         volume = -volume
@@ -414,7 +395,7 @@ class MeshObstacles(ObstacleSet):
         else:
             self._lo = np.zeros((0, 3))
             self._hi = np.zeros((0, 3))
-        frames = [_local_frame(lo, hi) for lo, hi in zip(self._lo, self._hi)]
+        frames = [local_frame(lo, hi) for lo, hi in zip(self._lo, self._hi)]
         self._origin = np.array([f[0] for f in frames]).reshape(K, 3)
         self._unit = np.array([f[1] for f in frames], dtype=float)
         # triangles in the local frame, (F, 3, 3) per mesh

@@ -20,6 +20,7 @@ import strategies as st_geo
 import trimesh
 from hypothesis import given, settings
 
+from descswarm_geo.geometry._triangles import local_frame
 from descswarm_geo.geometry.mesh import MeshObstacles, box, load_mesh, sphere
 from descswarm_geo.grid import Grid
 
@@ -246,6 +247,34 @@ def test_tiny_offsets_are_not_swallowed_by_the_coordinates():
     assert np.abs(d - off).max() <= 1e-9
     assert np.array_equal(np.sign(d), np.sign(off))
     assert obs.contains(pts).tolist() == [False, True, False, True]
+
+
+@pytest.mark.parametrize("lo, hi", [([0, 0, 0], [1, 1, 1]), ([-5, -5, -5], [5, 5, 5]),
+                                    ([1e6, -7e5, 4e5], [1e6 + 3.4, -7e5 + 1, 4e5 + 0.5]),
+                                    ([1e-3, 0, 0], [2e-3, 1e-4, 1e-4]), ([-1e3, 2e3, 0], [1e3, 3e3, 10])])
+def test_local_frame_is_a_power_of_two_around_the_mesh(lo, hi):
+    lo, hi = np.array(lo, float), np.array(hi, float)
+    origin, unit = local_frame(lo, hi)
+    size = (hi - lo).max()
+    assert size < unit <= 2 * size and np.log2(unit) == np.round(np.log2(unit))
+    assert np.all(origin / unit == np.round(origin / unit))
+    corners = np.array(np.meshgrid(*zip(lo, hi))).reshape(3, -1).T
+    assert np.abs((corners - origin) / unit).max() <= 1.0
+    if np.all(np.abs(lo + hi) <= size):  # around the world origin: the frame is the world's, scaled
+        assert np.all(origin == 0)
+
+
+def test_degenerate_faces_of_a_surface_are_their_edges():
+    """Zero-area triangles (a segment, a point) in a surface-only mesh: exact distances to them."""
+    V = np.array([[0, 0, 0], [1, 0, 0], [3, 0, 0], [0, 2, 0], [0, 3, 1], [5, 5, 5]], float) + 1e3
+    F = np.array([[0, 1, 2], [0, 3, 4], [5, 5, 5]])  # collinear, a real triangle, a point
+    mesh = trimesh.Trimesh(V, F, process=False)
+    obs = MeshObstacles([mesh], require_watertight=False)
+    pts = 1e3 + np.array([[2.5, 1e-7, 0], [2.0, 0, -3e-5], [3.0 + 1e-6, 0, 0], [5, 5, 5 + 1e-6], [-1e-8, 2.5, 0.5]])
+    res = obs.nearest(pts, within=np.inf)
+    expected = [1e-7, 3e-5, 1e-6, 1e-6, 1e-8]
+    assert np.abs(res.distance - expected).max() <= 1e-9 * 5
+    assert np.abs(np.linalg.norm(res.point - pts, axis=1) - expected).max() <= 1e-9 * 5
 
 
 # ------------------------------------------------------- other mesh methods
