@@ -77,10 +77,11 @@ _ULP_TOL = 4.0 * np.finfo(float).eps
 _FCL_RECHECK = 1e-6
 #: an FCL nearest point is trusted only if | |p - c| - d | is below this (local units)
 _FCL_CONSISTENT = 1e-10
-#: trimesh merges vertices that agree to this many decimals (its tol.merge = 1e-8 m) ...
+#: vertices that agree to this many decimals are merged (trimesh's tol.merge = 1e-8 m);
+#: :func:`_merge` adds one per factor of 10 that a mesh is smaller than 1 m
 _MERGE_DIGITS = 8
-#: ... and a mesh under 1 m gets one more decimal per factor of 10 (a relative 1e-8 or finer)
-_MERGE_COORD_LIMIT = 1e17  # coordinates times 10**digits must stay well inside int64
+#: coordinates times 10**digits must stay well inside int64 (trimesh rounds them to integers)
+_MERGE_COORD_LIMIT = 1e17
 
 _REPAIR_HINT = (
     "repair it first, e.g. trimesh.repair.fill_holes(mesh), trimesh.repair.fix_winding(mesh), "
