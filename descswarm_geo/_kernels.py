@@ -1,8 +1,9 @@
 """Numba kernels behind :mod:`descswarm_geo.fast` (private).
 
-Imported lazily by :class:`~descswarm_geo.fast.FastController` and
-:class:`~descswarm_geo.fast.TaskTarget`: ``import descswarm_geo`` never imports
-numba.  Every kernel is compiled with ``cache=True`` so that a process loads
+Imported lazily by :class:`~descswarm_geo.fast.FastController`,
+:class:`~descswarm_geo.task_target.TaskTarget` and
+:meth:`~descswarm_geo.region.Region.from_boxes`: ``import descswarm_geo``
+never imports numba.  Every kernel is compiled with ``cache=True`` so that a process loads
 the machine code compiled by an earlier one instead of compiling again.
 
 Layout
@@ -23,9 +24,17 @@ partial sums are reduced in chunk order: results do not depend on the number
 of threads.
 
 Weights.  With the clipping level ``g`` per cell, all three weights of
-eqs. 12-15 are ``f = max(g, e)^2`` and ``f_e = 2 e [e > g]``: quadratic uses
-``g = -inf``, positive ``g = 0``, clipped ``g = -floor`` on known obstacle
-cells and 0 elsewhere.  ``gfree`` and ``gobs`` are the two levels.
+eqs. 12-15 are ``f = max(g, e)^2`` and ``f_e = 2 e [e > g]``; the two levels
+(free cells, known obstacle cells) come from
+:func:`descswarm_geo.controller.clip_levels` (``Cells.clip_free``,
+``Cells.clip_obstacle``).
+
+Arguments.  The kernels take their inputs grouped in the named tuples below
+(:class:`Cells`, :class:`Layout`, :class:`RowLists`, :class:`Windows`,
+:class:`Agents`, :class:`Masks`, :class:`Demand`); descriptor parameters are a
+structured array of :data:`descswarm_geo.descriptors.KERNEL_PARAMS`, read by
+field name.  Inside a kernel the fields are unpacked into short local names
+(``e``, ``olo``, ...) that the comments at the unpacking spell out.
 """
 
 from __future__ import annotations
@@ -40,14 +49,26 @@ import os
 # parallel call); an explicit setting by the user wins.
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
+from collections import namedtuple
+
 import numba as nb
 import numpy as np
 from numba import prange
+
+from .descriptors import KIND_FOV, KIND_GAUSSIAN, KIND_SIGMOID
 
 __all__ = [
     "KIND_FOV",
     "KIND_GAUSSIAN",
     "KIND_SIGMOID",
+    "NCHUNK",
+    "Agents",
+    "Cells",
+    "Demand",
+    "Layout",
+    "Masks",
+    "RowLists",
+    "Windows",
     "build_rows",
     "cost_sum",
     "gaussian_args",
@@ -70,9 +91,30 @@ _PARALLEL = dict(_SERIAL, parallel=True)
 #: reads); blocks are dealt to the chunks in turn (load balance)
 ROW_BLOCK = 32
 
-KIND_GAUSSIAN = 0
-KIND_SIGMOID = 1
-KIND_FOV = 2
+#: work chunks of the parallel kernels (fixed, so results do not depend on the thread count)
+NCHUNK = 16
+
+# ------------------------------------------------------------- arguments
+#: the per-cell fields of the grid (G,) a pass reads and updates, and the weight's clip levels
+#: (eqs. 12-15): error ``e = d* - D - d_obs`` (updated in place), known-obstacle flags,
+#: importance sigma (``has_importance`` False: a dummy (1,) array, sigma = 1)
+Cells = namedtuple("Cells", "error on_obstacle importance has_importance clip_free clip_obstacle")
+#: the grid in the 3-axis layout: rows ``n0 * n1``, ``n2`` cells per row, first cell centre
+#: ``lo + step / 2`` per axis (3,), ``dim`` the grid's own dimension (2 or 3)
+Layout = namedtuple("Layout", "n1 n2 lo step dim")
+#: :func:`build_rows`' output: the rows crossed (increasing flat row indices), per row the
+#: entries crossing it (``entries[ptr[j]:ptr[j + 1]]``), the largest count of a row
+RowLists = namedtuple("RowLists", "rows ptr entries maxcount")
+#: one side (old or new) of every entry: boxes ``[lo, hi)`` (E, 3), the offsets of their
+#: per-axis Gaussian tables (E, 3), the agent states (E, 4), and the tables themselves
+#: (``table``: exp(-d^2 / (2 sigma^2)), ``dtable``: d; only the new side's dtable is read)
+Windows = namedtuple("Windows", "lo hi table_offset state table dtable")
+#: per agent (N,): support radius, descriptor kind code and KERNEL_PARAMS record
+Agents = namedtuple("Agents", "radius kind params")
+#: the obstacle masks Q_obs^k as CSR (K rows over the G cells)
+Masks = namedtuple("Masks", "indptr indices")
+#: the demand of a task: a (G,) field (``has_field``) or one value for every cell
+Demand = namedtuple("Demand", "field has_field value")
 
 
 # ------------------------------------------------------------ descriptors
@@ -98,7 +140,7 @@ def _wrap(a):
 
 
 @nb.njit(**_SERIAL)
-def _fov_angle(par, st, d0, d1, d2, rho, dim):
+def _fov_angle(st, d0, d1, d2, rho, dim):
     """Angle alpha between delta and the heading, and its derivatives.
 
     Returns ``(alpha, da0, da1, da2, dah)``: d alpha / d position (3-axis
@@ -139,28 +181,28 @@ def _fov_angle(par, st, d0, d1, d2, rho, dim):
 
 @nb.njit(**_SERIAL)
 def _value(kind, par, st, q0, q1, q2, dim):
-    """Descriptor value at cell centre q (sigmoid and sigmoid_fov)."""
+    """Descriptor value at cell centre q (sigmoid and sigmoid_fov; ``par`` a KERNEL_PARAMS record)."""
     d0 = q0 - st[0] if dim == 3 else 0.0
     d1 = q1 - st[1]
     d2 = q2 - st[2]
     rho = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-    s, _ = _expit_pair(par[2] * (par[1] - rho))
+    s, _ = _expit_pair(par.steepness * (par.range - rho))
     if kind == KIND_SIGMOID:
-        return par[0] * s
-    alpha, _a0, _a1, _a2, _ah = _fov_angle(par, st, d0, d1, d2, rho, dim)
-    sa, _ = _expit_pair(par[4] * (0.5 * par[3] - alpha))
-    return par[0] * s * sa
+        return par.peak * s
+    alpha, _a0, _a1, _a2, _ah = _fov_angle(st, d0, d1, d2, rho, dim)
+    sa, _ = _expit_pair(par.angular_steepness * (0.5 * par.fov - alpha))
+    return par.peak * s * sa
 
 
 @nb.njit(**_SERIAL)
 def _grad(kind, par, st, q0, q1, q2, dim):
-    """State gradient ``(g0, g1, g2, gh)`` in the 3-axis layout (sigmoid kinds)."""
+    """State gradient ``(g0, g1, g2, gh)`` in the 3-axis layout (sigmoid kinds, ``par`` a record)."""
     d0 = q0 - st[0] if dim == 3 else 0.0
     d1 = q1 - st[1]
     d2 = q2 - st[2]
     rho = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-    k = par[2]
-    s, sm = _expit_pair(k * (par[1] - rho))
+    k = par.steepness
+    s, sm = _expit_pair(k * (par.range - rho))
     ds = -k * s * sm
     if rho > 0.0:
         u0 = d0 / rho
@@ -170,13 +212,13 @@ def _grad(kind, par, st, q0, q1, q2, dim):
         u0 = 0.0
         u1 = 0.0
         u2 = 0.0
-    A = par[0]
+    A = par.peak
     if kind == KIND_SIGMOID:
         c = -A * ds
         return c * u0, c * u1, c * u2, 0.0
-    alpha, da0, da1, da2, dah = _fov_angle(par, st, d0, d1, d2, rho, dim)
-    kt = par[4]
-    sa, sam = _expit_pair(kt * (0.5 * par[3] - alpha))
+    alpha, da0, da1, da2, dah = _fov_angle(st, d0, d1, d2, rho, dim)
+    kt = par.angular_steepness
+    sa, sam = _expit_pair(kt * (0.5 * par.fov - alpha))
     dsa = -kt * sa * sam
     cr = -ds * sa
     ca = s * dsa
@@ -185,20 +227,23 @@ def _grad(kind, par, st, q0, q1, q2, dim):
 
 
 @nb.njit(**_SERIAL)
-def gaussian_args(kind, par, st, lo, hi, off, lo3, step3, dim, arg, dtab):
+def gaussian_args(agents, states, lo, hi, table_offset, layout, arg, dtab):
     """Per-axis tables of the separable Gaussian windows, before the exponential.
 
-    For Gaussian agent i and axis a, at ``off[i, a] + k - lo[i, a]`` for k in
-    the window: ``dtab = q_a(k) - p_a`` and ``arg = -dtab^2 / (2 sigma^2)``,
-    so that ``exp(arg)`` is the axis table (the window value is
-    ``A * t0 * t1 * t2``); the dummy axis of a 2-D grid gets ``arg = 0`` and
-    ``dtab = 0``.
+    For Gaussian agent i (state ``states[i]``, box ``[lo[i], hi[i])``) and
+    axis a, at ``table_offset[i, a] + k - lo[i, a]`` for k in the window:
+    ``dtab = q_a(k) - p_a`` and ``arg = -dtab^2 / (2 sigma^2)``, so that
+    ``exp(arg)`` is the axis table (the window value is ``A * t0 * t1 * t2``);
+    the dummy axis of a 2-D grid gets ``arg = 0`` and ``dtab = 0``.
     """
+    kind, par = agents.kind, agents.params
+    st, off = states, table_offset
+    lo3, step3, dim = layout.lo, layout.step, layout.dim
     N = kind.shape[0]
     for i in range(N):
         if kind[i] != KIND_GAUSSIAN:
             continue
-        s2 = par[i, 5]
+        s2 = par[i].sigma2
         for a in range(3):
             o = off[i, a] - lo[i, a]
             if a == 0 and dim == 2:
@@ -477,16 +522,30 @@ def _gauss_move(buf, tab_old, oo, ob0, ob1, po, tab_new, no, nb0, nb1, pn):
 
 
 @nb.njit(**_PARALLEL)
-def window_pass(e, obst, imp, has_imp, gfree, gobs,
-                n1, n2, lo3, step3, dim,
-                rows, ptr, seg, maxcount,
-                eag, olo, ohi, ooff, ost, nlo, nhi, noff, nst, skip, rad,
-                kind, par, tab_old, tab_new, dtab_new, N, nchunk):
+def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, nchunk):
     """Move every agent's descriptor from its old to its new window, in one pass per row.
 
-    A window is the agent's cells within its support radius ``rad[i]``
-    (:meth:`Grid.ball`): on each row, the run of :func:`_span` inside the
-    window's box ``[lo, hi)`` (the boxes only say which rows an entry crosses).
+    Parameters
+    ----------
+    cells : Cells
+        The grid fields; ``cells.error`` is updated in place.
+    layout : Layout
+    row_lists : RowLists
+        From :func:`build_rows` over the entries' old and new boxes.
+    entry_agent : (E,) int64
+        The agent of each entry.
+    old, new : Windows
+        The entries' windows before and after the move (either may be an
+        empty box).
+    skip : (E,) bool
+        Entries that did not move: no coverage change, task term only.
+    agents : Agents
+    nchunk : int
+
+    A window is the agent's cells within its support radius
+    ``agents.radius[i]`` (:meth:`Grid.ball`): on each row, the run of
+    :func:`_span` inside the window's box ``[lo, hi)`` (the boxes only say
+    which rows an entry crosses).
 
     Per row: (1) the change of coverage ``dv`` of every entry crossing the
     row is accumulated in a row buffer (new window added, old window
@@ -504,6 +563,18 @@ def window_pass(e, obst, imp, has_imp, gfree, gobs,
     U : (nchunk, N, 4) partial u_task per chunk, state layout
         (2-D: x, y, theta; 3-D: x, y, z, psi), dV left out.
     """
+    # e: error; obst: known-obstacle flags; imp, has_imp: importance; gfree, gobs: clip levels
+    e, obst, imp, has_imp = cells.error, cells.on_obstacle, cells.importance, cells.has_importance
+    gfree, gobs = cells.clip_free, cells.clip_obstacle
+    n1, n2, lo3, step3, dim = layout.n1, layout.n2, layout.lo, layout.step, layout.dim
+    # seg: the entries crossing each row
+    rows, ptr, seg, maxcount = row_lists.rows, row_lists.ptr, row_lists.entries, row_lists.maxcount
+    eag = entry_agent
+    # o*: old side, n*: new side (lo, hi boxes; off table offsets; st states; tab tables)
+    olo, ohi, ooff, ost, tab_old = old.lo, old.hi, old.table_offset, old.state, old.table
+    nlo, nhi, noff, nst, tab_new, dtab_new = new.lo, new.hi, new.table_offset, new.state, new.table, new.dtable
+    rad, kind, par = agents.radius, agents.kind, agents.params
+    N = kind.shape[0]
     nrows = rows.shape[0]
     dJ = np.zeros(nchunk)
     U = np.zeros((nchunk, N, 4))
@@ -561,7 +632,7 @@ def window_pass(e, obst, imp, has_imp, gfree, gobs,
                 if not (ino or inn):
                     continue
                 if kind[i] == KIND_GAUSSIAN:
-                    A = par[i, 0]
+                    A = par[i].peak
                     po = 0.0
                     pn = 0.0
                     if ino:
@@ -598,7 +669,7 @@ def window_pass(e, obst, imp, has_imp, gfree, gobs,
                     k1 = noff[s, 1] + a1 - nlo[s, 1]
                     o = noff[s, 2] + b0 - nlo[s, 2]
                     s0, s1 = _dot2(buf[b0:b1], tab_new[o:o + b1 - b0], dtab_new[o:o + b1 - b0])
-                    pre = par[i, 0] * par[i, 4] * tab_new[k0] * tab_new[k1]
+                    pre = par[i].peak * par[i].inv_sigma2 * tab_new[k0] * tab_new[k1]
                     if dim == 3:
                         U[ch, i, 0] += pre * dtab_new[k0] * s0
                         U[ch, i, 1] += pre * dtab_new[k1] * s0
@@ -638,12 +709,16 @@ def window_pass(e, obst, imp, has_imp, gfree, gobs,
 
 # ------------------------------------------------------------------- runs
 @nb.njit(**_PARALLEL)
-def runs_dstar(starts, stops, dstar, ds, e, obst, imp, has_imp, gfree, gobs, nchunk):
+def runs_dstar(starts, stops, dstar, ds, cells, nchunk):
     """New target on runs: ``ds = dstar`` (0 on obstacle cells) and ``e += new ds - old ds``.
 
-    Only cells whose target changes are touched.  Returns the change of
-    sum f sigma per chunk.
+    ``dstar`` is the task's target, ``ds`` the controller's (zeroed on known
+    obstacle cells, updated in place), ``cells`` a :class:`Cells`.  Only cells
+    whose target changes are touched.  Returns the change of sum f sigma per
+    chunk.
     """
+    e, obst, imp, has_imp = cells.error, cells.on_obstacle, cells.importance, cells.has_importance
+    gfree, gobs = cells.clip_free, cells.clip_obstacle
     out = np.zeros(nchunk)
     nr = starts.shape[0]
     for ch in prange(nchunk):
@@ -684,18 +759,19 @@ def runs_reset(starts, stops, ds, e, dobs, nchunk):
 
 
 @nb.njit(**_PARALLEL)
-def runs_effective(starts, stops, Z, dstar, D, ds, dobs, e, from_error, demand, has_demand, demand0, dt,
-                   nchunk):
+def runs_effective(starts, stops, Z, dstar, D, ds, dobs, e, from_error, demand, dt, nchunk):
     """Effective coverage (eq. 7) on runs: ``Z += dt D``, ``d* = max(0, demand - Z)``.
 
-    ``D`` is read from ``D``, or (``from_error``) taken as ``ds - d_obs - e``.
+    ``D`` is read from ``D``, or (``from_error``) taken as ``ds - d_obs - e``;
+    ``demand`` is a :class:`Demand`.
     """
+    dfield, has_demand, demand0 = demand.field, demand.has_field, demand.value
     nr = starts.shape[0]
     for ch in prange(nchunk):
         for j in range(ch, nr, nchunk):
             a, b = starts[j], stops[j]
             Zr, dr = Z[a:b], dstar[a:b]
-            dmr = demand[a:b] if has_demand else demand
+            dmr = dfield[a:b] if has_demand else dfield
             if from_error:
                 dsr, dor, er = ds[a:b], dobs[a:b], e[a:b]
                 for c in range(Zr.shape[0]):
@@ -711,8 +787,10 @@ def runs_effective(starts, stops, Z, dstar, D, ds, dobs, e, from_error, demand, 
 
 
 @nb.njit(**_PARALLEL)
-def cost_sum(e, obst, imp, has_imp, gfree, gobs, nchunk):
-    """``sum_c f(e_c) sigma_c`` over the whole grid (eqs. 12-15, dV left out)."""
+def cost_sum(cells, nchunk):
+    """``sum_c f(e_c) sigma_c`` over the whole grid (eqs. 12-15, dV left out); ``cells`` a :class:`Cells`."""
+    e, obst, imp, has_imp = cells.error, cells.on_obstacle, cells.importance, cells.has_importance
+    gfree, gobs = cells.clip_free, cells.clip_obstacle
     G = e.shape[0]
     out = np.zeros(nchunk)
     step = (G + nchunk - 1) // nchunk
@@ -738,11 +816,15 @@ def cost_sum(e, obst, imp, has_imp, gfree, gobs, nchunk):
 
 # -------------------------------------------------------------- obstacles
 @nb.njit(**_SERIAL)
-def obstacle_update(indptr, indices, krows, dH, e, dobs, imp, has_imp, gobs):
+def obstacle_update(masks, krows, dH, cells, dobs):
     """``d_obs += dH_k``, ``e -= dH_k`` on the cells of obstacles ``krows`` (eq. 8).
 
-    Returns the change of sum f sigma.
+    ``masks`` a :class:`Masks`, ``dH`` (K,) the change of the barrier sums,
+    ``cells`` a :class:`Cells` (its error updated in place).  Returns the
+    change of sum f sigma.
     """
+    indptr, indices = masks.indptr, masks.indices
+    e, imp, has_imp, gobs = cells.error, cells.importance, cells.has_importance, cells.clip_obstacle
     acc = 0.0
     for t in range(krows.shape[0]):
         k = krows[t]
@@ -759,8 +841,14 @@ def obstacle_update(indptr, indices, krows, dH, e, dobs, imp, has_imp, gobs):
 
 
 @nb.njit(**_SERIAL)
-def obstacle_exact(indptr, indices, H, dobs, cells, ds, e):
-    """Exact ``d_obs = masks^T H`` (eq. 8) and ``e = ds - d_obs`` on the obstacle cells (no coverage yet)."""
+def obstacle_exact(masks, H, dobs, obstacle_cells, ds, e):
+    """Exact ``d_obs = masks^T H`` (eq. 8) and ``e = ds - d_obs`` on the obstacle cells (no coverage yet).
+
+    ``masks`` a :class:`Masks`, ``H`` (K,) the barrier sums, ``obstacle_cells``
+    the flat indices of the known obstacle cells.
+    """
+    indptr, indices = masks.indptr, masks.indices
+    cells = obstacle_cells
     for t in range(cells.shape[0]):
         dobs[cells[t]] = 0.0
     K = indptr.shape[0] - 1
@@ -776,8 +864,13 @@ def obstacle_exact(indptr, indices, H, dobs, cells, ds, e):
 
 
 @nb.njit(**_PARALLEL)
-def mask_weights(indptr, indices, krows, e, imp, has_imp, gobs):
-    """``sum_{c in Q_obs^k} f_e sigma`` for obstacles ``krows`` (u_obs, eq. 10; dV left out)."""
+def mask_weights(masks, krows, cells):
+    """``sum_{c in Q_obs^k} f_e sigma`` for obstacles ``krows`` (u_obs, eq. 10; dV left out).
+
+    ``masks`` a :class:`Masks`, ``cells`` a :class:`Cells`.
+    """
+    indptr, indices = masks.indptr, masks.indices
+    e, imp, has_imp, gobs = cells.error, cells.importance, cells.has_importance, cells.clip_obstacle
     n = krows.shape[0]
     out = np.zeros(n)
     for t in prange(n):

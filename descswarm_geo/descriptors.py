@@ -33,7 +33,42 @@ from scipy.special import expit
 
 from .errors import ConfigError
 
-__all__ = ["Descriptor", "Gaussian", "LevelSet", "Sigmoid", "SigmoidFOV", "state_dim", "wrap_angle"]
+__all__ = [
+    "KERNEL_PARAMS",
+    "KIND_FOV",
+    "KIND_GAUSSIAN",
+    "KIND_SIGMOID",
+    "Descriptor",
+    "Gaussian",
+    "LevelSet",
+    "Sigmoid",
+    "SigmoidFOV",
+    "state_dim",
+    "wrap_angle",
+]
+
+# The fast path's kernels (descswarm_geo._kernels) implement the formulas of three
+# descriptor classes.  Each class declares the code of its formula (``kernel_kind``) and
+# its parameters by name (``kernel_params``, the fields of KERNEL_PARAMS); the kernels
+# read those fields.  numba freezes these codes into its cached machine code: never
+# renumber them.
+KIND_GAUSSIAN = 0
+KIND_SIGMOID = 1
+KIND_FOV = 2
+#: one agent's kernel parameters, by name: peak A; Gaussian sigma^2 and 1 / sigma^2;
+#: sigmoid range Rs and steepness k; field of view phi (radians) and angular steepness k_t
+KERNEL_PARAMS = np.dtype(
+    [
+        ("peak", np.float64),
+        ("sigma2", np.float64),
+        ("inv_sigma2", np.float64),
+        ("range", np.float64),
+        ("steepness", np.float64),
+        ("fov", np.float64),
+        ("angular_steepness", np.float64),
+    ],
+    align=True,
+)
 
 
 def state_dim(m: int) -> int:
@@ -82,6 +117,19 @@ class Descriptor(ABC):
     peak: float
     #: True when the value does not depend on the heading
     omnidirectional: bool = True
+    #: code of the formula the fast kernels implement for this class (``KIND_*``), None when
+    #: they implement none; a subclass inherits None unless it declares its own, since it
+    #: may change the formula
+    kernel_kind: int | None = None
+
+    def __init_subclass__(cls, **kw):
+        super().__init_subclass__(**kw)
+        if "kernel_kind" not in cls.__dict__:
+            cls.kernel_kind = None
+
+    def kernel_params(self) -> dict:
+        """The parameters the kernels read for this descriptor, by field of :data:`KERNEL_PARAMS`."""
+        return {}
 
     @abstractmethod
     def value_grad(self, state, points):
@@ -167,10 +215,15 @@ class Gaussian(Descriptor):
 
     peak: float = 1.0
     sigma: float = 1.0
+    kernel_kind = KIND_GAUSSIAN
 
     def __post_init__(self):
         object.__setattr__(self, "peak", _positive("peak", self.peak))
         object.__setattr__(self, "sigma", _positive("sigma", self.sigma))
+
+    def kernel_params(self):
+        s2 = self.sigma * self.sigma
+        return {"peak": self.peak, "sigma2": s2, "inv_sigma2": 1.0 / s2}
 
     def value_grad(self, state, points):
         state, delta, rho, m = _delta(state, points)
@@ -203,11 +256,15 @@ class Sigmoid(Descriptor):
     peak: float = 1.0
     range: float = 1.0
     steepness: float = 5.0
+    kernel_kind = KIND_SIGMOID
 
     def __post_init__(self):
         object.__setattr__(self, "peak", _positive("peak", self.peak))
         object.__setattr__(self, "range", _positive("range", self.range))
         object.__setattr__(self, "steepness", _positive("steepness", self.steepness))
+
+    def kernel_params(self):
+        return {"peak": self.peak, "range": self.range, "steepness": self.steepness}
 
     def _radial(self, rho):
         z = self.steepness * (self.range - rho)
@@ -270,6 +327,7 @@ class SigmoidFOV(Sigmoid):
     fov: float = math.pi / 2
     angular_steepness: float = 8.0
     omnidirectional = False
+    kernel_kind = KIND_FOV
 
     def __post_init__(self):
         super().__post_init__()
@@ -278,6 +336,9 @@ class SigmoidFOV(Sigmoid):
             raise ConfigError(f"fov: must be in (0, 360] degrees, got {math.degrees(fov):g} degrees")
         object.__setattr__(self, "fov", fov)
         object.__setattr__(self, "angular_steepness", _positive("angular_steepness", self.angular_steepness))
+
+    def kernel_params(self):
+        return dict(super().kernel_params(), fov=self.fov, angular_steepness=self.angular_steepness)
 
     def value_grad(self, state, points):
         state, delta, rho, m = _delta(state, points)
