@@ -18,19 +18,19 @@ import numpy as np
 
 
 def main(argv=None):
-    from descswarm_geo.bench import SCENARIOS, build
-    from descswarm_geo.fast import warm_up
+    from descswarm_geo.bench import SCENARIOS, build, warm_up
     from descswarm_geo.simulation import Simulation
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("scenario", choices=SCENARIOS)
     p.add_argument("--steps", type=int, default=100)
     p.add_argument("--quick", action="store_true")
+    p.add_argument("--realmap", default=None, metavar="PATH", help="ROS map of the realmap scenario")
     p.add_argument("--sort", default="tottime", help="pstats sort key (tottime, cumtime)")
     p.add_argument("--top", type=int, default=25)
     a = p.parse_args(argv)
     warm_up()
-    sim = Simulation(build(a.scenario, quick=a.quick))
+    sim = Simulation(build(a.scenario, quick=a.quick, realmap=a.realmap))
     for _ in range(5):
         sim.step()
     wall, cpu = [], []

@@ -461,8 +461,11 @@ def _in_rows(lo, hi, s, a0, a1):
 
 
 # no fastmath here: the same arithmetic, rounded the same way, as grid._ball_mask, so that
-# the exact controller and the kernels use the same cells
-@nb.njit(cache=True, error_model="numpy", nogil=True)
+# the exact controller and the kernels use the same cells.  fastmath=False must be explicit:
+# a jitted function that leaves it unset inherits the flags of the kernel whose compilation
+# first calls it (numba's Flags.inherit_if_not_set), and with window_pass's "contract"
+# r^2 - d^2 became one fused multiply-add that drops cells exactly on the circle
+@nb.njit(cache=True, fastmath=False, error_model="numpy", nogil=True)
 def _span(st, r, a0, a1, b0, b1, lo3, step3, dim):
     """Cells ``[c0, c1)`` of row ``(a0, a1)`` within ``r`` of the agent at ``st``, inside ``[b0, b1)``."""
     rem = r * r

@@ -19,11 +19,13 @@ Scenarios (issue 5); lengths are in metres, every 2-D map has 0.1 m cells:
 ``effective1024``
     ``grid1024`` with effective coverage (eq. 7).
 ``realmap``
-    The largest ROS map in the shared real-map folder by cell count
-    (``willow-2010-02-18-0.10``, 566 x 608 cells of 0.1 m), its occupied
-    regions as polygon obstacles, importance 1 on mapped (free or occupied)
-    cells and 0 on unknown ones, 64 Gaussian agents (sigma = 1 m) placed on
-    free cells.
+    A ROS map given with ``--realmap PATH``: a map_server ``.yaml``, or a
+    folder whose largest map by cell count is taken (the shared real-map
+    folder gives ``willow-2010-02-18-0.10``, 566 x 608 cells of 0.1 m).  Its
+    occupied regions are polygon obstacles, importance is 1 on mapped (free
+    or occupied) cells and 0 on unknown ones, 64 Gaussian agents (sigma =
+    1 m) are placed on free cells.  Without ``--realmap`` the scenario is
+    skipped (with a line that says so).
 
 In the synthetic 2-D maps a quarter of the agents start within the obstacle
 term's R of an obstacle, the others clear of every obstacle.
@@ -39,7 +41,8 @@ runtime, about 180 MB).  The same number of steps then goes through
 metrics): ``run ms`` per step, the share of it spent outside the
 controller's ``evaluate`` (a target: below one half) and the peak memory
 with the result (``peak_rss_run_mb``).  Then
-:class:`NaiveController` evaluates the same terms at recorded states (the
+:class:`~descswarm_geo.fast.NaiveController` (the full-grid reference beside
+the fast controller) evaluates the same terms at recorded states (the
 first and the last timed state; only the last for ``agents1000``, where one
 naive evaluation takes about 9 minutes); the naive rate is measured over
 those evaluations, and every term (u_task, u_obs, u_ca, u, J_df, J_ca, J) is
@@ -52,7 +55,7 @@ Examples
 Command line::
 
     descswarm bench --scenarios grid1024,mesh3d --out bench.json
-    descswarm bench --quick --out /tmp/smoke.json
+    descswarm bench --quick --out /tmp/smoke.json --realmap ../shared/data/realmaps
 """
 
 from __future__ import annotations
@@ -70,11 +73,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .controller import CollisionTerm, Controller, ObstacleTerm, Terms, weight
-from .descriptors import Gaussian
+from .controller import CollisionTerm, ObstacleTerm, Weight
+from .descriptors import Gaussian, Sigmoid, SigmoidFOV
 from .grid import Grid
 
-__all__ = ["SCENARIOS", "TOLERANCE", "NaiveController", "build", "main", "run_scenario"]
+__all__ = ["SCENARIOS", "TOLERANCE", "build", "largest_ros_map", "main", "run_scenario", "warm_up"]
 
 #: relative agreement required between the fast and the naive path
 TOLERANCE = 1e-6
@@ -86,7 +89,6 @@ _WARMUP = 5
 #: naive evaluations per scenario (the states checked): 2 = the first and the last timed
 #: state, 1 = the last one (agents1000: one naive evaluation takes about 9 minutes)
 _NAIVE_EVALS = {"agents1000": 1}
-_REALMAPS = Path(__file__).resolve().parents[2] / "shared" / "data" / "realmaps"
 _TERMS = ("u_task", "u_obs", "u_ca", "u", "J_df", "J_ca", "J")
 #: the issue's targets (measured figures are compared in the JSON and the printout)
 TARGETS = {
@@ -96,45 +98,33 @@ TARGETS = {
 }
 
 
-# -------------------------------------------------------------- naive path
-class NaiveController(Controller):
-    """Full-grid NumPy evaluation of the controller's formulas (the benchmark's baseline).
+# ---------------------------------------------------------------- warm-up
+def warm_up():
+    """Load (or compile, the first time on a machine) every kernel, on a tiny problem.
 
-    Every descriptor is evaluated on every cell with its own
-    :meth:`~descswarm_geo.descriptors.Descriptor.value_grad` (no window),
-    once for ``D`` and once for ``u_task`` so that no (G, n) gradient is kept
-    per agent; the obstacle and collision terms are the ones of
-    :class:`~descswarm_geo.controller.Controller` (eqs. 8, 9, 20, 21), and
-    the weight is :func:`~descswarm_geo.controller.weight`.  It is the exact
-    controller with ``window_tol = 0`` computed with less memory.
+    numba compiles a kernel on its first call, and loads it from its cache on
+    the first call of each process; benchmarks call this first so that
+    neither is counted in step rates, and the command line before a mission
+    whose kernels are not cached yet.  Needs shapely (planar obstacles).
     """
+    from .fast import FastController
+    from .geometry.planar import PolygonObstacles, box
+    from .task_target import TaskTarget
+    from .tasks import EffectiveTask
 
-    def __init__(self, grid, descriptors, **kw):
-        kw["window_tol"] = 0.0
-        super().__init__(grid, descriptors, **kw)
-
-    def evaluate(self, states, dstar) -> Terms:
-        p = self._check_states(states)
-        m, G = self.m, self.grid.size
-        dstar = np.where(self.on_obstacle, 0.0, np.asarray(dstar, dtype=float))
-        q = self.grid.centres()
-        D = np.zeros(G)
-        for i, desc in enumerate(self.descriptors):
-            D += desc.value_grad(p[i], q)[0]
-        positions = p[:, :m]
-        pairs, H, x, hs = self.barrier_sums(positions)
-        d_obs = self.masks.T @ H if len(pairs) else np.zeros(G)
-        e = dstar - D - d_obs
-        f, fe = weight(e, self.g, self.weight.kind)
-        w = fe * self.importance * self.grid.dV
-        J_df = float(np.sum(f * self.importance) * self.grid.dV)
-        u_task = np.zeros((len(self.descriptors), self.n))
-        for i, desc in enumerate(self.descriptors):
-            u_task[i] = w @ desc.value_grad(p[i], q)[1]
-        u_obs = self.obstacle_velocity(positions, pairs, x, hs, lambda ks: self.masks[ks] @ w)
-        u_ca, J_ca = self.collision_terms(positions)
-        u = self.beta * (u_task + u_obs) + u_ca
-        return Terms(u_task, u_obs, u_ca, u, J_df, J_ca, J_df + self.omega * J_ca, e, D, d_obs, dstar, pairs)
+    g = Grid.from_bounds([[0, 0], [4, 3]], 0.25)
+    descs = [Gaussian(sigma=0.4), Sigmoid(range=0.5, steepness=6.0), SigmoidFOV(range=0.6, steepness=6.0)]
+    obst = PolygonObstacles([box([1.8, 1.2], [2.2, 1.6])])
+    ctl = FastController(g, descs, resync=2, weight=Weight("quadratic"),
+                         obstacle=ObstacleTerm(0.05, 0.8, 2.0),
+                         collision=CollisionTerm(r=0.05, R=0.1, D=0.5, d=1.0), obstacles=obst)
+    p = np.array([[1.0, 1.0, 0.0], [2.6, 1.4, 1.0], [1.5, 2.0, -1.0]])
+    target = TaskTarget(EffectiveTask(1.0), g)
+    changed = None
+    for k in range(4):
+        t = ctl.evaluate(p + 0.05 * k, target.dstar, changed=changed)
+        changed = target.advance(t, 0.1, ctl.support)
+    ctl.evaluate(p, target.dstar)
 
 
 # --------------------------------------------------------------- scenarios
@@ -189,8 +179,12 @@ def _states(rng, pos):
     return np.column_stack([pos, rng.uniform(-math.pi, math.pi, len(pos))])
 
 
-def build(name: str, *, quick: bool = False):
+def build(name: str, *, quick: bool = False, realmap=None):
     """The benchmark scenario ``name`` (``quick``: a tiny version for smoke tests).
+
+    ``realmap`` (the ``realmap`` scenario only, required there) is a ROS
+    map_server ``.yaml`` or a folder searched for the largest one
+    (:func:`largest_ros_map`).
 
     Returns
     -------
@@ -258,7 +252,12 @@ def build(name: str, *, quick: bool = False):
     # realmap
     from .formats.ros import read_ros_map
 
-    path = largest_ros_map()
+    if realmap is None:
+        from .errors import ConfigError
+
+        raise ConfigError("--realmap: the realmap scenario needs a ROS map (a map_server .yaml, or a "
+                          "folder searched for the largest one), got none")
+    path = largest_ros_map(realmap)
     rm = read_ros_map(path)
     obstacles = PolygonObstacles(rm.polygons, repair=True)
     grid = Grid.from_bounds(rm.bounds, rm.resolution)
@@ -283,16 +282,19 @@ def build(name: str, *, quick: bool = False):
                     simulation=SimulationSettings(dt=0.05, steps=10**6, max_speed=1.0, guard=True), name=name)
 
 
-def largest_ros_map(root=None) -> Path:
-    """The ROS map_server map with the most cells under ``root`` (the shared real maps)."""
+def largest_ros_map(root) -> Path:
+    """The ROS map_server map with the most cells under the folder ``root`` (``root`` itself
+    when it is a file)."""
     from .errors import MapError
     from .formats.ros import read_ros_map
 
-    root = Path(root) if root is not None else _REALMAPS
+    root = Path(root)
+    if root.is_file():
+        return root
     if not root.is_dir():
-        root = Path(__file__).resolve().parents[1] / "tests" / "data" / "realmaps"
+        raise FileNotFoundError(f"--realmap: expected a ROS map .yaml or a folder, got {root} (no such path)")
     best, cells = None, -1
-    for y in sorted(root.glob("ros/**/*.yaml")):
+    for y in sorted(root.glob("ros/**/*.yaml")) or sorted(root.glob("**/*.yaml")):
         try:
             m = read_ros_map(y)
         except MapError:  # test maps with a missing image are skipped
@@ -313,20 +315,22 @@ def _rel(x, y):
     return float(np.abs(x - y).max() / max(np.abs(y).max(), 1e-300)) if y.size else 0.0
 
 
-def run_scenario(name: str, *, steps=None, quick=False, window_tol=None, progress=False) -> dict:
+def run_scenario(name: str, *, steps=None, quick=False, window_tol=None, progress=False,
+                 realmap=None) -> dict:
     """Build, time and check one scenario in this process (see the module docstring).
 
     ``window_tol`` (default: the controller's) tightens or widens the fast
     path's windows; the naive path is always the full grid.  ``progress``
     prints a line to stderr after the fast part and after the naive one.
+    ``realmap`` is the map of the ``realmap`` scenario (:func:`build`).
     """
     from . import __version__
-    from .fast import warm_up
+    from .fast import NaiveController
     from .simulation import Simulation
 
     warm_up()  # kernels loaded from numba's cache (or compiled) before anything is timed
     t0 = time.perf_counter()
-    sc = build(name, quick=quick)
+    sc = build(name, quick=quick, realmap=realmap)
     steps = int(steps) if steps is not None else (5 if quick else _STEPS[name])
     warmup = 2 if quick else _WARMUP
     sim = Simulation(sc)
@@ -437,12 +441,12 @@ def run_scenario(name: str, *, steps=None, quick=False, window_tol=None, progres
     }
 
 
-def _run_isolated(name, steps, quick, window_tol=None) -> dict:
+def _run_isolated(name, steps, quick, window_tol=None, realmap=None) -> dict:
     """:func:`run_scenario` in a fresh process (so that its peak memory is its own)."""
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / f"{name}.json"
         cmd = [sys.executable, "-m", "descswarm_geo.bench", name, str(steps), "1" if quick else "0", str(out),
-               str(window_tol)]
+               str(window_tol), str(Path(realmap).resolve()) if realmap is not None else "None"]
         # the worker's progress lines and any error go straight to this process's stderr
         proc = subprocess.run(cmd, stdout=subprocess.DEVNULL, check=False)
         if proc.returncode != 0:
@@ -450,9 +454,10 @@ def _run_isolated(name, steps, quick, window_tol=None) -> dict:
         return json.loads(out.read_text())
 
 
-def _worker(name, steps, quick, out, window_tol="None"):
+def _worker(name, steps, quick, out, window_tol="None", realmap="None"):
     res = run_scenario(name, steps=None if steps in (None, "None") else int(steps), quick=quick == "1",
-                       window_tol=None if window_tol == "None" else float(window_tol), progress=True)
+                       window_tol=None if window_tol == "None" else float(window_tol), progress=True,
+                       realmap=None if realmap == "None" else realmap)
     Path(out).write_text(json.dumps(res))
 
 
@@ -506,15 +511,23 @@ def check_targets(rows) -> list:
 
 
 def main(args) -> int:
-    """Entry point of ``descswarm bench`` (``args``: scenarios, steps, out, quick; optional window_tol).
+    """Entry point of ``descswarm bench`` (``args``: scenarios, steps, out, quick; optional
+    window_tol and realmap).
 
-    Returns 0 when every scenario's fast and naive terms agree within
+    Without ``realmap`` the ``realmap`` scenario is skipped when all
+    scenarios run (a line says so) and an error when it is named.  Returns 0
+    when every scenario's fast and naive terms agree within
     :data:`TOLERANCE`, 1 otherwise (after writing the JSON).
     """
     from .errors import ConfigError
 
+    realmap = getattr(args, "realmap", None)
     if args.scenarios in (None, "all"):
         names = SCENARIOS
+        if realmap is None:
+            names = tuple(n for n in names if n != "realmap")
+            print("bench: realmap: skipped (no --realmap PATH: a ROS map_server .yaml, or a folder "
+                  "searched for the largest one)", file=sys.stderr, flush=True)
     else:
         names = tuple(s.strip() for s in args.scenarios.split(","))
     for n in names:
@@ -522,11 +535,17 @@ def main(args) -> int:
             raise ConfigError(f"--scenarios: expected 'all' or names from {', '.join(SCENARIOS)}, got {n!r}")
     if args.steps is not None and args.steps < 1:
         raise ConfigError(f"--steps: must be >= 1, got {args.steps}")
+    if "realmap" in names:
+        if realmap is None:
+            raise ConfigError("--realmap: the realmap scenario needs a ROS map (a map_server .yaml, or a "
+                              "folder searched for the largest one), got none")
+        realmap = largest_ros_map(realmap)  # a wrong path fails here, before any scenario runs
     rows = []
     machine = _machine()
     for n in names:
         print(f"bench: {n} ...", file=sys.stderr, flush=True)
-        rows.append(_run_isolated(n, args.steps, bool(args.quick), getattr(args, "window_tol", None)))
+        rows.append(_run_isolated(n, args.steps, bool(args.quick), getattr(args, "window_tol", None),
+                                  realmap if n == "realmap" else None))
     machine["load_avg_end"] = os.getloadavg()
     targets = [dict(zip(("scenario", "what", "target", "measured", "met"), t)) for t in check_targets(rows)]
     doc = {"tolerance": TOLERANCE, "machine": machine, "targets": targets, "scenarios": rows}
@@ -547,5 +566,5 @@ def main(args) -> int:
     return 0
 
 
-if __name__ == "__main__":  # worker process: python -m descswarm_geo.bench NAME STEPS QUICK OUT [TOL]
-    _worker(*sys.argv[1:6])
+if __name__ == "__main__":  # worker: python -m descswarm_geo.bench NAME STEPS QUICK OUT [TOL [REALMAP]]
+    _worker(*sys.argv[1:7])

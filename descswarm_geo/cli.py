@@ -31,7 +31,8 @@ def _err(msg):
 
 def _compile_kernels(quiet):
     """Compile the fast path's kernels up front, with a message, when numba's cache lacks them."""
-    from .fast import kernels_cached, warm_up
+    from .bench import warm_up
+    from .fast import kernels_cached
 
     if kernels_cached() is not False:
         return
@@ -213,6 +214,9 @@ def build_parser():
     b.add_argument("--steps", type=int, default=None, help="steps per scenario")
     b.add_argument("--out", default="bench.json", help="JSON output file")
     b.add_argument("--quick", action="store_true", help="small sizes (for a smoke test)")
+    b.add_argument("--realmap", default=None, metavar="PATH",
+                   help="ROS map of the realmap scenario: a map_server .yaml, or a folder searched for "
+                        "the largest one (without it the scenario is skipped)")
     b.set_defaults(func=_cmd_bench)
 
     sw = sub.add_parser("sweep", help="parameter sweep / Monte Carlo study on Dask")

@@ -37,6 +37,7 @@ from scipy.spatial import cKDTree
 
 from .descriptors import wrap_angle
 from .errors import ConfigError
+from .task_target import TaskTarget
 
 __all__ = ["Progress", "Result", "Simulation"]
 
@@ -138,6 +139,44 @@ def _kept(a):
     return a if a.base is None and not a.flags.writeable else a.copy()
 
 
+class _ExactPath:
+    """The exact path: :class:`~descswarm_geo.controller.Controller` on every cell of the
+    windows, d* recomputed from the task state on the whole grid every step.
+
+    With :class:`_FastPath`, the one place a mission's two paths differ; the
+    runner sees only :meth:`evaluate` and :meth:`advance`.
+    """
+
+    fast = False
+
+    def __init__(self, scenario, known):
+        self.controller = scenario.controller(known, fast=self.fast)
+        self.target = TaskTarget(scenario.task, scenario.grid, incremental=self.fast)
+
+    def evaluate(self, states, changed=None):
+        """The controller's terms at ``states`` for the current d* (``changed``: where d* may
+        have changed since the last call, None: anywhere)."""
+        return self.controller.evaluate(states, self.target.dstar)
+
+    def advance(self, terms, dt):
+        """Advance the task state one step from ``terms``; returns where d* may have changed."""
+        return self.target.advance(terms, dt, None)
+
+
+class _FastPath(_ExactPath):
+    """The fast path: :class:`~descswarm_geo.fast.FastController`, and d* kept by an
+    incremental :class:`~descswarm_geo.task_target.TaskTarget` that tells the controller
+    where it changed."""
+
+    fast = True
+
+    def evaluate(self, states, changed=None):
+        return self.controller.evaluate(states, self.target.dstar, changed=changed)
+
+    def advance(self, terms, dt):
+        return self.target.advance(terms, dt, self.controller.support)
+
+
 class Simulation:
     """Steps a :class:`~descswarm_geo.scenario.Scenario` forward in time.
 
@@ -148,8 +187,8 @@ class Simulation:
         Obstacle detection (built from the scenario's sensing settings by default).
     fast : bool
         True (default): the controller is a :class:`~descswarm_geo.fast.FastController`
-        and d* a :class:`~descswarm_geo.fast.TaskTarget`, updated only where they
-        change; False: the exact :class:`~descswarm_geo.controller.Controller`
+        and d* a :class:`~descswarm_geo.task_target.TaskTarget`, updated only where
+        they change; False: the exact :class:`~descswarm_geo.controller.Controller`
         with d* recomputed from the task state on every step.
 
     Examples
@@ -180,15 +219,10 @@ class Simulation:
             # history: the animation shows detection as it happened
             self.sensor = make_sensor(sc, history=True)
         known = self._known_obstacles()
-        # fast: incremental FastController, d* kept by a TaskTarget (see descswarm_geo.fast)
-        self.controller = sc.controller(known, fast=fast)
+        # the one place the fast and the exact path are chosen (see _ExactPath, _FastPath)
+        self._path = (_FastPath if fast else _ExactPath)(sc, known)
         self.state = sc.initial_states.copy()
-        self.task_state = sc.task.initial_state(sc.grid)
-        self._target = None
-        if fast:
-            from .fast import TaskTarget
-
-            self._target = TaskTarget(sc.task, sc.grid, self.task_state)
+        self.task_state = self._path.target.state
         self.t = 0.0
         self.k = 0
         self.guard_interventions = 0
@@ -208,15 +242,21 @@ class Simulation:
         return sc.obstacles.subset(np.flatnonzero(sc.known))
 
     @property
+    def controller(self):
+        """The controller (:class:`~descswarm_geo.fast.FastController` on the fast path)."""
+        return self._path.controller
+
+    @controller.setter
+    def controller(self, controller):
+        self._path.controller = controller
+
+    @property
     def known_obstacles(self):
         """The obstacle set the controller currently acts on."""
         return self.controller.obstacles
 
     def _evaluate(self, changed=None):
-        if self._target is not None:
-            return self.controller.evaluate(self.state, self._target.dstar, changed=changed)
-        dstar = self.scenario.task.target(self.grid, self.task_state)
-        return self.controller.evaluate(self.state, dstar)
+        return self._path.evaluate(self.state, changed)
 
     # -------------------------------------------------------------- guard
     def _cap(self, u):
@@ -389,12 +429,8 @@ class Simulation:
         new = self.state + dt * u
         new[:, self.m] = wrap_angle(new[:, self.m])
         self.state = new
-        changed = None
-        if self._target is not None:
-            changed = self._target.advance(terms, dt, self.controller.support)
-            self.task_state = self._target.state
-        elif self.task_state is not None:
-            self.task_state = self.scenario.task.advance(self.task_state, terms.D, dt)
+        changed = self._path.advance(terms, dt)
+        self.task_state = self._path.target.state
         self.t += dt
         self.k += 1
         if self.sensor is not None and self.sensor.update(self.state):

@@ -5,14 +5,14 @@ No timing is asserted.
 
 import argparse
 import json
-import math
+from pathlib import Path
 
-import numpy as np
 import pytest
 
-from descswarm_geo import ConfigError, Grid, bench
-from descswarm_geo.controller import CollisionTerm, Controller, ObstacleTerm, Weight
-from descswarm_geo.descriptors import Gaussian, Sigmoid, SigmoidFOV
+from descswarm_geo import ConfigError, bench
+
+#: the ROS maps of the realmap scenario (package code never reads tests/: the path is an argument)
+REALMAPS = Path(__file__).resolve().parent / "data" / "realmaps"
 
 ROW_KEYS = {
     "name", "grid", "cells", "agents", "obstacles", "task", "steps", "warmup_steps", "fast_steps_per_s",
@@ -22,7 +22,8 @@ ROW_KEYS = {
 
 
 def args(tmp_path, **kw):
-    base = {"scenarios": "all", "steps": None, "out": str(tmp_path / "bench.json"), "quick": True}
+    base = {"scenarios": "all", "steps": None, "out": str(tmp_path / "bench.json"), "quick": True,
+            "realmap": str(REALMAPS)}
     base.update(kw)
     return argparse.Namespace(**base)
 
@@ -54,8 +55,8 @@ def test_disagreement_fails_loudly(tmp_path, monkeypatch, capsys):
         return row
 
     monkeypatch.setattr(bench, "run_scenario", spoiled)
-    def in_process(name, steps, quick, tol):
-        return bench.run_scenario(name, steps=steps, quick=quick)
+    def in_process(name, steps, quick, tol, realmap):
+        return bench.run_scenario(name, steps=steps, quick=quick, realmap=realmap)
 
     monkeypatch.setattr(bench, "_run_isolated", in_process)
     assert bench.main(args(tmp_path, scenarios="grid1024")) == 1
@@ -70,19 +71,24 @@ def test_scenario_names_are_checked(tmp_path):
         bench.main(args(tmp_path, steps=0))
 
 
-def test_naive_controller_is_the_full_grid_exact_path():
-    """The naive baseline computes the same formulas as Controller(window_tol=0)."""
-    from discs import Discs
-
-    grid = Grid.from_bounds([[0, 0], [6, 4]], 0.2)
-    descs = [Gaussian(sigma=0.7), Sigmoid(range=0.8, steepness=5.0),
-             SigmoidFOV(range=1.0, steepness=5.0, fov=math.radians(120), angular_steepness=5.0)]
-    kw = {"weight": Weight("clipped", floor=3.0), "obstacle": ObstacleTerm(0.1, 1.0, 2.0),
-              "collision": CollisionTerm(r=0.1, R=0.3, D=1.0, d=3.0), "obstacles": Discs([[3.0, 2.0]], [0.6]),
-              "importance": np.linspace(0.5, 1.5, grid.size)}
-    p = np.array([[1.5, 1.5, 0.3], [4.2, 2.2, 2.0], [2.0, 3.0, -1.0]])
-    dstar = np.full(grid.size, 1.2)
-    a = bench.NaiveController(grid, descs, **kw).evaluate(p, dstar)
-    b = Controller(grid, descs, window_tol=0.0, **kw).evaluate(p, dstar)
-    for name in ("u_task", "u_obs", "u_ca", "u", "J_df", "J_ca", "J", "e", "D", "d_obs", "dstar"):
-        assert np.allclose(getattr(a, name), getattr(b, name), rtol=1e-12, atol=1e-12), name
+def test_realmap_needs_a_path(tmp_path, monkeypatch, capsys):
+    """Without --realmap the realmap scenario is skipped from 'all' with a line, and an error
+    when it is named; a wrong path is an error before anything runs."""
+    ran = []
+    monkeypatch.setattr(bench, "_run_isolated", lambda name, *a: ran.append(name) or {"name": name, "agree": True})
+    monkeypatch.setattr(bench, "check_targets", lambda rows: [])
+    monkeypatch.setattr(bench, "_table", lambda rows: "")
+    monkeypatch.setattr(bench, "_machine", dict)
+    assert bench.main(args(tmp_path, realmap=None)) == 0
+    assert ran == [n for n in bench.SCENARIOS if n != "realmap"]
+    assert "bench: realmap: skipped (no --realmap PATH" in capsys.readouterr().err
+    with pytest.raises(ConfigError, match="--realmap: the realmap scenario needs a ROS map"):
+        bench.main(args(tmp_path, scenarios="realmap", realmap=None))
+    with pytest.raises(ConfigError, match="--realmap: the realmap scenario needs a ROS map"):
+        bench.build("realmap", quick=True)
+    with pytest.raises(FileNotFoundError, match="--realmap: expected a ROS map .yaml or a folder"):
+        bench.main(args(tmp_path, scenarios="realmap", realmap=str(tmp_path / "nowhere")))
+    ran.clear()
+    bench.main(args(tmp_path, scenarios="realmap"))
+    assert ran == ["realmap"]
+    assert bench.largest_ros_map(REALMAPS).name == "willow-2010-02-18-0.10.yaml"

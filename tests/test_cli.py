@@ -43,11 +43,11 @@ def test_run_writes_outputs_and_summary(quick_map, tmp_path, capsys):
 
 def test_run_says_when_it_compiles_the_kernels_first(quick_map, tmp_path, capsys, monkeypatch):
     """Without numba's cache the first run compiles (~30 s): it says so before, not inside the bar."""
-    from descswarm_geo import fast
+    from descswarm_geo import bench, fast
 
     calls = []
     monkeypatch.setattr(fast, "kernels_cached", lambda: False)
-    monkeypatch.setattr(fast, "warm_up", lambda: calls.append("warm_up"))
+    monkeypatch.setattr(bench, "warm_up", lambda: calls.append("warm_up"))
     assert main(["run", str(quick_map), "--out", str(tmp_path / "a"), "--no-plots", "--steps", "2"]) == 0
     err = capsys.readouterr().err
     assert calls == ["warm_up"] and "compiling the fast path's kernels, once per machine" in err

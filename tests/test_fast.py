@@ -3,6 +3,7 @@
 import math
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,8 +12,13 @@ from discs import Discs
 from descswarm_geo import ConfigError, Grid
 from descswarm_geo.controller import CollisionTerm, Controller, ObstacleTerm, Weight
 from descswarm_geo.descriptors import Gaussian, Sigmoid, SigmoidFOV
-from descswarm_geo.fast import FastController, Region, TaskTarget
+from descswarm_geo.fast import FastController, NaiveController
+from descswarm_geo.region import Region
+from descswarm_geo.task_target import TaskTarget
 from descswarm_geo.tasks import DynamicTask, EffectiveTask, StaticTask
+
+#: the ROS maps the realmap benchmark scenario is built from in the tests
+REALMAPS = Path(__file__).resolve().parent / "data" / "realmaps"
 
 TERMS = ("u_task", "u_obs", "u_ca", "u")
 COSTS = ("J_df", "J_ca", "J")
@@ -267,17 +273,19 @@ def test_task_target_matches_the_task():
     idx = np.array([1, 2, 3, 8, 9])
     D[idx] = rng.uniform(0, 2, idx.size)
     region = Region.from_indices(g.size, idx)
-    for task, local in [(StaticTask(1.0), True), (EffectiveTask(demand=np.linspace(0, 2, g.size)), True),
-                        (DynamicTask(1.0, decay=0.0), True), (DynamicTask(1.0, decay=0.3), False)]:
-        t = TaskTarget(task, g)
-        z = task.initial_state(g)
-        for _ in range(3):
-            changed = t.advance(D, 0.4, region)
-            z = task.advance(z, D, 0.4)
-            assert np.allclose(t.dstar, task.target(g, z), rtol=0, atol=1e-15)
-            assert (changed is not None) == local
-            if z is not None:
-                assert np.allclose(t.state, z, rtol=0, atol=1e-15)
+    tasks = [(StaticTask(1.0), True), (EffectiveTask(demand=np.linspace(0, 2, g.size)), True),
+             (DynamicTask(1.0, decay=0.0), True), (DynamicTask(1.0, decay=0.3), False)]
+    for incremental in (True, False):  # False: the exact path's rule, the whole grid every step
+        for task, local in tasks:
+            t = TaskTarget(task, g, incremental=incremental)
+            z = task.initial_state(g)
+            for _ in range(3):
+                changed = t.advance(D, 0.4, region)
+                z = task.advance(z, D, 0.4)
+                assert np.allclose(t.dstar, task.target(g, z), rtol=0, atol=1e-15)
+                assert (changed is not None) == (local if incremental else not task.stateful)
+                if z is not None:
+                    assert np.allclose(t.state, z, rtol=0, atol=1e-15)
 
 
 def test_simulation_fast_and_exact_runs_agree(tmp_path):
@@ -296,6 +304,68 @@ def test_simulation_fast_and_exact_runs_agree(tmp_path):
             assert rel_err(getattr(a, name), getattr(b, name)) <= 1e-9, name
         if b.task_state is not None:
             assert rel_err(a.task_state, b.task_state) <= 1e-9
+
+
+def test_naive_controller_is_the_full_grid_exact_path():
+    """The naive baseline computes the same formulas as Controller(window_tol=0)."""
+    grid = Grid.from_bounds([[0, 0], [6, 4]], 0.2)
+    descs = [Gaussian(sigma=0.7), Sigmoid(range=0.8, steepness=5.0),
+             SigmoidFOV(range=1.0, steepness=5.0, fov=math.radians(120), angular_steepness=5.0)]
+    kw = {"weight": Weight("clipped", floor=3.0), "obstacle": ObstacleTerm(0.1, 1.0, 2.0),
+          "collision": CollisionTerm(r=0.1, R=0.3, D=1.0, d=3.0), "obstacles": Discs([[3.0, 2.0]], [0.6]),
+          "importance": np.linspace(0.5, 1.5, grid.size)}
+    p = np.array([[1.5, 1.5, 0.3], [4.2, 2.2, 2.0], [2.0, 3.0, -1.0]])
+    dstar = np.full(grid.size, 1.2)
+    a = NaiveController(grid, descs, **kw).evaluate(p, dstar)
+    b = Controller(grid, descs, window_tol=0.0, **kw).evaluate(p, dstar)
+    for name in ("u_task", "u_obs", "u_ca", "u", "J_df", "J_ca", "J", "e", "D", "d_obs", "dstar"):
+        assert np.allclose(getattr(a, name), getattr(b, name), rtol=1e-12, atol=1e-12), name
+
+
+# ---------------------------------------------------------------- windows
+def _ball_cases(grid, rng):
+    """Centres and radii where the window rule is decided by rounding: centres on cell centres
+    and cell edges, radii that put cell centres exactly on the circle or sphere, and random ones."""
+    step = grid.step
+    for _ in range(40):
+        k = rng.integers(2, np.asarray(grid.shape) - 2)
+        on_centre = grid.lo + (k + 0.5) * step
+        on_edge = grid.lo + k * step
+        for c in (on_centre, on_edge, rng.uniform(grid.lo, grid.hi)):
+            for r in (float(rng.integers(1, 9)) * step.min(), 5.0 * step[0], float(rng.uniform(0.1, 2.5))):
+                yield c, r
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_kernel_window_rule_is_grid_ball_cell_for_cell(dim):
+    """The two declarations of the window rule agree on every cell: the kernels' boxes
+    (FastController._boxes) are Grid.window's, and on every row of the box the kernels' run
+    (_kernels._span) holds exactly the cells Grid.ball keeps (Controller.windows)."""
+    from descswarm_geo import _kernels
+
+    grid = GRID2 if dim == 2 else GRID3
+    fast = FastController(grid, [Gaussian()])
+    lay = fast._layout
+    rng = np.random.default_rng(20 + dim)
+    checked = on_circle = 0
+    for c, r in _ball_cases(grid, rng):
+        ball = grid.ball(c, r)
+        box = grid.window(c, r)
+        fast._radii = np.array([[r]])
+        lo3, hi3 = fast._boxes(c[None, :])
+        assert lo3[0, 3 - dim:].tolist() == list(box.start) and hi3[0, 3 - dim:].tolist() == list(box.stop)
+        st = fast._states3(np.append(c, 0.0)[None, :])[0]
+        multi = np.stack(np.unravel_index(ball.index, grid.shape), axis=1)
+        multi3 = multi if dim == 3 else np.column_stack([np.zeros(len(multi), dtype=np.int64), multi])
+        for a0 in range(lo3[0, 0], hi3[0, 0]):
+            for a1 in range(lo3[0, 1], hi3[0, 1]):
+                c0, c1 = _kernels._span(st, r, a0, a1, lo3[0, 2], hi3[0, 2], lay.lo, lay.step, dim)
+                mine = multi3[(multi3[:, 0] == a0) & (multi3[:, 1] == a1), 2]
+                assert mine.tolist() == list(range(c0, c1)), (c.tolist(), r, a0, a1)
+                checked += 1
+        dist = np.linalg.norm(ball.points - c, axis=1)
+        on_circle += int(np.count_nonzero(np.abs(dist - r) < 1e-9 * grid.step.min()))
+    assert checked > 1000 and on_circle > 0  # the rounding cases did occur
 
 
 # ---------------------------------------------------------------- regions
@@ -398,7 +468,7 @@ def test_guard_decides_exactly_as_one_query_per_halving(name):
     from descswarm_geo.bench import build
     from descswarm_geo.simulation import Simulation
 
-    sim = Simulation(build(name, quick=True))
+    sim = Simulation(build(name, quick=True, realmap=REALMAPS))
     rng = np.random.default_rng(11)
     n_checked = 0
     for step in range(12):
