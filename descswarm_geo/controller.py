@@ -266,25 +266,28 @@ def collision_potential(x, *, r, R, D, d, M):
     return value, slope
 
 
-def clip_levels(w: Weight) -> tuple[float, float]:
-    """Clip level g of the weight ``w`` (eqs. 12-15): ``(on free cells, on known obstacle cells)``.
+def clip_levels(kind: str, floor: float = 0.0) -> tuple[float, float]:
+    """Clip level g of the weight ``kind`` (eqs. 12-15): ``(on free cells, on known obstacle cells)``.
 
     With it every weight is ``f = max(g, e)^2``, ``f_e = 2 e [e > g]``:
     quadratic (eq. 12) ``g = -inf`` everywhere, positive (eq. 13) ``g = 0``
     everywhere, clipped (eqs. 14-15) ``g = 0`` on free cells and ``-floor``
-    on known obstacle cells.  The exact controller and the fast kernels both
-    take their levels from here.
+    on known obstacle cells.  The exact controller (:func:`weight`,
+    :meth:`Controller.set_obstacles`) and the fast kernels all take their
+    levels from here.
 
     Examples
     --------
-    >>> clip_levels(Weight("clipped", floor=3.0)), clip_levels(Weight("quadratic"))
-    ((0.0, -3.0), (-inf, -inf))
+    >>> clip_levels("clipped", 3.0), clip_levels("positive", 3.0), clip_levels("quadratic")
+    ((0.0, -3.0), (0.0, 0.0), (-inf, -inf))
     """
-    if w.kind == "quadratic":
+    if kind == "quadratic":
         return -math.inf, -math.inf
-    if w.kind == "positive":
+    if kind == "positive":
         return 0.0, 0.0
-    return 0.0, -w.floor
+    if kind != "clipped":
+        raise ConfigError(f"weight.kind: must be one of {list(_WEIGHTS)}, got {kind!r}")
+    return 0.0, -float(floor)
 
 
 def weight(e, g, kind="clipped"):
@@ -295,21 +298,21 @@ def weight(e, g, kind="clipped"):
     e : ndarray of shape (G,)
         Error field ``d* - D - d_obs``.
     g : ndarray of shape (G,) or float
-        Clip level per cell, from :func:`clip_levels` (not read by the
-        quadratic weight).
+        Clipping level (clipped weight only): ``-floor`` on known obstacle
+        cells, 0 elsewhere (:func:`clip_levels`).
     kind : {"quadratic", "positive", "clipped"}
 
     Returns
     -------
     f, f_e : ndarray of shape (G,)
-        quadratic: ``e^2``, ``2e``; positive and clipped: ``max(g, e)^2``,
-        ``2e`` where ``e > g`` else 0 (positive: ``g = 0``).
+        quadratic: ``e^2``, ``2e``; positive: ``max(0, e)^2``, ``2 max(0, e)``;
+        clipped: ``max(g, e)^2``, ``2e`` where ``e > g`` else 0.
     """
     e = np.asarray(e, dtype=float)
     if kind == "quadratic":
         return e * e, 2.0 * e
-    if kind not in _WEIGHTS:
-        raise ConfigError(f"weight.kind: must be one of {list(_WEIGHTS)}, got {kind!r}")
+    if kind != "clipped":
+        g, _ = clip_levels(kind)  # the same level on every cell
     c = np.maximum(g, e)
     return c * c, np.where(e > g, 2.0 * e, 0.0)
 
@@ -493,7 +496,7 @@ class Controller:
             on_obstacle[self.masks.indices] = True
         self.on_obstacle = on_obstacle
         self.free = ~on_obstacle
-        g_free, g_obstacle = clip_levels(self.weight)
+        g_free, g_obstacle = clip_levels(self.weight.kind, self.weight.floor)
         self.g = np.where(on_obstacle, g_obstacle, g_free)
 
     # ------------------------------------------------------------- pieces

@@ -196,7 +196,7 @@ class FastController(Controller):
             lo3 = np.asarray(g.lo, dtype=float).copy()
             step3 = np.asarray(g.step, dtype=float).copy()
         self._layout = self._k.Layout(self._shape3[1], self._shape3[2], lo3, step3, self.m)
-        self._clip_free, self._clip_obstacle = clip_levels(self.weight)
+        self._clip_free, self._clip_obstacle = clip_levels(self.weight.kind, self.weight.floor)
         if np.isscalar(self.importance):
             self._imp_scale = float(self.importance)
             self._imp = np.ones(1)
