@@ -3,38 +3,17 @@
 Imported lazily by :class:`~descswarm_geo.fast.FastController`,
 :class:`~descswarm_geo.task_target.TaskTarget` and
 :meth:`~descswarm_geo.region.Region.from_boxes`: ``import descswarm_geo``
-never imports numba.  Every kernel is compiled with ``cache=True`` so that a process loads
-the machine code compiled by an earlier one instead of compiling again.
-
-Layout
-------
-Every grid is seen as three axes ``(n0, n1, n2)``: a 3-D grid as it is, a 2-D
-grid ``(nx, ny)`` as ``(1, nx, ny)`` with a dummy axis 0.  A *row* is a pair
-``(a0, a1)``, flat row index ``r = a0 * n1 + a1``; its cells are the
-contiguous run ``r * n2 .. r * n2 + n2 - 1`` of the flat C-order field, so a
-window's part of a row is a contiguous slice.  Agent states in this layout are
-``(N, 4)``: 2-D ``(0, x, y, theta)``, 3-D ``(x, y, z, psi)``.
-
-An *entry* is one agent's window at the previous state (removed) and at the
-new state (added); either may be empty.  Rows are processed in parallel
-(each row by one thread, the entries that cross it one after another), so no
-two threads write the same cell.  Work is
-split into a fixed number of chunks (``nchunk``), interleaved over rows, and
-partial sums are reduced in chunk order: results do not depend on the number
-of threads.
-
-Weights.  With the clipping level ``g`` per cell, all three weights of
-eqs. 12-15 are ``f = max(g, e)^2`` and ``f_e = 2 e [e > g]``; the two levels
-(free cells, known obstacle cells) come from
-:func:`descswarm_geo.controller.clip_levels` (``Cells.clip_free``,
-``Cells.clip_obstacle``).
-
-Arguments.  The kernels take their inputs grouped in the named tuples below
-(:class:`Cells`, :class:`Layout`, :class:`RowLists`, :class:`Windows`,
-:class:`Agents`, :class:`Masks`, :class:`Demand`); descriptor parameters are a
-structured array of :data:`descswarm_geo.descriptors.KERNEL_PARAMS`, read by
-field name.  Inside a kernel the fields are unpacked into short local names
-(``e``, ``olo``, ...) that the comments at the unpacking spell out.
+never imports numba.  Every kernel is compiled with ``cache=True`` so that a
+process loads the machine code compiled by an earlier one.  The grid is seen
+as three axes ``(n0, n1, n2)`` (a 2-D grid as ``(1, nx, ny)``), a *row* is a
+pair ``(a0, a1)`` whose cells are contiguous, an *entry* is one agent's old
+and new window; rows are processed in parallel in a fixed number of chunks
+reduced in chunk order (results do not depend on the thread count).
+Arguments are the named tuples of :mod:`descswarm_geo._kernel_args`,
+descriptor parameters a structured array of
+:data:`descswarm_geo.descriptors.KERNEL_PARAMS` read by field name, the
+weight's clip levels those of :func:`descswarm_geo.controller.clip_levels`.
+``docs/fast-path.md`` has the details.
 """
 
 from __future__ import annotations
@@ -49,8 +28,6 @@ import os
 # parallel call); an explicit setting by the user wins.
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
-from collections import namedtuple
-
 import numba as nb
 import numpy as np
 from numba import prange
@@ -61,14 +38,6 @@ __all__ = [
     "KIND_FOV",
     "KIND_GAUSSIAN",
     "KIND_SIGMOID",
-    "NCHUNK",
-    "Agents",
-    "Cells",
-    "Demand",
-    "Layout",
-    "Masks",
-    "RowLists",
-    "Windows",
     "build_rows",
     "cost_sum",
     "gaussian_args",
@@ -90,32 +59,6 @@ _PARALLEL = dict(_SERIAL, parallel=True)
 #: consecutive rows a chunk processes before moving on (locality of the per-row table
 #: reads); blocks are dealt to the chunks in turn (load balance)
 ROW_BLOCK = 32
-
-#: work chunks of the parallel kernels (fixed, so results do not depend on the thread count)
-NCHUNK = 16
-
-# ------------------------------------------------------------- arguments
-#: the per-cell fields of the grid (G,) a pass reads and updates, and the weight's clip levels
-#: (eqs. 12-15): error ``e = d* - D - d_obs`` (updated in place), known-obstacle flags,
-#: importance sigma (``has_importance`` False: a dummy (1,) array, sigma = 1)
-Cells = namedtuple("Cells", "error on_obstacle importance has_importance clip_free clip_obstacle")
-#: the grid in the 3-axis layout: rows ``n0 * n1``, ``n2`` cells per row, first cell centre
-#: ``lo + step / 2`` per axis (3,), ``dim`` the grid's own dimension (2 or 3)
-Layout = namedtuple("Layout", "n1 n2 lo step dim")
-#: :func:`build_rows`' output: the rows crossed (increasing flat row indices), per row the
-#: entries crossing it (``entries[ptr[j]:ptr[j + 1]]``), the largest count of a row
-RowLists = namedtuple("RowLists", "rows ptr entries maxcount")
-#: one side (old or new) of every entry: boxes ``[lo, hi)`` (E, 3), the offsets of their
-#: per-axis Gaussian tables (E, 3), the agent states (E, 4), and the tables themselves
-#: (``table``: exp(-d^2 / (2 sigma^2)), ``dtable``: d; only the new side's dtable is read)
-Windows = namedtuple("Windows", "lo hi table_offset state table dtable")
-#: per agent (N,): support radius, descriptor kind code and KERNEL_PARAMS record
-Agents = namedtuple("Agents", "radius kind params")
-#: the obstacle masks Q_obs^k as CSR (K rows over the G cells)
-Masks = namedtuple("Masks", "indptr indices")
-#: the demand of a task: a (G,) field (``has_field``) or one value for every cell
-Demand = namedtuple("Demand", "field has_field value")
-
 
 # ------------------------------------------------------------ descriptors
 @nb.njit(**_SERIAL)
@@ -528,37 +471,21 @@ def _gauss_move(buf, tab_old, oo, ob0, ob1, po, tab_new, no, nb0, nb1, pn):
 def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, nchunk):
     """Move every agent's descriptor from its old to its new window, in one pass per row.
 
-    Parameters
-    ----------
-    cells : Cells
-        The grid fields; ``cells.error`` is updated in place.
-    layout : Layout
-    row_lists : RowLists
-        From :func:`build_rows` over the entries' old and new boxes.
-    entry_agent : (E,) int64
-        The agent of each entry.
-    old, new : Windows
-        The entries' windows before and after the move (either may be an
-        empty box).
-    skip : (E,) bool
-        Entries that did not move: no coverage change, task term only.
-    agents : Agents
-    nchunk : int
-
-    A window is the agent's cells within its support radius
-    ``agents.radius[i]`` (:meth:`Grid.ball`): on each row, the run of
-    :func:`_span` inside the window's box ``[lo, hi)`` (the boxes only say
-    which rows an entry crosses).
+    ``cells`` (its error updated in place), ``layout``, ``row_lists`` (from
+    :func:`build_rows` over the old and new boxes), ``entry_agent`` (E,) the
+    agent of each entry, ``old``/``new`` the entries' :class:`Windows` before
+    and after the move (either may be an empty box), ``skip`` (E,) the
+    entries that did not move (task term only), ``agents``.  A window is the
+    agent's cells within ``agents.radius[i]`` (:meth:`Grid.ball`): on each
+    row, the run of :func:`_span` inside the window's box ``[lo, hi)``.
 
     Per row: (1) the change of coverage ``dv`` of every entry crossing the
-    row is accumulated in a row buffer (new window added, old window
-    subtracted, in one sweep where they overlap; entries flagged ``skip``
-    contribute nothing); (2) on the union of the entries' runs ``e -= dv`` (the
-    coverage D is not stored: it is ``d* - d_obs - e``), the change of
-    ``sum f(e) sigma`` is accumulated and the
-    buffer becomes ``w = f_e sigma`` (dV left out); (3) each entry whose new
-    window crosses the row accumulates its agent's ``sum_c w dd/dp`` (the
-    task term of eq. 10) from the buffer.
+    row is accumulated in a row buffer (new window added, old subtracted, in
+    one sweep where they overlap); (2) on the union of the entries' runs
+    ``e -= dv`` (D is not stored: it is ``d* - d_obs - e``), the change of
+    ``sum f(e) sigma`` is accumulated and the buffer becomes ``w = f_e
+    sigma`` (dV left out); (3) each entry whose new window crosses the row
+    accumulates its agent's ``sum_c w dd/dp`` (the task term of eq. 10).
 
     Returns
     -------
@@ -715,10 +642,8 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
 def runs_dstar(starts, stops, dstar, ds, cells, nchunk):
     """New target on runs: ``ds = dstar`` (0 on obstacle cells) and ``e += new ds - old ds``.
 
-    ``dstar`` is the task's target, ``ds`` the controller's (zeroed on known
-    obstacle cells, updated in place), ``cells`` a :class:`Cells`.  Only cells
-    whose target changes are touched.  Returns the change of sum f sigma per
-    chunk.
+    Only cells whose target changes are touched.  Returns the change of
+    sum f sigma per chunk.
     """
     e, obst, imp, has_imp = cells.error, cells.on_obstacle, cells.importance, cells.has_importance
     gfree, gobs = cells.clip_free, cells.clip_obstacle
@@ -765,8 +690,7 @@ def runs_reset(starts, stops, ds, e, dobs, nchunk):
 def runs_effective(starts, stops, Z, dstar, D, ds, dobs, e, from_error, demand, dt, nchunk):
     """Effective coverage (eq. 7) on runs: ``Z += dt D``, ``d* = max(0, demand - Z)``.
 
-    ``D`` is read from ``D``, or (``from_error``) taken as ``ds - d_obs - e``;
-    ``demand`` is a :class:`Demand`.
+    ``D`` is read from ``D``, or (``from_error``) taken as ``ds - d_obs - e``.
     """
     dfield, has_demand, demand0 = demand.field, demand.has_field, demand.value
     nr = starts.shape[0]
@@ -791,7 +715,7 @@ def runs_effective(starts, stops, Z, dstar, D, ds, dobs, e, from_error, demand, 
 
 @nb.njit(**_PARALLEL)
 def cost_sum(cells, nchunk):
-    """``sum_c f(e_c) sigma_c`` over the whole grid (eqs. 12-15, dV left out); ``cells`` a :class:`Cells`."""
+    """``sum_c f(e_c) sigma_c`` over the whole grid (eqs. 12-15, dV left out)."""
     e, obst, imp, has_imp = cells.error, cells.on_obstacle, cells.importance, cells.has_importance
     gfree, gobs = cells.clip_free, cells.clip_obstacle
     G = e.shape[0]
@@ -822,9 +746,7 @@ def cost_sum(cells, nchunk):
 def obstacle_update(masks, krows, dH, cells, dobs):
     """``d_obs += dH_k``, ``e -= dH_k`` on the cells of obstacles ``krows`` (eq. 8).
 
-    ``masks`` a :class:`Masks`, ``dH`` (K,) the change of the barrier sums,
-    ``cells`` a :class:`Cells` (its error updated in place).  Returns the
-    change of sum f sigma.
+    Returns the change of sum f sigma.
     """
     indptr, indices = masks.indptr, masks.indices
     e, imp, has_imp, gobs = cells.error, cells.importance, cells.has_importance, cells.clip_obstacle
@@ -845,11 +767,7 @@ def obstacle_update(masks, krows, dH, cells, dobs):
 
 @nb.njit(**_SERIAL)
 def obstacle_exact(masks, H, dobs, obstacle_cells, ds, e):
-    """Exact ``d_obs = masks^T H`` (eq. 8) and ``e = ds - d_obs`` on the obstacle cells (no coverage yet).
-
-    ``masks`` a :class:`Masks`, ``H`` (K,) the barrier sums, ``obstacle_cells``
-    the flat indices of the known obstacle cells.
-    """
+    """Exact ``d_obs = masks^T H`` (eq. 8) and ``e = ds - d_obs`` on the obstacle cells (no coverage yet)."""
     indptr, indices = masks.indptr, masks.indices
     cells = obstacle_cells
     for t in range(cells.shape[0]):
@@ -868,10 +786,7 @@ def obstacle_exact(masks, H, dobs, obstacle_cells, ds, e):
 
 @nb.njit(**_PARALLEL)
 def mask_weights(masks, krows, cells):
-    """``sum_{c in Q_obs^k} f_e sigma`` for obstacles ``krows`` (u_obs, eq. 10; dV left out).
-
-    ``masks`` a :class:`Masks`, ``cells`` a :class:`Cells`.
-    """
+    """``sum_{c in Q_obs^k} f_e sigma`` for obstacles ``krows`` (u_obs, eq. 10; dV left out)."""
     indptr, indices = masks.indptr, masks.indices
     e, imp, has_imp, gobs = cells.error, cells.importance, cells.has_importance, cells.clip_obstacle
     n = krows.shape[0]

@@ -3,60 +3,13 @@ r"""The fast controller: eqs. 8-10 and 19-21 at a cost that follows the agents, 
 :class:`FastController` evaluates exactly the formulas of
 :class:`~descswarm_geo.controller.Controller` (same constructor, same
 :class:`~descswarm_geo.controller.Terms`, same windows for the same
-``window_tol``), but it keeps the grid fields between calls and only touches
-the cells that can change:
-
-* the obstacle descriptor ``d_obs`` (eq. 8), the target ``d*`` (zeroed on
-  known obstacle cells), the error ``e = d* - D - d_obs`` and the running sum
-  ``sum_c f(e) sigma`` (``J_df`` without dV) live in the controller;
-* per call, each agent's descriptor is removed from its previous window and
-  added on its new one (``e -= dv``); ``d_obs`` and ``e`` change on the cells
-  of the obstacles whose barrier sum ``H_k = sum_i h(x_ik)`` changed; ``d*``
-  and ``e`` change where the caller says the target changed (``changed``);
-  ``J_df`` is updated by the change of ``f`` on exactly those cells;
-* ``f(e)`` and ``f_e`` are pointwise functions of ``e`` and of the obstacle
-  flag (eqs. 12-15), and ``D = d* - d_obs - e``: they are recomputed from
-  ``e`` where needed instead of being stored, so the kernels read and write
-  one (G,) float field per cell, and ``Terms.D`` is computed when it is
-  first read.
-
-The work of a call is one fused pass per grid row crossed by a window (see
-:mod:`descswarm_geo._kernels`): the coverage change, the update of ``D``,
-``e`` and ``J_df``, and the task term ``u_task_i = sum_c f_e dd_i/dp_i sigma
-dV`` of every agent whose window crosses the row.  A window is the agent's
-cells within its support radius (:meth:`Grid.ball`, the exact controller's
-windows): a disc in 2-D, a ball in 3-D, one run of cells per row, so about
-pi/4 (2-D) or pi/6 (3-D) of its bounding box.  A Gaussian window is the
-outer product of per-axis tables (``A t_x(a) t_y(b) [t_z(c)]``), so it costs
-no exponential per cell; sigmoid and field-of-view windows are evaluated cell
-by cell in the same pass.  Rows are shared by the threads (numba
-``prange``), with results that do not depend on the thread count.
-
-Drift.  Incremental updates add and subtract the same values, so ``e`` and
-``d_obs`` drift only by rounding.  Every ``resync`` calls the controller
-restarts exactly: ``e = d* - d_obs`` on every cell any window covered since
-the last restart, ``d_obs`` recomputed on the obstacle cells, the windows
-added again and ``J_df`` summed over the whole grid (the one O(G) step, once
-per ``resync`` calls).  The state
-is then the one a fresh controller computes from scratch (tested, as is the
-drift before a restart: below 1e-9 relative).
-
-Incremental targets.  ``evaluate(states, dstar, changed=...)`` takes the full
-``dstar`` as :meth:`Controller.evaluate` does, and ``changed`` says where it
-may differ from the ``dstar`` of the previous call: ``None`` (anywhere: every
-cell is compared, O(G)), a :class:`~descswarm_geo.region.Region`, or flat
-indices.  For effective coverage (eq. 7), ``Z`` and so ``d*`` change only
-where ``D != 0``, i.e. on the windows of the previous call,
-:meth:`FastController.support`; :class:`~descswarm_geo.task_target.TaskTarget`
-(tasks layer) keeps ``Z`` and ``d*`` and updates them there.
-
-The kernels' inputs are named (:mod:`descswarm_geo._kernels`): each
-descriptor declares its kernel formula and parameters
-(:attr:`~descswarm_geo.descriptors.Descriptor.kernel_kind`,
-:meth:`~descswarm_geo.descriptors.Descriptor.kernel_params`), and the
-weight's clip levels are :func:`~descswarm_geo.controller.clip_levels`, as
-in the exact controller.  :class:`NaiveController` is the full-grid
-reference the fast path is checked against.
+``window_tol``), but it keeps the grid fields (``e``, ``d_obs``, ``d*`` and
+``sum f(e) sigma``) between calls and updates them only on the cells that can
+change: the windows of the agents that moved, the obstacles whose barrier sum
+changed and the cells where the caller says d* changed (``changed``).  Every
+``resync`` calls it restarts exactly.  :class:`NaiveController` is the
+full-grid reference the fast path is checked against.  ``docs/fast-path.md``
+explains the incremental state, the drift, the kernels and their layout.
 
 The (G,) fields of the returned :class:`Terms` (``e``, ``D``, ``d_obs``,
 ``dstar``) are read-only views of the controller's state (``D`` computed
@@ -81,6 +34,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._kernel_args import NCHUNK, Agents, Cells, Layout, Masks, RowLists, Windows
 from .controller import Controller, Terms, clip_levels
 from .descriptors import KERNEL_PARAMS, KIND_GAUSSIAN
 from .errors import ConfigError
@@ -186,7 +140,7 @@ class FastController(Controller):
                 params[i][name] = value
         self._gauss = kind == KIND_GAUSSIAN
         self._radii = np.asarray(self._radius, dtype=float).reshape(N, 1)
-        self._agents = self._k.Agents(np.ascontiguousarray(self._radii[:, 0]), kind, params)
+        self._agents = Agents(np.ascontiguousarray(self._radii[:, 0]), kind, params)
         g = self.grid
         self._shape3 = shape_3axis(g)
         if g.dim == 2:
@@ -195,7 +149,7 @@ class FastController(Controller):
         else:
             lo3 = np.asarray(g.lo, dtype=float).copy()
             step3 = np.asarray(g.step, dtype=float).copy()
-        self._layout = self._k.Layout(self._shape3[1], self._shape3[2], lo3, step3, self.m)
+        self._layout = Layout(self._shape3[1], self._shape3[2], lo3, step3, self.m)
         self._clip_free, self._clip_obstacle = clip_levels(self.weight.kind, self.weight.floor)
         if np.isscalar(self.importance):
             self._imp_scale = float(self.importance)
@@ -210,14 +164,14 @@ class FastController(Controller):
     def set_obstacles(self, obstacles, masks=None):
         """Replace the known obstacle set; the next call rebuilds the state from scratch."""
         super().set_obstacles(obstacles, masks)
-        self._masks = _kernels().Masks(np.ascontiguousarray(self.masks.indptr, dtype=np.int64),
+        self._masks = Masks(np.ascontiguousarray(self.masks.indptr, dtype=np.int64),
                                        np.ascontiguousarray(self.masks.indices, dtype=np.int64))
         self._obstacle_cells = np.flatnonzero(self.on_obstacle).astype(np.int64)
         self._valid = False
 
     def _cells(self):
         """The kernels' view of the grid fields (error, obstacle flags, importance, clip levels)."""
-        return self._k.Cells(self._e, self.on_obstacle, self._imp, self._has_imp, self._clip_free,
+        return Cells(self._e, self.on_obstacle, self._imp, self._has_imp, self._clip_free,
                              self._clip_obstacle)
 
     # -------------------------------------------------------------- pieces
@@ -263,9 +217,9 @@ class FastController(Controller):
         key = np.where(empty_o, new.lo[:, 2],
                        np.where(empty_n, old.lo[:, 2], np.minimum(old.lo[:, 2], new.lo[:, 2])))
         order = np.argsort(key, kind="stable").astype(np.int64)
-        row_lists = k.RowLists(*k.build_rows(old.lo, old.hi, new.lo, new.hi, order, n0, n1))
+        row_lists = RowLists(*k.build_rows(old.lo, old.hi, new.lo, new.hi, order, n0, n1))
         dJ, U = k.window_pass(self._cells(), self._layout, row_lists, entry_agent, old, new, skip,
-                              self._agents, k.NCHUNK)
+                              self._agents, NCHUNK)
         return float(dJ.sum()), U.sum(axis=0)
 
     def _dstar_update(self, dstar, region):
@@ -274,7 +228,7 @@ class FastController(Controller):
         starts, stops = region.pieces()
         if starts.size == 0:
             return 0.0
-        dJ = self._k.runs_dstar(starts, stops, dstar, self._ds, self._cells(), self._k.NCHUNK)
+        dJ = self._k.runs_dstar(starts, stops, dstar, self._ds, self._cells(), NCHUNK)
         return float(dJ.sum())
 
     def _rebuild(self, dstar, region, H, st3, lo, hi, tab, dtab, off):
@@ -296,13 +250,13 @@ class FastController(Controller):
             for part in (sweep, Region.everything(G) if region is None else region):
                 starts, stops = part.pieces()
                 if starts.size:
-                    k.runs_reset(starts, stops, self._ds, self._e, self._dobs, k.NCHUNK)
+                    k.runs_reset(starts, stops, self._ds, self._e, self._dobs, NCHUNK)
         k.obstacle_exact(self._masks, H, self._dobs, self._obstacle_cells, self._ds, self._e)
         N = st3.shape[0]
         none = np.zeros_like(lo)
-        _, U = self._window_pass(np.arange(N, dtype=np.int64), k.Windows(none, none, none, st3, tab, dtab),
-                                 k.Windows(lo, hi, off, st3, tab, dtab), np.zeros(N, dtype=bool))
-        self._J = float(k.cost_sum(self._cells(), k.NCHUNK))
+        _, U = self._window_pass(np.arange(N, dtype=np.int64), Windows(none, none, none, st3, tab, dtab),
+                                 Windows(lo, hi, off, st3, tab, dtab), np.zeros(N, dtype=bool))
+        self._J = float(k.cost_sum(self._cells(), NCHUNK))
         self._sweep_lo, self._sweep_hi = lo.copy(), hi.copy()
         self._since = 0
         self._valid = True
@@ -329,11 +283,11 @@ class FastController(Controller):
         none = np.zeros((N, 3), dtype=np.int64)
         kc = keep_old[:, None]
         eag = np.concatenate([np.arange(N, dtype=np.int64), split])
-        old = k.Windows(np.concatenate([np.where(kc, olo, 0), olo[split]]),
+        old = Windows(np.concatenate([np.where(kc, olo, 0), olo[split]]),
                         np.concatenate([np.where(kc, ohi, 0), ohi[split]]),
                         np.concatenate([ooff, ooff[split]]), np.concatenate([ost, ost[split]]),
                         self._tab, self._dtab)
-        new = k.Windows(np.concatenate([lo, none[split]]), np.concatenate([hi, none[split]]),
+        new = Windows(np.concatenate([lo, none[split]]), np.concatenate([hi, none[split]]),
                         np.concatenate([off, off[split]]), np.concatenate([st3, st3[split]]), tab, dtab)
         skip = np.concatenate([~moved, np.zeros(split.size, dtype=bool)])
         dJw, U = self._window_pass(eag, old, new, skip)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._kernel_args import NCHUNK, Demand
 from .region import Region
 from .tasks import DynamicTask, EffectiveTask, StaticTask
 
@@ -136,8 +137,8 @@ class TaskTarget:
                 else:
                     args = (_readonly(np.ascontiguousarray(coverage, dtype=float)), none, none, none, False)
                 k = _kernels()
-                k.runs_effective(starts, stops, self.state, self.dstar, *args, k.Demand(*self._demand),
-                                 float(dt), k.NCHUNK)
+                k.runs_effective(starts, stops, self.state, self.dstar, *args, Demand(*self._demand),
+                                 float(dt), NCHUNK)
             return support
         D = coverage.D if _is_terms(coverage) else coverage
         self.state = self.task.advance(self.state, D, dt)
