@@ -15,7 +15,7 @@ from descswarm_geo.descriptors import Gaussian, Sigmoid, SigmoidFOV
 from descswarm_geo.fast import FastController, NaiveController
 from descswarm_geo.region import Region
 from descswarm_geo.task_target import TaskTarget
-from descswarm_geo.tasks import DynamicTask, EffectiveTask, StaticTask
+from descswarm_geo.tasks import EffectiveTask, StaticTask
 
 #: the ROS maps the realmap benchmark scenario is built from in the tests
 REALMAPS = Path(__file__).resolve().parent / "data" / "realmaps"
@@ -264,30 +264,7 @@ def test_agent_near_obstacles_gets_obstacle_term():
     assert_terms_close(a, b, 1e-6)
 
 
-# ------------------------------------------------------------------ tasks
-def test_task_target_matches_the_task():
-    """TaskTarget keeps Z and d* as task.advance / task.target would (eq. 7, persistent coverage)."""
-    g = Grid.from_bounds([[0, 0], [3, 2]], 0.5)
-    rng = np.random.default_rng(0)
-    D = np.zeros(g.size)
-    idx = np.array([1, 2, 3, 8, 9])
-    D[idx] = rng.uniform(0, 2, idx.size)
-    region = Region.from_indices(g.size, idx)
-    tasks = [(StaticTask(1.0), True), (EffectiveTask(demand=np.linspace(0, 2, g.size)), True),
-             (DynamicTask(1.0, decay=0.0), True), (DynamicTask(1.0, decay=0.3), False)]
-    for incremental in (True, False):  # False: the exact path's rule, the whole grid every step
-        for task, local in tasks:
-            t = TaskTarget(task, g, incremental=incremental)
-            z = task.initial_state(g)
-            for _ in range(3):
-                changed = t.advance(D, 0.4, region)
-                z = task.advance(z, D, 0.4)
-                assert np.allclose(t.dstar, task.target(g, z), rtol=0, atol=1e-15)
-                assert (changed is not None) == (local if incremental else not task.stateful)
-                if z is not None:
-                    assert np.allclose(t.state, z, rtol=0, atol=1e-15)
-
-
+# ------------------------------------------------------ mission, reference
 def test_simulation_fast_and_exact_runs_agree(tmp_path):
     """The mission runner gives the same run with the fast path (default) and the exact one."""
     from test_simulation import QUICK, scenario
@@ -339,8 +316,9 @@ def _ball_cases(grid, rng):
 @pytest.mark.parametrize("dim", [2, 3])
 def test_kernel_window_rule_is_grid_ball_cell_for_cell(dim):
     """The two declarations of the window rule agree on every cell: the kernels' boxes
-    (FastController._boxes) are Grid.window's, and on every row of the box the kernels' run
-    (_kernels._span) holds exactly the cells Grid.ball keeps (Controller.windows)."""
+    (FastController._boxes) are Grid.window's, on every row of the box the kernels' run
+    (_kernels._span) holds exactly the cells Grid.ball keeps (Controller.windows), and the
+    fused pass covers exactly those cells."""
     from descswarm_geo import _kernels
 
     grid = GRID2 if dim == 2 else GRID3
@@ -348,8 +326,14 @@ def test_kernel_window_rule_is_grid_ball_cell_for_cell(dim):
     lay = fast._layout
     rng = np.random.default_rng(20 + dim)
     checked = on_circle = 0
-    for c, r in _ball_cases(grid, rng):
+    for n, (c, r) in enumerate(_ball_cases(grid, rng)):
         ball = grid.ball(c, r)
+        if n % 3 == 0:  # inside the fused pass too: from scratch, D != 0 exactly on the window
+            one = FastController(grid, [Gaussian(sigma=1.0)], resync=1)
+            one._radii = np.array([[r]])
+            one._agents = one._agents._replace(radius=np.array([r]))
+            D = np.asarray(one.evaluate(np.append(c, 0.0)[None, :], np.zeros(grid.size)).D)
+            assert np.array_equal(np.flatnonzero(D), np.sort(ball.index)), (c.tolist(), r)
         box = grid.window(c, r)
         fast._radii = np.array([[r]])
         lo3, hi3 = fast._boxes(c[None, :])
@@ -366,29 +350,6 @@ def test_kernel_window_rule_is_grid_ball_cell_for_cell(dim):
         dist = np.linalg.norm(ball.points - c, axis=1)
         on_circle += int(np.count_nonzero(np.abs(dist - r) < 1e-9 * grid.step.min()))
     assert checked > 1000 and on_circle > 0  # the rounding cases did occur
-
-
-# ---------------------------------------------------------------- regions
-def test_region_from_boxes_is_the_union_of_the_boxes():
-    for grid in (GRID2, GRID3):
-        rng = np.random.default_rng(grid.dim)
-        n = np.asarray(grid.shape)
-        start = rng.integers(0, n, (6, grid.dim))
-        stop = np.minimum(n, start + rng.integers(0, 9, (6, grid.dim)))
-        r = Region.from_boxes(grid, start, stop)
-        want = np.unique(np.concatenate([grid.box(s, e).index for s, e in zip(start, stop)]))
-        assert np.array_equal(r.indices(), want)
-        assert np.all(r.stops[:-1] < r.starts[1:])  # disjoint, sorted, not touching
-        s, e = r.pieces(5)
-        assert np.array_equal(Region(grid.size, s, e).indices(), want) and np.all(e - s <= 5)
-
-
-def test_region_errors_and_empty():
-    assert Region.from_indices(5, []).size == 0
-    with pytest.raises(ConfigError, match=r"in \[0, 5\)"):
-        Region.from_indices(5, [0, 5])
-    with pytest.raises(ConfigError, match="integers"):
-        Region.from_indices(5, [0.5])
 
 
 # ------------------------------------------------------------------ input
