@@ -68,6 +68,7 @@ __all__ = [
     "Weight",
     "capped_barrier",
     "capped_collision_potential",
+    "clip_levels",
     "collision_potential",
     "gain_matrix",
     "h",
@@ -364,6 +365,30 @@ def capped_collision_potential(x, *, r, R, D, d, M):
     return value, slope
 
 
+def clip_levels(kind: str, floor: float = 0.0) -> tuple[float, float]:
+    """Clip level g of the weight ``kind`` (eqs. 12-15): ``(on free cells, on known obstacle cells)``.
+
+    With it every weight is ``f = max(g, e)^2``, ``f_e = 2 e [e > g]``:
+    quadratic (eq. 12) ``g = -inf`` everywhere, positive (eq. 13) ``g = 0``
+    everywhere, clipped (eqs. 14-15) ``g = 0`` on free cells and ``-floor``
+    on known obstacle cells.  The exact controller (:func:`weight`,
+    :meth:`Controller.set_obstacles`) and the fast kernels all take their
+    levels from here.
+
+    Examples
+    --------
+    >>> clip_levels("clipped", 3.0), clip_levels("positive", 3.0), clip_levels("quadratic")
+    ((0.0, -3.0), (0.0, 0.0), (-inf, -inf))
+    """
+    if kind == "quadratic":
+        return -math.inf, -math.inf
+    if kind == "positive":
+        return 0.0, 0.0
+    if kind != "clipped":
+        raise ConfigError(f"weight.kind: must be one of {list(_WEIGHTS)}, got {kind!r}")
+    return 0.0, -float(floor)
+
+
 def weight(e, g, kind="clipped"):
     """Error weight f(e) and its derivative f_e (eqs. 12-15).
 
@@ -373,7 +398,7 @@ def weight(e, g, kind="clipped"):
         Error field ``d* - D - d_obs``.
     g : ndarray of shape (G,) or float
         Clipping level (clipped weight only): ``-floor`` on known obstacle
-        cells, 0 elsewhere.
+        cells, 0 elsewhere (:func:`clip_levels`).
     kind : {"quadratic", "positive", "clipped"}
 
     Returns
@@ -385,10 +410,8 @@ def weight(e, g, kind="clipped"):
     e = np.asarray(e, dtype=float)
     if kind == "quadratic":
         return e * e, 2.0 * e
-    if kind == "positive":
-        g = 0.0
-    elif kind != "clipped":
-        raise ConfigError(f"weight.kind: must be one of {list(_WEIGHTS)}, got {kind!r}")
+    if kind != "clipped":
+        g, _ = clip_levels(kind)  # the same level on every cell
     c = np.maximum(g, e)
     return c * c, np.where(e > g, 2.0 * e, 0.0)
 
@@ -568,7 +591,8 @@ class Controller:
             on_obstacle[self.masks.indices] = True
         self.on_obstacle = on_obstacle
         self.free = ~on_obstacle
-        self.g = np.where(on_obstacle, -self.weight.floor, 0.0)
+        g_free, g_obstacle = clip_levels(self.weight.kind, self.weight.floor)
+        self.g = np.where(on_obstacle, g_obstacle, g_free)
 
     # ------------------------------------------------------------- pieces
     def _check_states(self, states):
