@@ -144,7 +144,11 @@ class MeshSensor(Sensor):
         if self.occlusion and K:
             combined = trimesh.util.concatenate(list(meshes))
             self._ray_normals = np.asarray(combined.face_normals, dtype=float)
-            self._ray = combined.ray
+            # trimesh's own float64 ray-triangle code, explicitly: ``combined.ray`` would be
+            # embree's float32 intersector wherever the optional embreex package is installed
+            from trimesh.ray.ray_triangle import RayMeshIntersector
+
+            self._ray = RayMeshIntersector(combined)
         if self.history is not None:
             for k in np.flatnonzero(self.initially_known):
                 self._record([k], step=0)
