@@ -11,22 +11,15 @@ from discs import Discs
 from hypothesis import assume, example, given
 from hypothesis import strategies as st
 from strategies import agent_states
+from test_controller import DESCS, GRID, OBST  # the controller tests' grid, swarm and discs
 
 from descswarm_geo import Grid
 from descswarm_geo.controller import CollisionTerm, Controller, ObstacleTerm, Weight
-from descswarm_geo.descriptors import Gaussian, Sigmoid, SigmoidFOV
+from descswarm_geo.descriptors import Gaussian
 from descswarm_geo.geometry.planar import PolygonObstacles, box
 from descswarm_geo.scenario import Scenario, SimulationSettings
 from descswarm_geo.simulation import Simulation
 from descswarm_geo.tasks import EffectiveTask, StaticTask
-
-GRID = Grid.from_bounds([[0, 0], [12, 8]], 0.2)
-DESCS = [
-    Gaussian(peak=1.0, sigma=0.9),
-    Sigmoid(peak=1.0, range=1.2, steepness=4.0),
-    SigmoidFOV(peak=1.0, range=2.0, steepness=4.0, fov=math.radians(90), angular_steepness=6.0),
-]
-OBST = Discs([[6.0, 4.0], [9.5, 2.0]], [1.2, 0.8])
 
 
 # ------------------------------------------------------- Proposition 1
