@@ -47,6 +47,14 @@ def _compile_kernels(quiet):
 
 
 def _cmd_run(args):
+    from .interrupts import stop_on_signals
+
+    # SIGINT / SIGTERM: the run stops after the current step and saves what was simulated
+    with stop_on_signals() as stop:
+        return _run(args, stop)
+
+
+def _run(args, stop):
     from .mapfile import load_map, parse_overrides
     from .rundir import save_run
     from .simulation import Simulation
@@ -65,7 +73,10 @@ def _cmd_run(args):
     if not args.quiet:
         print(f"{sc.name}: {sc.n_agents} agents, {len(sc.obstacles)} obstacles, grid {sc.grid.shape}, "
               f"{sc.simulation.steps} steps of dt = {sc.simulation.dt:g}", file=sys.stderr)
-    result = sim.run(progress=not args.quiet)
+    if stop():  # interrupted while loading: nothing was simulated
+        _err(f"interrupted by {stop.name} before the run started; nothing written")
+        return stop.exit_code
+    result = sim.run(progress=not args.quiet, stop=stop)
     files = save_run(result, out, plots=not args.no_plots, animate=args.animate)
     m = result.metrics
     if not args.quiet:
@@ -81,9 +92,10 @@ def _cmd_run(args):
               "(f_e = 0 on every cell of that obstacle; the safety guard still holds agents off; "
               "docs/theory.md, finding 2)", file=sys.stderr)
     if result.interrupted:
-        print(f"descswarm: interrupted after {m['steps']} steps; saved what was simulated to {out}",
-              file=sys.stderr)
-        return EXIT_INTERRUPT
+        why = f" by {stop.name}" if stop() else ""
+        print(f"descswarm: interrupted{why} after {m['steps']} steps; saved what was simulated to "
+              f"{out}", file=sys.stderr)
+        return stop.exit_code or EXIT_INTERRUPT
     return EXIT_OK
 
 
@@ -286,9 +298,9 @@ def main(argv=None):
     except (DescswarmError, FileNotFoundError) as exc:
         _err(str(exc))
         return EXIT_INPUT
-    except KeyboardInterrupt:
-        _err("interrupted")
-        return EXIT_INTERRUPT
+    except KeyboardInterrupt as exc:  # a second signal (Aborted), or Ctrl-C outside a run
+        _err(str(exc) or "interrupted")
+        return getattr(exc, "exit_code", EXIT_INTERRUPT)
 
 
 if __name__ == "__main__":  # pragma: no cover

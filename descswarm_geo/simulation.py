@@ -436,15 +436,19 @@ class Simulation:
         return self._terms
 
     # ---------------------------------------------------------------- run
-    def run(self, steps=None, progress=True) -> Result:
+    def run(self, steps=None, progress=True, *, stop=None) -> Result:
         """Run ``steps`` steps (default: the scenario's) and record everything.
 
-        Ctrl-C stops the run cleanly: the result holds the states simulated so
-        far and ``interrupted`` is True.
+        ``stop`` is an optional callable polled between steps (e.g. the flag of
+        :func:`~descswarm_geo.interrupts.stop_on_signals`): once it returns True the
+        run ends after the step it is in, with ``interrupted`` True and ``stopped``
+        ``"interrupted"``. Without it, Ctrl-C (a ``KeyboardInterrupt``) stops the run
+        too, keeping the states fully recorded so far.
         """
         steps = self.settings.steps if steps is None else int(steps)
         if steps < 0:
             raise ConfigError(f"steps: must be >= 0, got {steps}")
+        requested = stop
         N, n = self.state.shape
         T = steps + 1
         K = len(self.scenario.obstacles) if self.scenario.obstacles is not None else 0
@@ -502,6 +506,10 @@ class Simulation:
                     break
                 if stop.speed_below is not None and self._still_steps >= stop.patience:
                     stopped = "speed_below"
+                    break
+                if requested is not None and requested():
+                    interrupted = True
+                    stopped = "interrupted"
                     break
                 self.step(u)
                 k += 1

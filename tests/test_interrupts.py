@@ -1,0 +1,95 @@
+"""SIGINT and SIGTERM during a run: it stops after the current step, saves whole files, exits
+130 / 143 (issue 15); a second signal aborts at once and still leaves only whole files."""
+
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from descswarm_geo.interrupts import stop_on_signals
+from descswarm_geo.rundir import load_run
+
+ROOT = Path(__file__).resolve().parent.parent
+RUN = [sys.executable, "-c", "import sys; from descswarm_geo.cli import main; sys.exit(main())"]
+
+
+def _start(out, steps=20000):
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.Popen(RUN + ["run", str(ROOT / "maps" / "fig3.yaml"), "--out", str(out),
+                                   "--steps", str(steps), "--no-plots"],
+                            stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env)
+    # wait for the line printed just before the step loop starts
+    lines = []
+    while True:
+        line = proc.stderr.readline()
+        assert line, "the run ended before it started: " + "".join(lines)
+        lines.append(line)
+        if "steps of dt" in line:
+            return proc, lines
+
+
+def _no_partial_files(out):
+    leftovers = [p.name for p in Path(out).glob(".*.tmp")] if Path(out).exists() else []
+    assert leftovers == []
+
+
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130)] * 3 + [(signal.SIGTERM, 143)] * 2)
+def test_signal_stops_the_run_between_steps_and_saves_it(tmp_path, sig, code):
+    out = tmp_path / "run"
+    proc, _ = _start(out)
+    time.sleep(random.uniform(0.1, 2.0))
+    proc.send_signal(sig)
+    _, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == code, stderr
+    assert "Traceback" not in stderr and "SystemError" not in stderr
+    assert f"interrupted by {signal.Signals(sig).name}" in stderr
+    run = load_run(out)
+    assert run.metrics["interrupted"] is True and run.metrics["stopped"] == "interrupted"
+    T = run.arrays["p"].shape[0]
+    assert 1 <= T < 20001 and run.metrics["steps"] == T - 1
+    assert np.all(np.isfinite(run.arrays["p"]))
+    _no_partial_files(out)
+
+
+def test_second_signal_aborts_and_leaves_only_whole_files(tmp_path):
+    out = tmp_path / "run"
+    proc, _ = _start(out)
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGINT)
+    proc.send_signal(signal.SIGINT)
+    _, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, stderr
+    assert "Traceback" not in stderr
+    _no_partial_files(out)
+    if (out / "trajectory.npz").exists():  # it may have finished the first file before the second
+        with np.load(out / "trajectory.npz") as data:
+            assert data["p"].ndim == 3
+
+
+def test_stop_flag_is_polled_between_steps():
+    from descswarm_geo.mapfile import load_map
+    from descswarm_geo.simulation import Simulation
+
+    calls = []
+
+    def stop():
+        calls.append(1)
+        return len(calls) > 5
+
+    res = Simulation(load_map(ROOT / "maps" / "fig8.yaml")).run(steps=100, progress=False, stop=stop)
+    assert res.interrupted and res.metrics["stopped"] == "interrupted"
+    assert res.p.shape[0] == 6  # five steps taken, the state after the fifth recorded
+
+
+def test_handlers_are_restored():
+    before = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
+    with stop_on_signals() as stop:
+        os.kill(os.getpid(), signal.SIGINT)
+        assert stop() and stop.exit_code == 130 and stop.name == "SIGINT"
+    assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == before
