@@ -19,8 +19,8 @@ def versions() -> dict:
     """Versions of Python and of the libraries a result depends on."""
     from importlib import metadata
 
-    out = {"python": platform.python_version()}
-    for dist in ("descswarm_geo", "numpy", "scipy", "shapely", "trimesh", "python-fcl"):
+    out = {"python": platform.python_version(), "machine": platform.machine()}
+    for dist in ("descswarm_geo", "numpy", "numba", "llvmlite", "scipy", "shapely", "trimesh", "python-fcl"):
         try:
             out[dist] = metadata.version(dist)
         except metadata.PackageNotFoundError:
