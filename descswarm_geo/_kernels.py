@@ -42,7 +42,8 @@ os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 import numba as nb
 import numpy as np
-from numba import prange
+from numba import prange, types
+from numba.extending import intrinsic
 
 __all__ = [
     "KIND_FOV",
@@ -69,6 +70,10 @@ __all__ = [
 # regrouped sums and fused multiply-adds differently in the two (fig3: J 41.1213 vs 41.1462).
 _SERIAL = {"cache": True, "error_model": "numpy", "nogil": True}
 _PARALLEL = dict(_SERIAL, parallel=True)
+
+#: cells of a chunk's per-entry column sums of the Gaussian task term (bounds its memory; a
+#: chunk with more entries in a block flushes them early)
+ACC_CELLS = 1 << 18
 
 #: consecutive rows a chunk processes before moving on (locality of the per-row table
 #: reads); blocks are dealt to the chunks in turn (load balance)
@@ -352,35 +357,64 @@ def rows_to_runs(rows, ptr, seg, lo, hi, n2):
 
 
 # ------------------------------------------------------------ window pass
+@intrinsic
+def _fma(typingctx, a, b, c):
+    """``a * b + c`` rounded once (``llvm.fma``): an IEEE operation, not a fast-math licence, so it
+    gives the same bits however the kernel is optimised (one instruction where the CPU has FMA)."""
+    sig = types.float64(types.float64, types.float64, types.float64)
+
+    def codegen(context, builder, signature, args):
+        return builder.fma(*args)
+
+    return sig, codegen
+
+
 # The inner loops run over slices from index 0: numba then knows that the
 # indices are non-negative (no wrap-around test), and LLVM vectorises them.
 @nb.njit(inline="always", **_SERIAL)
 def _axpy(buf, tab, a):
     for c in range(buf.shape[0]):
-        buf[c] += a * tab[c]
+        buf[c] = _fma(a, tab[c], buf[c])
 
 
 @nb.njit(inline="always", **_SERIAL)
 def _axpy2(buf, tn, an, to, ao):
     for c in range(buf.shape[0]):
-        buf[c] += an * tn[c] - ao * to[c]
+        buf[c] = _fma(an, tn[c], _fma(-ao, to[c], buf[c]))
 
 
 @nb.njit(inline="always", **_SERIAL)
 def _dot2(w, tab, dtab):
-    s0 = 0.0
-    s1 = 0.0
-    for c in range(w.shape[0]):
+    """``(sum w tab, sum w tab dtab)``, in four interleaved partial sums (independent additions
+    instead of one chain of them; fixed order, so the same bits on every call)."""
+    a0 = a1 = a2 = a3 = 0.0
+    b0 = b1 = b2 = b3 = 0.0
+    n = w.shape[0]
+    for q in range(n // 4):
+        c = 4 * q
+        w0 = w[c] * tab[c]
+        w1 = w[c + 1] * tab[c + 1]
+        w2 = w[c + 2] * tab[c + 2]
+        w3 = w[c + 3] * tab[c + 3]
+        a0 += w0
+        a1 += w1
+        a2 += w2
+        a3 += w3
+        b0 += w0 * dtab[c]
+        b1 += w1 * dtab[c + 1]
+        b2 += w2 * dtab[c + 2]
+        b3 += w3 * dtab[c + 3]
+    for c in range(n - n % 4, n):
         wt = w[c] * tab[c]
-        s0 += wt
-        s1 += wt * dtab[c]
-    return s0, s1
+        a0 += wt
+        b0 += wt * dtab[c]
+    return (a0 + a1) + (a2 + a3), (b0 + b1) + (b2 + b3)
 
 
 @nb.njit(inline="always", **_SERIAL)
-def _row_update(e, obst, imp, has_imp, gfree, gobs, buf):
-    """``e -= dv`` on one run (slices, ``dv = buf``); return the change of sum f*sigma, leave w in buf."""
-    acc = 0.0
+def _row_update(e, obst, imp, has_imp, gfree, gobs, buf, jcol):
+    """``e -= dv`` on one run (slices, ``dv = buf``); add the change of f*sigma to ``jcol`` cell by cell
+    (no sum across cells, so the loop vectorises without reassociation), leave w in buf."""
     if has_imp:
         for c in range(buf.shape[0]):
             ee = e[c]
@@ -391,7 +425,7 @@ def _row_update(e, obst, imp, has_imp, gfree, gobs, buf):
             fn = ee if pos else g
             e[c] = ee
             iv = imp[c]
-            acc += (fn * fn - fo * fo) * iv
+            jcol[c] += (fn * fn - fo * fo) * iv
             buf[c] = (2.0 * ee if pos else 0.0) * iv
     else:
         for c in range(buf.shape[0]):
@@ -402,9 +436,48 @@ def _row_update(e, obst, imp, has_imp, gfree, gobs, buf):
             pos = ee > g
             fn = ee if pos else g
             e[c] = ee
-            acc += fn * fn - fo * fo
+            jcol[c] += fn * fn - fo * fo
             buf[c] = 2.0 * ee if pos else 0.0
-    return acc
+
+
+@nb.njit(inline="always", **_SERIAL)
+def _most_entries(ch, nchunk, mine, nrows, ptr, seg, mark):
+    """Most entries crossing the rows of one of chunk ``ch``'s blocks (``mark``: (E,) of -1, restored)."""
+    most = 0
+    for bb in range(mine):
+        n = 0
+        first = (ch + bb * nchunk) * ROW_BLOCK
+        for j in range(first, min(first + ROW_BLOCK, nrows)):
+            for t in range(ptr[j], ptr[j + 1]):
+                s = seg[t]
+                if mark[s] != bb:
+                    mark[s] = bb
+                    n += 1
+        most = max(most, n)
+    for s in range(mark.shape[0]):
+        mark[s] = -1
+    return most
+
+
+@nb.njit(inline="always", **_SERIAL)
+def _flush(U, ch, P, slot, used, nused, eag, nlo, nhi, noff, tab_new, dtab_new, dim):
+    """Add the block's Gaussian task terms to ``U[ch]``: per entry, its row-weighted w per column
+    (``P``) dotted with its axis-2 table (and the table times ``dtab``); free the slots."""
+    ncomp = 3 if dim == 3 else 2
+    for k in range(nused):
+        s = used[k]
+        i = eag[s]
+        o = noff[s, 2]
+        w = nhi[s, 2] - nlo[s, 2]
+        t = tab_new[o:o + w]
+        d = dtab_new[o:o + w]
+        for a in range(ncomp - 1):
+            x, _ = _dot2(P[k * ncomp + a][:w], t, d)
+            U[ch, i, a] += x
+        _, x = _dot2(P[k * ncomp + ncomp - 1][:w], t, d)
+        U[ch, i, ncomp - 1] += x
+        slot[s] = -1
+    return 0
 
 
 @nb.njit(**_SERIAL)
@@ -514,6 +587,11 @@ def window_pass(e, obst, imp, has_imp, gfree, gobs,
     lo2 = lo3[2]
     step2 = step3[2]
     nblocks = (nrows + ROW_BLOCK - 1) // ROW_BLOCK
+    E = olo.shape[0]
+    ncomp = 3 if dim == 3 else 2
+    w2 = 1
+    for s in range(E):
+        w2 = max(w2, nhi[s, 2] - nlo[s, 2])
     for ch in prange(nchunk):
         buf = np.empty(n2)
         mc = max(maxcount, 1)
@@ -523,9 +601,23 @@ def window_pass(e, obst, imp, has_imp, gfree, gobs,
         os1 = np.empty(mc, np.int64)
         ns0 = np.empty(mc, np.int64)
         ns1 = np.empty(mc, np.int64)
-        jacc = 0.0
+        # change of sum f sigma per column (axis 2), over this chunk's rows in order; summed
+        # over the columns [clo, chi) it touched at the end
+        jcol = np.zeros(n2)
+        clo = n2
+        chi = 0
         mine = (nblocks - ch + nchunk - 1) // nchunk if ch < nblocks else 0
+        # Gaussian task term: per entry, sum_rows (row factor) * w per column of its window in P,
+        # over one block of rows (elementwise, so it vectorises without reassociation), then
+        # dotted with its axis-2 table once per block (_flush); per chunk, in row order
+        slot = np.full(E, -1, np.int64)
+        used = np.empty(E, np.int64)
+        nused = 0
+        cap = max(1, min(_most_entries(ch, nchunk, mine, nrows, ptr, seg, slot), ACC_CELLS // (ncomp * w2)))
+        P = np.empty((cap * ncomp, w2))
         for jj in range(mine * ROW_BLOCK):
+            if jj % ROW_BLOCK == 0 and nused > 0:
+                nused = _flush(U, ch, P, slot, used, nused, eag, nlo, nhi, noff, tab_new, dtab_new, dim)
             j = (ch + (jj // ROW_BLOCK) * nchunk) * ROW_BLOCK + jj % ROW_BLOCK
             if j >= nrows:
                 continue
@@ -547,6 +639,9 @@ def window_pass(e, obst, imp, has_imp, gfree, gobs,
                 ns0[u], ns1[u], ns = _entry_span(nlo, nhi, nst, s, rad[i], a0, a1, lo3, step3, dim,
                                                  sp0, sp1, ns)
             ns = _sort_merge(sp0, sp1, ns)
+            if ns > 0:
+                clo = min(clo, sp0[0])
+                chi = max(chi, sp1[ns - 1])
             for k in range(ns):
                 buf[sp0[k]:sp1[k]] = 0.0
             # (1) coverage change
@@ -586,8 +681,8 @@ def window_pass(e, obst, imp, has_imp, gfree, gobs,
             for k in range(ns):
                 c0 = base + sp0[k]
                 c1 = base + sp1[k]
-                jacc += _row_update(e[c0:c1], obst[c0:c1], imp[c0:c1] if has_imp else imp,
-                                    has_imp, gfree, gobs, buf[sp0[k]:sp1[k]])
+                _row_update(e[c0:c1], obst[c0:c1], imp[c0:c1] if has_imp else imp,
+                            has_imp, gfree, gobs, buf[sp0[k]:sp1[k]], jcol[sp0[k]:sp1[k]])
             # (3) task term of the agents whose new window crosses the row
             for t in range(p0, ptr[j + 1]):
                 u = t - p0
@@ -600,16 +695,27 @@ def window_pass(e, obst, imp, has_imp, gfree, gobs,
                 if kind[i] == KIND_GAUSSIAN:
                     k0 = noff[s, 0] + a0 - nlo[s, 0]
                     k1 = noff[s, 1] + a1 - nlo[s, 1]
-                    o = noff[s, 2] + b0 - nlo[s, 2]
-                    s0, s1 = _dot2(buf[b0:b1], tab_new[o:o + b1 - b0], dtab_new[o:o + b1 - b0])
                     pre = par[i, 0] * par[i, 4] * tab_new[k0] * tab_new[k1]
+                    sl = slot[s]
+                    if sl < 0:
+                        if nused == cap:
+                            nused = _flush(U, ch, P, slot, used, nused, eag, nlo, nhi, noff, tab_new, dtab_new,
+                                           dim)
+                        sl = nused
+                        slot[s] = sl
+                        used[sl] = s
+                        nused += 1
+                        P[sl * ncomp:(sl + 1) * ncomp, :nhi[s, 2] - nlo[s, 2]] = 0.0
+                    c0 = b0 - nlo[s, 2]
+                    c1 = b1 - nlo[s, 2]
+                    ws = buf[b0:b1]
                     if dim == 3:
-                        U[ch, i, 0] += pre * dtab_new[k0] * s0
-                        U[ch, i, 1] += pre * dtab_new[k1] * s0
-                        U[ch, i, 2] += pre * s1
+                        _axpy(P[sl * 3][c0:c1], ws, pre * dtab_new[k0])
+                        _axpy(P[sl * 3 + 1][c0:c1], ws, pre * dtab_new[k1])
+                        _axpy(P[sl * 3 + 2][c0:c1], ws, pre)
                     else:
-                        U[ch, i, 0] += pre * dtab_new[k1] * s0
-                        U[ch, i, 1] += pre * s1
+                        _axpy(P[sl * 2][c0:c1], ws, pre * dtab_new[k1])
+                        _axpy(P[sl * 2 + 1][c0:c1], ws, pre)
                 else:
                     stv = nst[s]
                     pv = par[i]
@@ -636,6 +742,11 @@ def window_pass(e, obst, imp, has_imp, gfree, gobs,
                         U[ch, i, 0] += g1
                         U[ch, i, 1] += g2
                         U[ch, i, 2] += gh
+        if nused > 0:
+            _flush(U, ch, P, slot, used, nused, eag, nlo, nhi, noff, tab_new, dtab_new, dim)
+        jacc = 0.0
+        for c in range(clo, chi):
+            jacc += jcol[c]
         dJ[ch] = jacc
     return dJ, U
 
@@ -737,7 +848,12 @@ def cost_sum(e, obst, imp, has_imp, gfree, gobs, nchunk):
                 f = max(er[c], g)
                 acc += f * f
         out[ch] = acc
-    return out.sum()
+    # in chunk order: out.sum() in a parallel kernel is itself a parallel reduction, whose
+    # grouping follows the thread count (fig6b's J differed between 1 and 2 threads)
+    total = 0.0
+    for ch in range(nchunk):
+        total += out[ch]
+    return total
 
 
 # -------------------------------------------------------------- obstacles
