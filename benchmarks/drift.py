@@ -22,7 +22,9 @@ def main(argv=None):
     p.add_argument("--steps", type=int, default=300)
     p.add_argument("--every", type=int, default=100)
     p.add_argument("--quick", action="store_true")
-    p.add_argument("--realmap", default=None, metavar="PATH", help="ROS map of the realmap scenario")
+    p.add_argument(
+        "--realmap", default=None, metavar="PATH", help="ROS map of the realmap scenario"
+    )
     a = p.parse_args(argv)
     sc = build(a.scenario, quick=a.quick, realmap=a.realmap)
     sim = Simulation(sc)

@@ -1,4 +1,5 @@
-"""Nearest obstacle points within R: 1000 agents and 1000 polygons (issue 5: under 10 ms), or meshes.
+"""Nearest obstacle points within R: 1000 agents and 1000 polygons (issue 5: under 10 ms), or
+meshes.
 
 Times :meth:`PolygonObstacles.nearest` (STRtree range query with the agents,
 vectorised ``shortest_line`` on the culled pairs) and, for comparison,
@@ -41,7 +42,11 @@ def _mesh_case(rng, a):
     meshes = []
     for k in range(a.meshes):
         centre = np.array([4.0 * k, 0.0, 0.0]) + a.offset
-        meshes.append(load_mesh(TORUS, translate=centre) if k % 2 == 0 else sphere(centre, 1.2, subdivisions=3))
+        meshes.append(
+            load_mesh(TORUS, translate=centre)
+            if k % 2 == 0
+            else sphere(centre, 1.2, subdivisions=3)
+        )
     obs = MeshObstacles(meshes)
     lo, hi = obs.bounds()[:, 0].min(axis=0), obs.bounds()[:, 1].max(axis=0)
     pts = rng.uniform(lo - a.R, hi + a.R, (a.agents, 3))
@@ -55,7 +60,11 @@ def _mesh_case(rng, a):
         u /= np.linalg.norm(u, axis=1)[:, None]
         off = 10.0 ** rng.uniform(-8, -3, n_near) * m.extents.max()
         pts[:n_near] = base + u * off[:, None]
-    return obs, pts, f"{a.agents} agents x {a.meshes} meshes (offset {a.offset:g} m, {n_near} near edges)"
+    return (
+        obs,
+        pts,
+        f"{a.agents} agents x {a.meshes} meshes (offset {a.offset:g} m, {n_near} near edges)",
+    )
 
 
 def main(argv=None):
@@ -66,9 +75,15 @@ def main(argv=None):
     p.add_argument("--R", type=float, default=2.0, help="influence distance in metres")
     p.add_argument("--repeat", type=int, default=20)
     p.add_argument("--mesh", action="store_true", help="time MeshObstacles instead of polygons")
-    p.add_argument("--meshes", type=int, default=8, help="--mesh: number of meshes (torus, icosphere, ...)")
-    p.add_argument("--offset", type=float, default=0.0, help="--mesh: metres added to every coordinate")
-    p.add_argument("--near", type=float, default=0.1, help="--mesh: fraction of agents next to an edge")
+    p.add_argument(
+        "--meshes", type=int, default=8, help="--mesh: number of meshes (torus, icosphere, ...)"
+    )
+    p.add_argument(
+        "--offset", type=float, default=0.0, help="--mesh: metres added to every coordinate"
+    )
+    p.add_argument(
+        "--near", type=float, default=0.1, help="--mesh: fraction of agents next to an edge"
+    )
     a = p.parse_args(argv)
     rng = np.random.default_rng(1)
     if a.mesh:

@@ -25,7 +25,9 @@ def main(argv=None):
     p.add_argument("scenario", choices=SCENARIOS)
     p.add_argument("--steps", type=int, default=100)
     p.add_argument("--quick", action="store_true")
-    p.add_argument("--realmap", default=None, metavar="PATH", help="ROS map of the realmap scenario")
+    p.add_argument(
+        "--realmap", default=None, metavar="PATH", help="ROS map of the realmap scenario"
+    )
     p.add_argument("--sort", default="tottime", help="pstats sort key (tottime, cumtime)")
     p.add_argument("--top", type=int, default=25)
     a = p.parse_args(argv)

@@ -20,9 +20,13 @@ def main(argv=None):
     p.add_argument("--steps", type=int, default=None, help="timed steps per scenario")
     p.add_argument("--out", default="bench.json", help="JSON output file")
     p.add_argument("--quick", action="store_true", help="tiny sizes (smoke test)")
-    p.add_argument("--realmap", default=None, metavar="PATH",
-                   help="ROS map of the realmap scenario: a map_server .yaml, or a folder searched for "
-                        "the largest one (e.g. ../shared/data/realmaps; without it the scenario is skipped)")
+    p.add_argument(
+        "--realmap",
+        default=None,
+        metavar="PATH",
+        help="ROS map of the realmap scenario: a map_server .yaml, or a folder searched for "
+        "the largest one (e.g. ../shared/data/realmaps; without it the scenario is skipped)",
+    )
     p.add_argument("--window-tol", type=float, default=None, dest="window_tol",
                    help="fast path's window_tol (default: the controller's, 1e-10); the agreement "
                         "check against the full grid still applies")

@@ -113,7 +113,11 @@ def warm_up():
     from .tasks import EffectiveTask
 
     g = Grid.from_bounds([[0, 0], [4, 3]], 0.25)
-    descs = [Gaussian(sigma=0.4), Sigmoid(range=0.5, steepness=6.0), SigmoidFOV(range=0.6, steepness=6.0)]
+    descs = [
+        Gaussian(sigma=0.4),
+        Sigmoid(range=0.5, steepness=6.0),
+        SigmoidFOV(range=0.6, steepness=6.0),
+    ]
     obst = PolygonObstacles([box([1.8, 1.2], [2.2, 1.6])])
     ctl = FastController(g, descs, resync=2, weight=Weight("quadratic"),
                          obstacle=ObstacleTerm(0.05, 0.8, 2.0),
@@ -150,8 +154,11 @@ def _polygons(rng, count, lo, hi, size):
     return out
 
 
-def _place(rng, count, lo, hi, clearance, spacing, obstacles=None, free=None, pts=None, below=math.inf):
-    """Random agent positions ``(count, m)``: obstacle distance in (clearance, below), apart by spacing.
+def _place(
+    rng, count, lo, hi, clearance, spacing, obstacles=None, free=None, pts=None, below=math.inf
+):
+    """Random agent positions ``(count, m)``: obstacle distance in (clearance, below), apart by
+    spacing.
 
     ``pts`` are positions already placed (kept, and kept apart from).
     """
@@ -201,7 +208,9 @@ def build(name: str, *, quick: bool = False, realmap=None):
     rng = np.random.default_rng(5)
     h = 0.1
     if name in ("grid1024", "grid4096", "effective1024", "agents1000"):
-        cells = {"grid1024": 1024, "grid4096": 4096, "effective1024": 1024, "agents1000": 2048}[name]
+        cells = {"grid1024": 1024, "grid4096": 4096, "effective1024": 1024, "agents1000": 2048}[
+            name
+        ]
         n_agents, n_obst, base = (1000, 500, 2048) if name == "agents1000" else (32, 50, 1024)
         size = (1.0, 3.0) if name == "agents1000" else (1.5, 6.0)
         if quick:
@@ -242,21 +251,31 @@ def build(name: str, *, quick: bool = False, realmap=None):
         obstacles = MeshObstacles(meshes)
         term = ObstacleTerm(r=0.1, R=0.6, M=5.0)
         col3 = CollisionTerm(omega=1.0, r=0.1, R=0.3, D=1.5, d=3.0, M=100.0)
-        pos = _place(rng, n_agents, [2 * sigma] * 3, [width - 2 * sigma] * 3, term.R, 1.5 * col3.R, obstacles)
+        pos = _place(
+            rng, n_agents, [2 * sigma] * 3, [width - 2 * sigma] * 3, term.R, 1.5 * col3.R, obstacles
+        )
         grid = Grid.from_bounds([[0, 0, 0], [width] * 3], h)
-        return Scenario(grid, obstacles, [Gaussian(1.0, sigma)] * n_agents, _states(rng, pos),
-                        StaticTask(1.0),
-                        obstacle_term=term, collision_term=col3,
-                        simulation=SimulationSettings(dt=0.05, steps=10**6, max_speed=0.5, guard=True),
-                        name=name)
+        return Scenario(
+            grid,
+            obstacles,
+            [Gaussian(1.0, sigma)] * n_agents,
+            _states(rng, pos),
+            StaticTask(1.0),
+            obstacle_term=term,
+            collision_term=col3,
+            simulation=SimulationSettings(dt=0.05, steps=10**6, max_speed=0.5, guard=True),
+            name=name,
+        )
     # realmap
     from .formats.ros import read_ros_map
 
     if realmap is None:
         from .errors import ConfigError
 
-        raise ConfigError("--realmap: the realmap scenario needs a ROS map (a map_server .yaml, or a "
-                          "folder searched for the largest one), got none")
+        raise ConfigError(
+            "--realmap: the realmap scenario needs a ROS map (a map_server .yaml, or a "
+            "folder searched for the largest one), got none"
+        )
     path = largest_ros_map(realmap)
     rm = read_ros_map(path)
     obstacles = PolygonObstacles(rm.polygons, repair=True)
@@ -276,10 +295,21 @@ def build(name: str, *, quick: bool = False, realmap=None):
     sigma = 1.0
     term = ObstacleTerm(r=0.2, R=1.0, M=5.0)
     col_r = CollisionTerm(omega=1.0, r=0.2, R=0.6, D=3.0, d=6.0, M=100.0)
-    pos = _place(rng, n_agents, grid.lo + 1.0, grid.hi - 1.0, term.R, 1.5 * col_r.R, obstacles, in_free)
-    return Scenario(grid, obstacles, [Gaussian(1.0, sigma)] * n_agents, _states(rng, pos), StaticTask(1.0),
-                    obstacle_term=term, collision_term=col_r, importance=importance,
-                    simulation=SimulationSettings(dt=0.05, steps=10**6, max_speed=1.0, guard=True), name=name)
+    pos = _place(
+        rng, n_agents, grid.lo + 1.0, grid.hi - 1.0, term.R, 1.5 * col_r.R, obstacles, in_free
+    )
+    return Scenario(
+        grid,
+        obstacles,
+        [Gaussian(1.0, sigma)] * n_agents,
+        _states(rng, pos),
+        StaticTask(1.0),
+        obstacle_term=term,
+        collision_term=col_r,
+        importance=importance,
+        simulation=SimulationSettings(dt=0.05, steps=10**6, max_speed=1.0, guard=True),
+        name=name,
+    )
 
 
 def largest_ros_map(root) -> Path:
@@ -292,7 +322,9 @@ def largest_ros_map(root) -> Path:
     if root.is_file():
         return root
     if not root.is_dir():
-        raise FileNotFoundError(f"--realmap: expected a ROS map .yaml or a folder, got {root} (no such path)")
+        raise FileNotFoundError(
+            f"--realmap: expected a ROS map .yaml or a folder, got {root} (no such path)"
+        )
     best, cells = None, -1
     for y in sorted(root.glob("ros/**/*.yaml")) or sorted(root.glob("**/*.yaml")):
         try:
@@ -334,8 +366,11 @@ def run_scenario(name: str, *, steps=None, quick=False, window_tol=None, progres
     steps = int(steps) if steps is not None else (5 if quick else _STEPS[name])
     warmup = 2 if quick else _WARMUP
     sim = Simulation(sc)
-    if window_tol is not None:  # the same run with other windows (Simulation builds the default ones)
-        sim.controller = sc.controller(sim.controller.obstacles, fast=True, window_tol=float(window_tol))
+    # the same run with other windows (Simulation builds the default ones)
+    if window_tol is not None:
+        sim.controller = sc.controller(
+            sim.controller.obstacles, fast=True, window_tol=float(window_tol)
+        )
         sim._terms = sim._evaluate()
     setup_s = time.perf_counter() - t0
     spent = [0.0]
@@ -355,8 +390,14 @@ def run_scenario(name: str, *, steps=None, quick=False, window_tol=None, progres
 
     def keep():
         t = sim._terms
-        checks.append({"state": sim.state.copy(), "dstar": t.dstar.copy() if sc.task.stateful else None,
-                       "pairs": len(t.pairs), **{k: np.array(getattr(t, k)) for k in _TERMS}})
+        checks.append(
+            {
+                "state": sim.state.copy(),
+                "dstar": t.dstar.copy() if sc.task.stateful else None,
+                "pairs": len(t.pairs),
+                **{k: np.array(getattr(t, k)) for k in _TERMS},
+            }
+        )
 
     keep()
     spent[0] = 0.0
@@ -398,8 +439,12 @@ def run_scenario(name: str, *, steps=None, quick=False, window_tol=None, progres
     naive_s = (time.perf_counter() - t2) / len(checks)
     worst = max(agreement.values())
     if progress:
-        print(f"bench: {name}: naive {naive_s:.3g} s per state, largest relative difference {worst:.2g}",
-              file=sys.stderr, flush=True)
+        print(
+            f"bench: {name}: naive {naive_s:.3g} s per state, "
+            f"largest relative difference {worst:.2g}",
+            file=sys.stderr,
+            flush=True,
+        )
     G = sc.grid.size
     return {
         "name": name,
@@ -445,8 +490,17 @@ def _run_isolated(name, steps, quick, window_tol=None, realmap=None) -> dict:
     """:func:`run_scenario` in a fresh process (so that its peak memory is its own)."""
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / f"{name}.json"
-        cmd = [sys.executable, "-m", "descswarm_geo.bench", name, str(steps), "1" if quick else "0", str(out),
-               str(window_tol), str(Path(realmap).resolve()) if realmap is not None else "None"]
+        cmd = [
+            sys.executable,
+            "-m",
+            "descswarm_geo.bench",
+            name,
+            str(steps),
+            "1" if quick else "0",
+            str(out),
+            str(window_tol),
+            str(Path(realmap).resolve()) if realmap is not None else "None",
+        ]
         # the worker's progress lines and any error go straight to this process's stderr
         proc = subprocess.run(cmd, stdout=subprocess.DEVNULL, check=False)
         if proc.returncode != 0:
@@ -455,9 +509,14 @@ def _run_isolated(name, steps, quick, window_tol=None, realmap=None) -> dict:
 
 
 def _worker(name, steps, quick, out, window_tol="None", realmap="None"):
-    res = run_scenario(name, steps=None if steps in (None, "None") else int(steps), quick=quick == "1",
-                       window_tol=None if window_tol == "None" else float(window_tol), progress=True,
-                       realmap=None if realmap == "None" else realmap)
+    res = run_scenario(
+        name,
+        steps=None if steps in (None, "None") else int(steps),
+        quick=quick == "1",
+        window_tol=None if window_tol == "None" else float(window_tol),
+        progress=True,
+        realmap=None if realmap == "None" else realmap,
+    )
     Path(out).write_text(json.dumps(res))
 
 
@@ -473,8 +532,11 @@ def _machine() -> dict:
 
 
 def _table(rows) -> str:
-    head = (f"{'scenario':<14}{'cells':>11}{'agents':>7}{'fast st/s':>11}{'ms/step':>9}{'eval ms':>9}"
-            f"{'run ms':>8}{'cpu ms':>8}{'naive st/s':>12}{'naive n':>8}{'ratio':>9}{'peak MB':>9}{'max rel diff':>14}")
+    head = (
+        f"{'scenario':<14}{'cells':>11}{'agents':>7}{'fast st/s':>11}{'ms/step':>9}{'eval ms':>9}"
+        f"{'run ms':>8}{'cpu ms':>8}{'naive st/s':>12}{'naive n':>8}{'ratio':>9}{'peak MB':>9}"
+        f"{'max rel diff':>14}"
+    )
     lines = [head, "-" * len(head)]
     for r in rows:
         lines.append(
@@ -532,22 +594,35 @@ def main(args) -> int:
         names = tuple(s.strip() for s in args.scenarios.split(","))
     for n in names:
         if n not in SCENARIOS:
-            raise ConfigError(f"--scenarios: expected 'all' or names from {', '.join(SCENARIOS)}, got {n!r}")
+            raise ConfigError(
+                f"--scenarios: expected 'all' or names from {', '.join(SCENARIOS)}, got {n!r}"
+            )
     if args.steps is not None and args.steps < 1:
         raise ConfigError(f"--steps: must be >= 1, got {args.steps}")
     if "realmap" in names:
         if realmap is None:
-            raise ConfigError("--realmap: the realmap scenario needs a ROS map (a map_server .yaml, or a "
-                              "folder searched for the largest one), got none")
+            raise ConfigError(
+                "--realmap: the realmap scenario needs a ROS map (a map_server .yaml, or a "
+                "folder searched for the largest one), got none"
+            )
         realmap = largest_ros_map(realmap)  # a wrong path fails here, before any scenario runs
     rows = []
     machine = _machine()
     for n in names:
         print(f"bench: {n} ...", file=sys.stderr, flush=True)
-        rows.append(_run_isolated(n, args.steps, bool(args.quick), getattr(args, "window_tol", None),
-                                  realmap if n == "realmap" else None))
+        rows.append(
+            _run_isolated(
+                n,
+                args.steps,
+                bool(args.quick),
+                getattr(args, "window_tol", None),
+                realmap if n == "realmap" else None,
+            )
+        )
     machine["load_avg_end"] = os.getloadavg()
-    targets = [dict(zip(("scenario", "what", "target", "measured", "met"), t)) for t in check_targets(rows)]
+    targets = [
+        dict(zip(("scenario", "what", "target", "measured", "met"), t)) for t in check_targets(rows)
+    ]
     doc = {"tolerance": TOLERANCE, "machine": machine, "targets": targets, "scenarios": rows}
     from .fileio import atomic_write
 
@@ -566,5 +641,6 @@ def main(args) -> int:
     return 0
 
 
-if __name__ == "__main__":  # worker: python -m descswarm_geo.bench NAME STEPS QUICK OUT [TOL [REALMAP]]
+# worker: python -m descswarm_geo.bench NAME STEPS QUICK OUT [TOL [REALMAP]]
+if __name__ == "__main__":
     _worker(*sys.argv[1:7])

@@ -156,7 +156,8 @@ class CollisionTerm:
         r, R, D, d = vals["r"], vals["R"], vals["D"], vals["d"]
         if not (0 <= r < R <= D < d):
             raise ConfigError(
-                f"collision: need 0 <= r < R <= D < d (eq. 20), got r={r:g}, R={R:g}, D={D:g}, d={d:g}"
+                f"collision: need 0 <= r < R <= D < d (eq. 20), "
+                f"got r={r:g}, R={R:g}, D={D:g}, d={d:g}"
             )
         if self.alpha is not None:
             object.__setattr__(self, "alpha", _finite("collision.alpha", self.alpha, positive=True))
@@ -274,7 +275,8 @@ def collision_potential(x, *, r, R, D, d, M):
 
     Examples
     --------
-    >>> v, s = collision_potential(np.array([0.5, 2.0, 6.0, 9.0]), r=0.3, R=1.0, D=4.0, d=8.0, M=100.0)
+    >>> v, s = collision_potential(
+    ...     np.array([0.5, 2.0, 6.0, 9.0]), r=0.3, R=1.0, D=4.0, d=8.0, M=100.0)
     >>> [bool(s[0] < 0), float(v[1]), bool(s[2] > 0), float(v[3])]
     [True, 0.0, True, 100.0]
     """
@@ -352,7 +354,8 @@ def capped_collision_potential(x, *, r, R, D, d, M):
 
     Examples
     --------
-    >>> v, s = capped_collision_potential(np.array([0.5, 2.0, 6.0, 9.0]), r=0.3, R=1.0, D=4.0, d=8.0, M=100.0)
+    >>> v, s = capped_collision_potential(
+    ...     np.array([0.5, 2.0, 6.0, 9.0]), r=0.3, R=1.0, D=4.0, d=8.0, M=100.0)
     >>> [bool(s[0] < 0), float(v[1]), bool(s[2] > 0), float(v[3])]
     [True, 0.0, True, 100.0]
     """
@@ -366,7 +369,8 @@ def capped_collision_potential(x, *, r, R, D, d, M):
 
 
 def clip_levels(kind: str, floor: float = 0.0) -> tuple[float, float]:
-    """Clip level g of the weight ``kind`` (eqs. 12-15): ``(on free cells, on known obstacle cells)``.
+    """Clip level g of the weight ``kind`` (eqs. 12-15): ``(on free cells, on known obstacle
+    cells)``.
 
     With it every weight is ``f = max(g, e)^2``, ``f_e = 2 e [e > g]``:
     quadratic (eq. 12) ``g = -inf`` everywhere, positive (eq. 13) ``g = 0``
@@ -532,7 +536,9 @@ class Controller:
         self.descriptors = list(descriptors)
         for i, d in enumerate(self.descriptors):
             if not isinstance(d, Descriptor):
-                raise ConfigError(f"agents[{i}].descriptor: expected a Descriptor, got {type(d).__name__}")
+                raise ConfigError(
+                    f"agents[{i}].descriptor: expected a Descriptor, got {type(d).__name__}"
+                )
         self.m = grid.dim
         self.n = state_dim(self.m)
         self.beta = _finite("beta", beta, positive=True)
@@ -546,19 +552,24 @@ class Controller:
         else:
             imp = np.asarray(importance, dtype=float)
             if imp.shape != (grid.size,) or not np.all(np.isfinite(imp)) or np.any(imp < 0):
-                raise ConfigError(f"importance: need a number > 0 or a (G,) field >= 0 with G = {grid.size}")
+                raise ConfigError(
+                    f"importance: need a number > 0 or a (G,) field >= 0 with G = {grid.size}"
+                )
             self.importance = imp
         self.window_tol = _finite("window_tol", window_tol, nonneg=True)
         self._radius = [d.support_radius(self.window_tol) for d in self.descriptors]
         self.gain_warning = None
         if collision is not None:
-            self.alpha = collision.alpha if collision.alpha is not None else collision.omega * self.beta
+            self.alpha = (
+                collision.alpha if collision.alpha is not None else collision.omega * self.beta
+            )
             self.omega = collision.omega
             if not math.isclose(self.alpha, self.omega * self.beta, rel_tol=1e-12, abs_tol=0.0):
                 _, eig = gain_matrix(self.alpha, self.beta, self.omega)
                 self.gain_warning = (
                     f"collision.alpha = {self.alpha:g} differs from omega * beta = "
-                    f"{self.omega * self.beta:g}: W-bar has eigenvalues {eig[0]:.4g}, {eig[1]:.4g}, "
+                    f"{self.omega * self.beta:g}: W-bar has eigenvalues "
+                    f"{eig[0]:.4g}, {eig[1]:.4g}, "
                     "so it is indefinite and the Lyapunov argument of Section III does not cover "
                     "this run (see docs/theory.md)"
                 )
@@ -605,7 +616,8 @@ class Controller:
         return p
 
     def windows(self, states):
-        """The grid window of each agent (cells within its support radius), list of :class:`~descswarm_geo.grid.Window`."""
+        """The grid window of each agent (cells within its support radius), list of
+        :class:`~descswarm_geo.grid.Window`."""
         return [self.grid.ball(p[: self.m], r) for p, r in zip(states, self._radius)]
 
     def coverage(self, states):
@@ -639,7 +651,8 @@ class Controller:
         return pairs, H, x, hs
 
     def obstacle_velocity(self, positions, pairs, x, hs, mask_weights):
-        """``(u_obs (N, n), switched_off)``: eq. 10's obstacle term from :meth:`barrier_sums`' pairs.
+        """``(u_obs (N, n), switched_off)``: eq. 10's obstacle term from :meth:`barrier_sums`'
+        pairs.
 
         ``mask_weights(ks)`` gives ``sum_{c in Q_obs^k} f_e sigma dV`` for the
         obstacles ``ks`` (only those with an active pair are asked for).

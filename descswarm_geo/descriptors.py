@@ -128,7 +128,8 @@ class Descriptor(ABC):
             cls.kernel_kind = None
 
     def kernel_params(self) -> dict:
-        """The parameters the kernels read for this descriptor, by field of :data:`KERNEL_PARAMS`."""
+        """The parameters the kernels read for this descriptor, by field of
+        :data:`KERNEL_PARAMS`."""
         return {}
 
     @abstractmethod
@@ -303,7 +304,12 @@ class Sigmoid(Descriptor):
         return LevelSet(max(0.0, self._radial_level(tau)), math.pi)
 
     def to_dict(self):
-        return {"type": "sigmoid", "peak": self.peak, "range": self.range, "steepness": self.steepness}
+        return {
+            "type": "sigmoid",
+            "peak": self.peak,
+            "range": self.range,
+            "steepness": self.steepness,
+        }
 
 
 @dataclass(frozen=True)
@@ -333,9 +339,13 @@ class SigmoidFOV(Sigmoid):
         super().__post_init__()
         fov = float(self.fov)
         if not (math.isfinite(fov) and 0 < fov <= 2 * math.pi):
-            raise ConfigError(f"fov: must be in (0, 360] degrees, got {math.degrees(fov):g} degrees")
+            raise ConfigError(
+                f"fov: must be in (0, 360] degrees, got {math.degrees(fov):g} degrees"
+            )
         object.__setattr__(self, "fov", fov)
-        object.__setattr__(self, "angular_steepness", _positive("angular_steepness", self.angular_steepness))
+        object.__setattr__(
+            self, "angular_steepness", _positive("angular_steepness", self.angular_steepness)
+        )
 
     def kernel_params(self):
         return dict(super().kernel_params(), fov=self.fov, angular_steepness=self.angular_steepness)
@@ -354,7 +364,11 @@ class SigmoidFOV(Sigmoid):
             sgn = np.sign(beta)
             sgn = np.where((alpha >= np.pi) | ~pos, 0.0, sgn)
             # d atan2(delta)/d x = (delta_y, -delta_x) / rho^2 ; d atan2/d theta = 0
-            dalpha_dx = sgn[:, None] * np.stack([delta[:, 1], -delta[:, 0]], axis=1) / safe_rho[:, None] ** 2
+            dalpha_dx = (
+                sgn[:, None]
+                * np.stack([delta[:, 1], -delta[:, 0]], axis=1)
+                / safe_rho[:, None] ** 2
+            )
             dalpha_dh = -sgn
         else:
             hdir = np.array([math.cos(heading), math.sin(heading), 0.0])
@@ -365,7 +379,9 @@ class SigmoidFOV(Sigmoid):
             ok = pos & (sin_a > 1e-12)
             inv = np.where(ok, 1.0 / np.where(ok, sin_a, 1.0), 0.0)
             # alpha = arccos(delta.h / rho); d delta / d x = -I
-            dalpha_dx = inv[:, None] * (hdir[None, :] / safe_rho[:, None] - (c / safe_rho**2)[:, None] * delta)
+            dalpha_dx = inv[:, None] * (
+                hdir[None, :] / safe_rho[:, None] - (c / safe_rho**2)[:, None] * delta
+            )
             dalpha_dh = -inv * (delta @ hder) / safe_rho
         za = kt * (0.5 * self.fov - alpha)
         sa = expit(za)
@@ -374,7 +390,9 @@ class SigmoidFOV(Sigmoid):
         with np.errstate(invalid="ignore", divide="ignore"):
             unit = np.where(pos[:, None], delta / safe_rho[:, None], 0.0)
         grad = np.zeros((points.shape[0], n))
-        grad[:, :m] = self.peak * ((-ds * sa)[:, None] * unit + (s * dsa_dalpha)[:, None] * dalpha_dx)
+        grad[:, :m] = self.peak * (
+            (-ds * sa)[:, None] * unit + (s * dsa_dalpha)[:, None] * dalpha_dx
+        )
         grad[:, m] = self.peak * s * dsa_dalpha * dalpha_dh
         return v, grad
 

@@ -73,7 +73,9 @@ def _read_run(run_dir: Path):
     except MapError:
         raise
     except _unreadable() as exc:  # a damaged file: name it
-        raise MapError(f"{_damaged(run_dir)}: cannot be read ({type(exc).__name__}: {exc})") from exc
+        raise MapError(
+            f"{_damaged(run_dir)}: cannot be read ({type(exc).__name__}: {exc})"
+        ) from exc
 
 
 def _unreadable():
@@ -301,13 +303,20 @@ class _Messages:
         height, width = rows.shape
         origin = self.T["geometry_msgs/msg/Pose"](
             position=self.T["geometry_msgs/msg/Point"](
-                x=float(grid.lo[0]), y=float(grid.lo[1]), z=float(grid.lo[2]) if grid.dim == 3 else 0.0),
-            orientation=self.T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0))
+                x=float(grid.lo[0]),
+                y=float(grid.lo[1]),
+                z=float(grid.lo[2]) if grid.dim == 3 else 0.0,
+            ),
+            orientation=self.T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
+        )
         info = self.T["nav_msgs/msg/MapMetaData"](
             map_load_time=self.time(ns), resolution=float(grid.step[0]), width=width, height=height,
             origin=origin)
         return self.T["nav_msgs/msg/OccupancyGrid"](
-            header=self.header(ns), info=info, data=np.ascontiguousarray(rows, dtype=np.int8).ravel())
+            header=self.header(ns),
+            info=info,
+            data=np.ascontiguousarray(rows, dtype=np.int8).ravel(),
+        )
 
 
 def _coverage_steps(T: int, every: int) -> list:
@@ -405,9 +414,15 @@ def export_rosbag2(run, out, *, coverage_every: int = 10, path_every: int = 0, e
         writer.set_custom_data("descswarm.coverage_scale", repr(float(coverage_scale)))
         writer.set_custom_data("descswarm.epoch_ns", str(int(epoch_ns)))
         with writer:
-            conns = {topic: writer.add_connection(topic, kind, typestore=typestore,
-                                                  offered_qos_profiles=_latched() if latched else ())
-                     for topic, kind, latched in plan}
+            conns = {
+                topic: writer.add_connection(
+                    topic,
+                    kind,
+                    typestore=typestore,
+                    offered_qos_profiles=_latched() if latched else (),
+                )
+                for topic, kind, latched in plan
+            }
 
             def put(topic, stamp, message):
                 writer.write(conns[topic], int(stamp),
@@ -428,11 +443,18 @@ def export_rosbag2(run, out, *, coverage_every: int = 10, path_every: int = 0, e
                 put("/agents/poses", ns[k], msg.pose_array(ns[k], p[k]))
                 if k in cov_at:
                     D = coverage(p[k])[0]
-                    put("/coverage", ns[k], msg.occupancy(ns[k], coverage_raster(D, grid,
-                                                                                 coverage_scale), grid))
+                    put(
+                        "/coverage",
+                        ns[k],
+                        msg.occupancy(ns[k], coverage_raster(D, grid, coverage_scale), grid),
+                    )
                 if k in path_at:
                     for i in range(N):
-                        put(f"/agents/agent_{i}/path", ns[k], msg.path(ns[k], ns[: k + 1], p[: k + 1, i]))
+                        put(
+                            f"/agents/agent_{i}/path",
+                            ns[k],
+                            msg.path(ns[k], ns[: k + 1], p[: k + 1, i]),
+                        )
         os.rename(tmp / out.name, out)
     finally:
         with contextlib.suppress(FileNotFoundError):

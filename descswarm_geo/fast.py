@@ -88,7 +88,9 @@ def _as_region(changed, G):
         return None
     if isinstance(changed, Region):
         if changed.G != G:
-            raise ConfigError(f"changed: a Region of a grid with {changed.G} cells, this grid has {G}")
+            raise ConfigError(
+                f"changed: a Region of a grid with {changed.G} cells, this grid has {G}"
+            )
         return changed
     return Region.from_indices(G, changed)
 
@@ -209,7 +211,8 @@ class FastController(Controller):
         return tab, dtab, off
 
     def _window_pass(self, entry_agent, old, new, skip):
-        """Run the fused kernel on entries: agent ``entry_agent``, windows ``old`` and ``new`` (Windows)."""
+        """Run the fused kernel on entries: agent ``entry_agent``, windows ``old`` and ``new``
+        (Windows)."""
         k = self._k
         n0, n1, _ = self._shape3
         empty_o = np.any(old.hi <= old.lo, axis=1)
@@ -254,8 +257,12 @@ class FastController(Controller):
         k.obstacle_exact(self._masks, H, self._dobs, self._obstacle_cells, self._ds, self._e)
         N = st3.shape[0]
         none = np.zeros_like(lo)
-        _, U = self._window_pass(np.arange(N, dtype=np.int64), Windows(none, none, none, st3, tab, dtab),
-                                 Windows(lo, hi, off, st3, tab, dtab), np.zeros(N, dtype=bool))
+        _, U = self._window_pass(
+            np.arange(N, dtype=np.int64),
+            Windows(none, none, none, st3, tab, dtab),
+            Windows(lo, hi, off, st3, tab, dtab),
+            np.zeros(N, dtype=bool),
+        )
         self._J = float(k.cost_sum(self._cells(), NCHUNK))
         self._sweep_lo, self._sweep_hi = lo.copy(), hi.copy()
         self._since = 0
@@ -273,7 +280,9 @@ class FastController(Controller):
         dJ += self._dstar_update(dstar, region)
         N = st3.shape[0]
         olo, ohi, ooff, ost = self._lo, self._hi, self._off, self._st3
-        moved = ~(np.all(st3 == ost, axis=1) & np.all(lo == olo, axis=1) & np.all(hi == ohi, axis=1))
+        moved = ~(
+            np.all(st3 == ost, axis=1) & np.all(lo == olo, axis=1) & np.all(hi == ohi, axis=1)
+        )
         # one entry per agent (old and new window); a move to a window that does not meet
         # the old one becomes two entries, old-only and new-only
         meet = np.all(np.maximum(olo, lo) < np.minimum(ohi, hi), axis=1)
@@ -287,8 +296,14 @@ class FastController(Controller):
                         np.concatenate([np.where(kc, ohi, 0), ohi[split]]),
                         np.concatenate([ooff, ooff[split]]), np.concatenate([ost, ost[split]]),
                         self._tab, self._dtab)
-        new = Windows(np.concatenate([lo, none[split]]), np.concatenate([hi, none[split]]),
-                        np.concatenate([off, off[split]]), np.concatenate([st3, st3[split]]), tab, dtab)
+        new = Windows(
+            np.concatenate([lo, none[split]]),
+            np.concatenate([hi, none[split]]),
+            np.concatenate([off, off[split]]),
+            np.concatenate([st3, st3[split]]),
+            tab,
+            dtab,
+        )
         skip = np.concatenate([~moved, np.zeros(split.size, dtype=bool)])
         dJw, U = self._window_pass(eag, old, new, skip)
         self._J += dJ + dJw
@@ -405,7 +420,8 @@ class NaiveController(Controller):
         super().__init__(grid, descriptors, **kw)
 
     def coverage(self, states):
-        """Coverage D ``(G,)`` and per agent ``(window, grad)``, the gradients computed on demand."""
+        """Coverage D ``(G,)`` and per agent ``(window, grad)``, the gradients computed on
+        demand."""
         p = self._check_states(states)
         g = self.grid
         whole = g.box((0,) * g.dim, g.shape)

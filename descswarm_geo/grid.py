@@ -112,7 +112,9 @@ class Grid:
         if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
             raise ConfigError(f"bounds: must be finite, got {lo.tolist()}, {hi.tolist()}")
         if not np.all(hi > lo):
-            raise ConfigError(f"bounds: need lo < hi on every axis, got {lo.tolist()}, {hi.tolist()}")
+            raise ConfigError(
+                f"bounds: need lo < hi on every axis, got {lo.tolist()}, {hi.tolist()}"
+            )
         if not (np.isfinite(h) and h > 0):
             raise ConfigError(f"resolution: must be > 0, got {self.resolution}")
         n = np.maximum(1, np.round((hi - lo) / h)).astype(np.int64)

@@ -117,8 +117,12 @@ def compute_metrics(result, *, wall_time_s, guard_interventions, deadlock, deadl
         # the run-time form of finding 2 (docs/theory.md): recorded states at which some
         # (agent, obstacle) pair within R had a non-zero barrier slope but u_obs = 0, because the
         # weight clipped f_e to 0 on every cell of that obstacle, and those pairs summed over states
-        "obstacle_term_switched_off_steps": 0 if switched_off is None else int(np.count_nonzero(switched_off)),
-        "obstacle_term_switched_off_pairs": 0 if switched_off is None else int(np.sum(switched_off)),
+        "obstacle_term_switched_off_steps": 0
+        if switched_off is None
+        else int(np.count_nonzero(switched_off)),
+        "obstacle_term_switched_off_pairs": 0
+        if switched_off is None
+        else int(np.sum(switched_off)),
         "deadlock": bool(deadlock),
         "deadlock_step": deadlock_step,
         "stopped": stopped,

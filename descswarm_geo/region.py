@@ -63,9 +63,13 @@ class Region:
         if idx.size == 0:
             return cls.empty(G)
         if not np.issubdtype(idx.dtype, np.integer):
-            raise ConfigError(f"changed: expected flat cell indices (integers), got dtype {idx.dtype}")
+            raise ConfigError(
+                f"changed: expected flat cell indices (integers), got dtype {idx.dtype}"
+            )
         if idx[0] < 0 or idx[-1] >= G:
-            raise ConfigError(f"changed: flat cell indices must be in [0, {G}), got {idx[0]} .. {idx[-1]}")
+            raise ConfigError(
+                f"changed: flat cell indices must be in [0, {G}), got {idx[0]} .. {idx[-1]}"
+            )
         idx = idx.astype(np.int64)
         brk = np.flatnonzero(np.diff(idx) != 1)
         starts = np.concatenate([idx[:1], idx[brk + 1]])

@@ -91,7 +91,9 @@ class TaskTarget:
         exact = type(task)
         self.incremental = bool(incremental)
         self._static = exact is StaticTask or not task.stateful
-        self._local = self.incremental and (exact is EffectiveTask or (exact is DynamicTask and task.decay == 0.0))
+        self._local = self.incremental and (
+            exact is EffectiveTask or (exact is DynamicTask and task.decay == 0.0)
+        )
         if self._local:
             demand = task.demand
             # (field, has_field, value): the kernels' Demand
@@ -135,10 +137,24 @@ class TaskTarget:
                                  for a in (coverage.dstar, coverage.d_obs, coverage.e))
                     args = (none, *args, True)
                 else:
-                    args = (_readonly(np.ascontiguousarray(coverage, dtype=float)), none, none, none, False)
+                    args = (
+                        _readonly(np.ascontiguousarray(coverage, dtype=float)),
+                        none,
+                        none,
+                        none,
+                        False,
+                    )
                 k = _kernels()
-                k.runs_effective(starts, stops, self.state, self.dstar, *args, Demand(*self._demand),
-                                 float(dt), NCHUNK)
+                k.runs_effective(
+                    starts,
+                    stops,
+                    self.state,
+                    self.dstar,
+                    *args,
+                    Demand(*self._demand),
+                    float(dt),
+                    NCHUNK,
+                )
             return support
         D = coverage.D if _is_terms(coverage) else coverage
         self.state = self.task.advance(self.state, D, dt)

@@ -173,11 +173,14 @@ def main(steps=None) -> dict:
         ),
     }
     print(
-        f"Fig. 6 ({MAPS['effective'].name}, {MAPS['dynamic'].name}): detection from the bottom-left corner, "
-        f"{len(sc.obstacles)} obstacles, {len(sc.descriptors)} agents, tau = {sc.sensing.threshold:g}"
+        f"Fig. 6 ({MAPS['effective'].name}, {MAPS['dynamic'].name}): "
+        "detection from the bottom-left corner, "
+        f"{len(sc.obstacles)} obstacles, {len(sc.descriptors)} agents, "
+        f"tau = {sc.sensing.threshold:g}"
     )
     print(
-        f"  detected fraction: effective {eff['detected_fraction']:.3f}, dynamic {dyn['detected_fraction']:.3f}"
+        f"  detected fraction: effective {eff['detected_fraction']:.3f}, "
+        f"dynamic {dyn['detected_fraction']:.3f}"
     )
     keys = [k for k in eff if not isinstance(eff[k], (dict, list))]
     width = max(map(len, keys))

@@ -51,7 +51,9 @@ class Discs(ObstacleSet):
         return np.pi * self.radii**2 if self.dim == 2 else 4 / 3 * np.pi * self.radii**3
 
     def bounds(self):
-        return np.stack([self.centers - self.radii[:, None], self.centers + self.radii[:, None]], axis=1)
+        return np.stack(
+            [self.centers - self.radii[:, None], self.centers + self.radii[:, None]], axis=1
+        )
 
     def subset(self, indices):
         idx = np.asarray(indices)

@@ -17,7 +17,8 @@ def headings():
 
 
 def agent_states(n_agents, lo, hi, *, margin=0.0):
-    """``(N, m + 1)`` states with positions in ``[lo + margin, hi - margin]`` (metres, 0.01 m steps)."""
+    """``(N, m + 1)`` states with positions in ``[lo + margin, hi - margin]`` (metres, 0.01 m
+    steps)."""
     lo = [float(v) + margin for v in lo]
     hi = [float(v) - margin for v in hi]
 
@@ -206,7 +207,9 @@ def _l_prism(draw):
     h = draw(_centimetres(0.5, 2.0))
     ring = _np.array([(0, 0), (a, 0), (a, t), (t, t), (t, b), (0, b)], dtype=float)
     n = len(ring)
-    vertices = _np.vstack([_np.column_stack([ring, _np.zeros(n)]), _np.column_stack([ring, _np.full(n, h)])])
+    vertices = _np.vstack(
+        [_np.column_stack([ring, _np.zeros(n)]), _np.column_stack([ring, _np.full(n, h)])]
+    )
     # the L is star-shaped from its corner (0, 0): fan-triangulate the caps from it
     top = [(n, n + i, n + i + 1) for i in range(1, n - 1)]
     bottom = [(0, i + 1, i) for i in range(1, n - 1)]
@@ -256,7 +259,9 @@ def mesh_placements(draw):
     k = draw(_hyp.integers(-3, 3))
     j = draw(_hyp.integers(0, min(6, k + 6)))
     az, el = (_math.radians(draw(_hyp.integers(-a, a))) for a in (180, 89))
-    direction = _np.array([_math.cos(el) * _math.cos(az), _math.cos(el) * _math.sin(az), _math.sin(el)])
+    direction = _np.array(
+        [_math.cos(el) * _math.cos(az), _math.cos(el) * _math.sin(az), _math.sin(el)]
+    )
     return 10.0**k, 10.0**j * direction
 
 
@@ -274,7 +279,9 @@ def edge_probes(min_size=1, max_size=12):
     def build(rows):
         a = _np.array(rows, dtype=float).reshape(-1, 5)
         az, el = _np.radians(a[:, 2]), _np.radians(a[:, 3])
-        direction = _np.column_stack([_np.cos(el) * _np.cos(az), _np.cos(el) * _np.sin(az), _np.sin(el)])
+        direction = _np.column_stack(
+            [_np.cos(el) * _np.cos(az), _np.cos(el) * _np.sin(az), _np.sin(el)]
+        )
         return a[:, 0] / 1000.0, a[:, 1] / 100.0, direction, a[:, 4] / 4.0
 
     return _hyp.lists(row, min_size=min_size, max_size=max_size).map(build)
@@ -323,7 +330,8 @@ def sensing_descriptors(*, min_range=1.0, max_range=4.0):
 
 @_hyp.composite
 def agent_walks(draw, *, steps=(3, 12), half_width=_PLANAR_HALF_WIDTH, max_step=3.0):
-    """``(T, 3)`` planar states of one agent on a random walk (m, 0.01 m lattice; whole-degree headings).
+    """``(T, 3)`` planar states of one agent on a random walk (m, 0.01 m lattice; whole-degree
+    headings).
 
     Starts anywhere in ``[-half_width, half_width]^2``; each step moves by up
     to ``max_step`` m per axis and turns to a fresh whole-degree heading.

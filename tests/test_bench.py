@@ -15,9 +15,10 @@ from descswarm_geo import ConfigError, bench
 REALMAPS = Path(__file__).resolve().parent / "data" / "realmaps"
 
 ROW_KEYS = {
-    "name", "grid", "cells", "agents", "obstacles", "task", "steps", "warmup_steps", "fast_steps_per_s",
-    "fast_ms_per_step", "evaluate_ms_per_step", "runner_ms_per_step", "cpu_ms_per_step", "naive_evaluations",
-    "naive_s_per_step", "naive_steps_per_s", "ratio", "peak_rss_mb", "agreement", "max_rel_diff", "agree",
+    "name", "grid", "cells", "agents", "obstacles", "task", "steps", "warmup_steps",
+    "fast_steps_per_s", "fast_ms_per_step", "evaluate_ms_per_step", "runner_ms_per_step",
+    "cpu_ms_per_step", "naive_evaluations", "naive_s_per_step", "naive_steps_per_s", "ratio",
+    "peak_rss_mb", "agreement", "max_rel_diff", "agree",
 }
 
 
@@ -75,7 +76,9 @@ def test_realmap_needs_a_path(tmp_path, monkeypatch, capsys):
     """Without --realmap the realmap scenario is skipped from 'all' with a line, and an error
     when it is named; a wrong path is an error before anything runs."""
     ran = []
-    monkeypatch.setattr(bench, "_run_isolated", lambda name, *a: ran.append(name) or {"name": name, "agree": True})
+    monkeypatch.setattr(
+        bench, "_run_isolated", lambda name, *a: ran.append(name) or {"name": name, "agree": True}
+    )
     monkeypatch.setattr(bench, "check_targets", lambda rows: [])
     monkeypatch.setattr(bench, "_table", lambda rows: "")
     monkeypatch.setattr(bench, "_machine", dict)

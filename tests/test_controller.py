@@ -200,7 +200,9 @@ def test_gain_matrix_never_positive_definite():
     for _ in range(200):
         a, b, w = rng.uniform(0.01, 10, 3)
         W, eig = gain_matrix(a, b, w)
-        assert np.linalg.det(W) == pytest.approx(-((a - w * b) ** 2) / 4, abs=1e-9 * (1 + a * a + w * w * b * b))
+        assert np.linalg.det(W) == pytest.approx(
+            -((a - w * b) ** 2) / 4, abs=1e-9 * (1 + a * a + w * w * b * b)
+        )
         assert eig.min() <= 1e-12
     W, eig = gain_matrix(2.0, 1.0, 2.0)
     assert eig.min() == pytest.approx(0.0, abs=1e-12)
@@ -237,7 +239,9 @@ def test_gradient_with_shapely_polygons_with_holes():
     """u_task + u_obs = -dJ_df/dp with a non-convex polygon with a hole (shapely backend)."""
     from descswarm_geo.geometry.planar import PolygonObstacles, from_coords
 
-    poly = from_coords([[5, 2], [9, 2], [9, 6], [7, 4.5], [5, 6]], [[[6, 2.5], [7, 2.5], [7, 3.5], [6, 3.5]]])
+    poly = from_coords(
+        [[5, 2], [9, 2], [9, 6], [7, 4.5], [5, 6]], [[[6, 2.5], [7, 2.5], [7, 3.5], [6, 3.5]]]
+    )
     obst = PolygonObstacles([poly], ["notched"])
     c = Controller(GRID, DESCS, weight=Weight("quadratic"), obstacle=ObstacleTerm(0.3, 2.0, 50.0),
                    obstacles=obst)
@@ -253,7 +257,9 @@ def test_gradient_with_meshes_3d():
     """u_task + u_obs = -dJ_df/dp against a trimesh sphere and box (FCL backend)."""
     from descswarm_geo.geometry import mesh
 
-    obst = mesh.MeshObstacles([mesh.sphere([3, 3, 2], 0.8), mesh.box([0.5, 4.5, 0.5], [1.5, 5.5, 3.5])])
+    obst = mesh.MeshObstacles(
+        [mesh.sphere([3, 3, 2], 0.8), mesh.box([0.5, 4.5, 0.5], [1.5, 5.5, 3.5])]
+    )
     grid = Grid.from_bounds([[0, 0, 0], [6, 6, 4]], 0.25)
     c = Controller(grid, [Gaussian(sigma=0.8)] * 2, weight=Weight("quadratic"),
                    obstacle=ObstacleTerm(0.2, 1.5, 10.0), obstacles=obst)

@@ -25,8 +25,18 @@ ROOT = Path(__file__).resolve().parents[1]
 def _run(tmp_path_factory, name, steps):
     """A run directory of a shipped map (absolute map path, so resolved.yaml's data paths are)."""
     out = tmp_path_factory.mktemp(name) / "run"
-    code = main(["run", str(ROOT / "maps" / f"{name}.yaml"), "--out", str(out), "--steps", str(steps),
-                 "--no-plots", "--quiet"])
+    code = main(
+        [
+            "run",
+            str(ROOT / "maps" / f"{name}.yaml"),
+            "--out",
+            str(out),
+            "--steps",
+            str(steps),
+            "--no-plots",
+            "--quiet",
+        ]
+    )
     assert code == 0
     return out
 
@@ -89,7 +99,8 @@ def _check_pose(pose, state, dim):
 
 
 def _cells(msg):
-    """OccupancyGrid data as (height, width) rows and the centre of every cell, from the message alone."""
+    """OccupancyGrid data as (height, width) rows and the centre of every cell, from the message
+    alone."""
     info = msg.info
     rows = np.asarray(msg.data, dtype=np.int8).reshape(info.height, info.width)
     col, row = np.meshgrid(np.arange(info.width), np.arange(info.height))
@@ -106,9 +117,14 @@ def test_ros_map_bag_topics_types_counts_and_poses(ros_run, tmp_path, capsys):
     T, N, _ = p.shape
     assert (T, N) == (21, 5)
     agents = {f"/agents/agent_{i}/path": ("nav_msgs/msg/Path", 1) for i in range(N)}
-    expected = {"/map": ("nav_msgs/msg/OccupancyGrid", 1), "/tf_static": ("tf2_msgs/msg/TFMessage", 1),
-                "/tf": ("tf2_msgs/msg/TFMessage", T), "/agents/poses": ("geometry_msgs/msg/PoseArray", T),
-                "/coverage": ("nav_msgs/msg/OccupancyGrid", 5), **agents}  # states 0, 5, 10, 15, 20
+    expected = {
+        "/map": ("nav_msgs/msg/OccupancyGrid", 1),
+        "/tf_static": ("tf2_msgs/msg/TFMessage", 1),
+        "/tf": ("tf2_msgs/msg/TFMessage", T),
+        "/agents/poses": ("geometry_msgs/msg/PoseArray", T),
+        "/coverage": ("nav_msgs/msg/OccupancyGrid", 5),
+        **agents,
+    }  # states 0, 5, 10, 15, 20
     assert {k: (v[0][0], len(v)) for k, v in topics.items()} == expected
     assert summary["topics"] == {k: n for k, (_, n) in expected.items()}
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
@@ -129,7 +145,10 @@ def test_ros_map_bag_topics_types_counts_and_poses(ros_run, tmp_path, capsys):
         assert [(x.header.frame_id, x.child_frame_id) for x in msg.transforms] == \
             [("map", f"agent_{i}/base_link") for i in range(N)]
         for i, x in enumerate(msg.transforms):
-            assert (x.transform.translation.x, x.transform.translation.y) == (p[k, i, 0], p[k, i, 1])
+            assert (x.transform.translation.x, x.transform.translation.y) == (
+                p[k, i, 0],
+                p[k, i, 1],
+            )
             assert _same_angle(_yaw(x.transform.rotation), p[k, i, 2]) < 1e-12
     (_, _, static), = topics["/tf_static"]
     (tf,) = static.transforms
@@ -184,8 +203,9 @@ def test_square_grid_map_is_the_runs_masks_and_coverage_its_D(fig3_run, tmp_path
     masks[sc.obstacles.masks(g).indices] = True
     np.testing.assert_array_equal(rows == 100, masks.reshape(g.shape).T)
     assert int((rows == 100).sum()) == int(masks.sum()) > 0
-    np.testing.assert_allclose(centres, g.centres()[np.lexsort((g.centres()[:, 0],
-                                                                g.centres()[:, 1]))], atol=1e-5)  # resolution is float32
+    # resolution is float32
+    np.testing.assert_allclose(
+        centres, g.centres()[np.lexsort((g.centres()[:, 0], g.centres()[:, 1]))], atol=1e-5)
     a = _arrays(fig3_run)
     T = a["p"].shape[0]
     assert [lt for _, lt, _ in topics["/coverage"]] == [_ns(a["t"])[k] for k in (0, 7, 14, 20)]
@@ -277,8 +297,13 @@ def test_errors_name_the_file(fig3_run, tmp_path, capsys):
     assert not list(tmp_path.glob(".b*"))  # no half-written bag left beside
     for option in ("--coverage-every", "--path-every"):
         assert main(["export", str(fig3_run), "--out", str(tmp_path / "b5"), option, "-1"]) == 2
-        assert f"{option[2:].replace('-', '_')}: expected an integer >= 0, got -1" in capsys.readouterr().err
-    assert main(["export", str(fig3_run), "--out", str(tmp_path / "b5"), "--epoch", "yesterday"]) == 2
+        assert (
+            f"{option[2:].replace('-', '_')}: expected an integer >= 0, got -1"
+            in capsys.readouterr().err
+        )
+    assert (
+        main(["export", str(fig3_run), "--out", str(tmp_path / "b5"), "--epoch", "yesterday"]) == 2
+    )
     assert "epoch: expected seconds since 1970" in capsys.readouterr().err
     (tmp_path / "taken").mkdir()
     assert main(["export", str(fig3_run), "--out", str(tmp_path / "taken")]) == 2

@@ -92,7 +92,8 @@ def varying_importance(grid):
 @pytest.mark.parametrize("task", ["static", "effective"])
 @pytest.mark.parametrize("weight", ["clipped", "quadratic"])
 def test_fast_agrees_with_full_grid_controller_over_moving_steps(dim, task, weight, law):
-    """Every term within 1e-6 relative of the full-grid exact path (window_tol = 0), step after step."""
+    """Every term within 1e-6 relative of the full-grid exact path (window_tol = 0), step after
+    step."""
     grid, descs, p, kw = setup(dim, weight, law=law)
     full = Controller(grid, descs, window_tol=0.0, **kw)
     fast = FastController(grid, descs, resync=4, **kw)
@@ -122,7 +123,8 @@ def test_fast_agrees_with_full_grid_controller_over_moving_steps(dim, task, weig
 @pytest.mark.parametrize("dim", [2, 3])
 @pytest.mark.parametrize("weight", ["positive", "clipped"])
 def test_fast_matches_exact_path_with_the_same_windows(dim, weight, law):
-    """Same window_tol: the fast terms are the exact path's up to rounding, with an importance field."""
+    """Same window_tol: the fast terms are the exact path's up to rounding, with an importance
+    field."""
     grid, descs, p, kw = setup(dim, weight, importance=varying_importance, law=law)
     exact = Controller(grid, descs, **kw)
     fast = FastController(grid, descs, **kw)
@@ -158,8 +160,9 @@ def test_fast_windows_are_exactly_the_exact_paths_balls(dim):
             mine[w.index] = True
             # the cells within r, up to rounding on the circle itself
             assert np.all((mine == (dist <= r)) | (np.abs(dist - r) < 1e-9 * grid.step.min()))
-        p = p + np.concatenate([rng.normal(0, 0.3, (p.shape[0], dim)), rng.normal(0, 0.3, (p.shape[0], 1))],
-                               axis=1)
+        p = p + np.concatenate(
+            [rng.normal(0, 0.3, (p.shape[0], dim)), rng.normal(0, 0.3, (p.shape[0], 1))], axis=1
+        )
 
 
 @pytest.mark.parametrize("tol", [None, 1e-7])
@@ -195,7 +198,9 @@ def test_incremental_drift_below_1e9_and_resync_is_a_fresh_start(dim):
         c = rs.evaluate(p, dstar, changed=())
         fresh = FastController(grid, descs, **kw).evaluate(p, dstar)
         # fields relative to their scale (at least 1): d_obs is 0 when no agent is within R
-        assert_terms_close(a, fresh, 1e-9, fields=True, what=f"incremental, step {step}: ", floor=1.0)
+        assert_terms_close(
+            a, fresh, 1e-9, fields=True, what=f"incremental, step {step}: ", floor=1.0
+        )
         if step % 7 == 0:  # rs restarted on this call
             assert_terms_close(c, fresh, 0.0, fields=True, what=f"restart, step {step}: ")
         p = moving(p, fresh, dt=0.1)
@@ -231,8 +236,13 @@ def test_far_jumps_and_agents_leaving_the_grid():
     jumps = [p, p + [5.0, 3.0, 1.0], p - [20.0, 0.0, 0.0], p + [0.0, 40.0, 0.0], p]
     for q in jumps:
         # fields relative to the peak: with every window off the grid D is 0 up to rounding
-        assert_terms_close(fast.evaluate(q, dstar, changed=()), full.evaluate(q, dstar), 1e-11, fields=True,
-                           floor=1.0)
+        assert_terms_close(
+            fast.evaluate(q, dstar, changed=()),
+            full.evaluate(q, dstar),
+            1e-11,
+            fields=True,
+            floor=1.0,
+        )
 
 
 # -------------------------------------------------------------- obstacles
@@ -291,9 +301,13 @@ def test_naive_controller_is_the_full_grid_exact_path():
     grid = Grid.from_bounds([[0, 0], [6, 4]], 0.2)
     descs = [Gaussian(sigma=0.7), Sigmoid(range=0.8, steepness=5.0),
              SigmoidFOV(range=1.0, steepness=5.0, fov=math.radians(120), angular_steepness=5.0)]
-    kw = {"weight": Weight("clipped", floor=3.0), "obstacle": ObstacleTerm(0.1, 1.0, 2.0),
-          "collision": CollisionTerm(r=0.1, R=0.3, D=1.0, d=3.0), "obstacles": Discs([[3.0, 2.0]], [0.6]),
-          "importance": np.linspace(0.5, 1.5, grid.size)}
+    kw = {
+        "weight": Weight("clipped", floor=3.0),
+        "obstacle": ObstacleTerm(0.1, 1.0, 2.0),
+        "collision": CollisionTerm(r=0.1, R=0.3, D=1.0, d=3.0),
+        "obstacles": Discs([[3.0, 2.0]], [0.6]),
+        "importance": np.linspace(0.5, 1.5, grid.size),
+    }
     p = np.array([[1.5, 1.5, 0.3], [4.2, 2.2, 2.0], [2.0, 3.0, -1.0]])
     dstar = np.full(grid.size, 1.2)
     a = NaiveController(grid, descs, **kw).evaluate(p, dstar)
@@ -312,7 +326,11 @@ def _ball_cases(grid, rng):
         on_centre = grid.lo + (k + 0.5) * step
         on_edge = grid.lo + k * step
         for c in (on_centre, on_edge, rng.uniform(grid.lo, grid.hi)):
-            for r in (float(rng.integers(1, 9)) * step.min(), 5.0 * step[0], float(rng.uniform(0.1, 2.5))):
+            for r in (
+                float(rng.integers(1, 9)) * step.min(),
+                5.0 * step[0],
+                float(rng.uniform(0.1, 2.5)),
+            ):
                 yield c, r
 
 
@@ -340,10 +358,14 @@ def test_kernel_window_rule_is_grid_ball_cell_for_cell(dim):
         box = grid.window(c, r)
         fast._radii = np.array([[r]])
         lo3, hi3 = fast._boxes(c[None, :])
-        assert lo3[0, 3 - dim:].tolist() == list(box.start) and hi3[0, 3 - dim:].tolist() == list(box.stop)
+        assert lo3[0, 3 - dim :].tolist() == list(box.start) and hi3[0, 3 - dim :].tolist() == list(
+            box.stop
+        )
         st = fast._states3(np.append(c, 0.0)[None, :])[0]
         multi = np.stack(np.unravel_index(ball.index, grid.shape), axis=1)
-        multi3 = multi if dim == 3 else np.column_stack([np.zeros(len(multi), dtype=np.int64), multi])
+        multi3 = (
+            multi if dim == 3 else np.column_stack([np.zeros(len(multi), dtype=np.int64), multi])
+        )
         for a0 in range(lo3[0, 0], hi3[0, 0]):
             for a1 in range(lo3[0, 1], hi3[0, 1]):
                 c0, c1 = _kernels._span(st, r, a0, a1, lo3[0, 2], hi3[0, 2], lay.lo, lay.step, dim)
@@ -363,7 +385,9 @@ def test_config_errors():
     class Odd(Gaussian):
         pass
 
-    with pytest.raises(ConfigError, match=r"agents\[0\].descriptor: the fast controller implements"):
+    with pytest.raises(
+        ConfigError, match=r"agents\[0\].descriptor: the fast controller implements"
+    ):
         FastController(GRID2, [Odd()])
     fast = FastController(GRID2, [Gaussian()])
     with pytest.raises(ConfigError, match=r"dstar: expected shape"):
@@ -470,7 +494,8 @@ def test_guard_with_agents_already_within_r(name):
     for what, v0 in cases.items():
         u[:] = 0.0
         u[0, :m] = v0
-        u[1, :m], u[2, :m] = [0.1 * rc / dt, 0.0], [-0.1 * rc / dt, 0.0]  # 1 and 2 towards each other
+        # 1 and 2 towards each other
+        u[1, :m], u[2, :m] = [0.1 * rc / dt, 0.0], [-0.1 * rc / dt, 0.0]
         got = sim._guard(u)
         assert np.array_equal(got, _reference_guard(sim, u)), what
         if what == "towards":

@@ -165,9 +165,14 @@ def test_laws_finite_without_warnings_everywhere():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         with np.errstate(all="raise"):
-            for fn, kw in ((h, FIG2), (h, {"r": 0.0, "R": 2.0, "M": 5.0}), (collision_potential, FIG8),
-                           (collision_potential, dict(FIG8, r=0.0)), (capped_barrier, SHIPPED),
-                           (capped_collision_potential, FIG8)):
+            for fn, kw in (
+                (h, FIG2),
+                (h, {"r": 0.0, "R": 2.0, "M": 5.0}),
+                (collision_potential, FIG8),
+                (collision_potential, dict(FIG8, r=0.0)),
+                (capped_barrier, SHIPPED),
+                (capped_collision_potential, FIG8),
+            ):
                 v, s = fn(x, **kw)
                 assert np.all(np.isfinite(v)) and np.all(np.isfinite(s)), fn.__name__
                 assert np.all(v >= 0)
@@ -190,9 +195,14 @@ def test_capped_forms_are_stipanovic_capped_at_M():
 def test_terms_select_their_law():
     x = np.array([1.0])
     assert ObstacleTerm(0.2, 2.0, 5.0).law(x)[0] == pytest.approx(h(x, **SHIPPED)[0])
-    assert ObstacleTerm(0.2, 2.0, 5.0, barrier="capped").law(x)[0] == capped_barrier(x, **SHIPPED)[0]
+    assert (
+        ObstacleTerm(0.2, 2.0, 5.0, barrier="capped").law(x)[0] == capped_barrier(x, **SHIPPED)[0]
+    )
     x = np.array([7.5])
     assert CollisionTerm(**FIG8).law(x)[0] == collision_potential(x, **FIG8)[0]
-    assert CollisionTerm(**FIG8, barrier="capped").law(x)[0] == capped_collision_potential(x, **FIG8)[0]
+    assert (
+        CollisionTerm(**FIG8, barrier="capped").law(x)[0]
+        == capped_collision_potential(x, **FIG8)[0]
+    )
     with pytest.raises(ValueError, match=r"obstacle.barrier: must be one of \['paper', 'capped'\]"):
         ObstacleTerm(0.2, 2.0, barrier="eq9")

@@ -21,23 +21,46 @@ BASE = {
     "name": "unit",
     "domain": {"bounds": [[0, 0], [20, 10]], "resolution": 0.5},
     "obstacles": [
-        {"polygon": [[8, 3], [12, 3], [12, 7], [8, 7]], "holes": [[[9, 4], [10, 4], [10, 5], [9, 5]]],
-         "name": "block"},
+        {
+            "polygon": [[8, 3], [12, 3], [12, 7], [8, 7]],
+            "holes": [[[9, 4], [10, 4], [10, 5], [9, 5]]],
+            "name": "block",
+        },
         {"circle": {"center": [15, 5], "radius": 1.0}},
         {"box": {"min": [1, 8], "max": [2, 9]}},
     ],
-    "task": {"type": "dynamic", "demand": [{"box": {"min": [10, 0], "max": [20, 10]}, "value": 2.0}],
-             "decay": 0.05},
+    "task": {
+        "type": "dynamic",
+        "demand": [{"box": {"min": [10, 0], "max": [20, 10]}, "value": 2.0}],
+        "decay": 0.05,
+    },
     "agents": [
-        {"position": [1, 5], "heading_deg": 90, "descriptor": {"type": "gaussian", "peak": 1.0, "sigma": 1.0}},
-        {"position": [1, 3], "descriptor": {"type": "sigmoid_fov", "range": 3.0, "steepness": 4.0,
-                                             "fov_deg": 90, "angular_steepness": 8.0}},
-        {"random": {"count": 4, "region": {"box": {"min": [0, 0], "max": [5, 7]}}, "seed": 7},
-         "descriptor": {"type": "sigmoid", "range": 1.5, "steepness": 5.0}},
+        {
+            "position": [1, 5],
+            "heading_deg": 90,
+            "descriptor": {"type": "gaussian", "peak": 1.0, "sigma": 1.0},
+        },
+        {
+            "position": [1, 3],
+            "descriptor": {
+                "type": "sigmoid_fov",
+                "range": 3.0,
+                "steepness": 4.0,
+                "fov_deg": 90,
+                "angular_steepness": 8.0,
+            },
+        },
+        {
+            "random": {"count": 4, "region": {"box": {"min": [0, 0], "max": [5, 7]}}, "seed": 7},
+            "descriptor": {"type": "sigmoid", "range": 1.5, "steepness": 5.0},
+        },
     ],
-    "controller": {"beta": 1.0, "weight": {"kind": "clipped", "floor": 10.0},
-                   "obstacle": {"r": 0.2, "R": 2.0, "M": 5.0},
-                   "collision": {"omega": 1.0, "r": 0.3, "R": 1.0, "D": 4.0, "d": 8.0, "M": 100.0}},
+    "controller": {
+        "beta": 1.0,
+        "weight": {"kind": "clipped", "floor": 10.0},
+        "obstacle": {"r": 0.2, "R": 2.0, "M": 5.0},
+        "collision": {"omega": 1.0, "r": 0.3, "R": 1.0, "D": 4.0, "d": 8.0, "M": 100.0},
+    },
     "sensing": {"detection": False},
     "simulation": {"dt": 0.01, "steps": 10, "max_speed": None, "guard": True},
 }
@@ -56,7 +79,9 @@ def test_base_map_builds_everything(tmp_path):
     assert sc.task.kind == "dynamic" and sc.task.decay == 0.05
     field = sc.task.demand_field(sc.grid)
     assert set(np.unique(field)) == {0.0, 2.0}
-    assert sc.collision_term.alpha is None and sc.resolved["controller"]["collision"]["alpha"] == 1.0
+    assert (
+        sc.collision_term.alpha is None and sc.resolved["controller"]["collision"]["alpha"] == 1.0
+    )
     # resolved.yaml reloads to the same scenario
     sc2 = load_map(write(tmp_path, sc.resolved, "resolved.yaml"))
     assert np.allclose(sc2.initial_states, sc.initial_states)
@@ -82,8 +107,16 @@ def test_random_placement_is_seeded_outside_obstacles(tmp_path):
         ("domain.resolution", 0, "domain.resolution: must be > 0, got 0"),
         ("domain.bounds", [[0, 0], [0, 10]], "domain.bounds: need min < max"),
         ("domain.colour", "red", "domain.colour: unknown key"),
-        ("obstacles[1].circle.radius", "big", "obstacles[1].circle.radius: expected a number, got 'big'"),
-        ("obstacles[0].polygon", [[0, 0], [1, 1]], "obstacles[0].polygon: ring needs at least 3 distinct points, got 2"),
+        (
+            "obstacles[1].circle.radius",
+            "big",
+            "obstacles[1].circle.radius: expected a number, got 'big'",
+        ),
+        (
+            "obstacles[0].polygon",
+            [[0, 0], [1, 1]],
+            "obstacles[0].polygon: ring needs at least 3 distinct points, got 2",
+        ),
         ("obstacles[2]", {"sphere": {"center": [1, 2, 3], "radius": 1}}, "needs a 3-D domain"),
         ("obstacles[2]", {"geojson": "nowhere.geojson"}, "obstacles[2].geojson: file not found"),
         ("controller.obstacle.r", 3.0, "controller.obstacle: need 0 <= r < R (eq. 9)"),
@@ -163,8 +196,23 @@ def _delete(node, path):
     del node[parts[-1]]
 
 
-BAD_VALUES = st.sampled_from([None, "text", -1, -1e9, 0, float("nan"), float("inf"), [], {}, [1], True,
-                              {"x": 1}, "missing.file"])
+BAD_VALUES = st.sampled_from(
+    [
+        None,
+        "text",
+        -1,
+        -1e9,
+        0,
+        float("nan"),
+        float("inf"),
+        [],
+        {},
+        [1],
+        True,
+        {"x": 1},
+        "missing.file",
+    ]
+)
 
 
 def _maps():
@@ -174,7 +222,9 @@ def _maps():
     return maps
 
 
-@settings(suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow], deadline=None)
+@settings(
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow], deadline=None
+)
 @given(data=st.data())
 def test_random_mutations_end_in_a_map_error_naming_a_key(tmp_path_factory, data):
     """Dropping keys, wrong types, NaN, negative sizes and broken references:
@@ -202,7 +252,13 @@ def test_random_mutations_end_in_a_map_error_naming_a_key(tmp_path_factory, data
 
 
 def test_geojson_select_and_exclude(tmp_path):
-    floor = ROOT / "tests/data/realmaps/floorplans/wrld-indoor-maps-api/examples/westport-house/westport-house-floor-1.geojson"
+    floor = (
+        ROOT
+        / (
+            "tests/data/realmaps/floorplans/wrld-indoor-maps-api/examples/westport-house/"
+            "westport-house-floor-1.geojson"
+        )
+    )
     data = {"domain": {"bounds": [[-30, -32], [30, 32]], "resolution": 1.0},
             "obstacles": [{"geojson": str(floor), "exclude": {"type": ["building_outline"]}}],
             "agents": [{"position": [29, 31], "descriptor": {"type": "gaussian", "sigma": 1.0}}]}
@@ -210,5 +266,7 @@ def test_geojson_select_and_exclude(tmp_path):
     data["obstacles"][0] = {"geojson": str(floor), "select": {"type": "wall"}}
     assert len(load_map(write(tmp_path, data)).obstacles) == 44
     data["obstacles"][0] = {"geojson": str(floor), "select": {"type": "roof"}}
-    with pytest.raises(MapError, match=r"obstacles\[0\]: the select / exclude rules leave no feature"):
+    with pytest.raises(
+        MapError, match=r"obstacles\[0\]: the select / exclude rules leave no feature"
+    ):
         load_map(write(tmp_path, data))

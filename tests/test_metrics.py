@@ -1,4 +1,5 @@
-"""Mission metrics: the obstacle clearance from a range query equals every point's nearest obstacle."""
+"""Mission metrics: the obstacle clearance from a range query equals every point's nearest
+obstacle."""
 
 import numpy as np
 from hypothesis import given, settings

@@ -131,7 +131,9 @@ def test_recorded_terms_follow_eqs_8_10_and_19_21(name, steps, every):
     for k in range(0, steps + 1, every):
         u_task, u_obs, u_ca, J_df, J_ca = replay(sc, res.p[k], dstar_free)
         assert _close(res.u_task[k], u_task), k
-        assert _close(res.u_obs[k], u_obs) if np.abs(u_obs).max() > 0 else np.all(res.u_obs[k] == 0), k
+        assert (
+            _close(res.u_obs[k], u_obs) if np.abs(u_obs).max() > 0 else np.all(res.u_obs[k] == 0)
+        ), k
         assert _close(res.u_ca[k], u_ca) if np.abs(u_ca).max() > 0 else np.all(res.u_ca[k] == 0), k
         assert res.J_df[k] == pytest.approx(J_df, rel=1e-5)
         assert res.J_ca[k] == pytest.approx(J_ca, rel=1e-5, abs=1e-12)
@@ -143,7 +145,9 @@ def test_recorded_terms_follow_eqs_8_10_and_19_21(name, steps, every):
     law = sc.beta * (res.u_task + res.u_obs) + res.u_ca
     step = (res.p[1:] - res.p[:-1]) / sc.simulation.dt
     m = sc.grid.dim
-    unguarded = np.all(np.isclose(res.u[:-1, :, :m], law[:-1, :, :m], rtol=1e-12, atol=1e-12), axis=(1, 2))
+    unguarded = np.all(
+        np.isclose(res.u[:-1, :, :m], law[:-1, :, :m], rtol=1e-12, atol=1e-12), axis=(1, 2)
+    )
     assert unguarded.sum() > steps // 2
     for k in np.flatnonzero(unguarded):
         assert np.allclose(step[k, :, :m], law[k, :, :m], rtol=1e-9, atol=1e-9), k

@@ -63,7 +63,10 @@ def make_view(*, known=None, T=40, dstar=True, name="tiny", detected=None, descr
     J_df = 50.0 * np.exp(-t) + 0.5
     J_ca = 0.1 * np.exp(-((t - 2.0) ** 2))
     if descriptors is None:
-        descriptors = [Sigmoid(range=1.0, steepness=8.0), SigmoidFOV(range=1.5, fov=math.radians(60))]
+        descriptors = [
+            Sigmoid(range=1.0, steepness=8.0),
+            SigmoidFOV(range=1.5, fov=math.radians(60)),
+        ]
     return MissionView(
         grid, obs, t, p, J_df, J_ca, J_df + 2.0 * J_ca, omega=2.0, descriptors=descriptors,
         known=known, dstar_final=np.exp(-np.sum((c - 10.0) ** 2, axis=1) / 50.0) if dstar else None,
@@ -105,7 +108,11 @@ def test_mission_png_grey_obstacles_with_hole(tmp_path):
     assert path == tmp_path / "map.png"
     open_image(path, "PNG")
     px = pixels_at(mission_figure(view), path, [IN_KNOWN, IN_UNKNOWN, IN_PILLAR, IN_HOLE])
-    assert close(px[0], OBSTACLE_COLOR) and close(px[1], OBSTACLE_COLOR) and close(px[2], OBSTACLE_COLOR)
+    assert (
+        close(px[0], OBSTACLE_COLOR)
+        and close(px[1], OBSTACLE_COLOR)
+        and close(px[2], OBSTACLE_COLOR)
+    )
     # the hole shows the background, not the obstacle fill
     assert not close(px[3], OBSTACLE_COLOR, tol=40)
 
@@ -127,7 +134,14 @@ def test_legend_and_title():
     view = make_view(known=[KNOWN_RING, None], name="Fig. 6 replica")
     fig = mission_figure(view)
     texts = [t.get_text() for t in fig.legends[0].get_texts()]
-    for label in ("undetected obstacle", "detected", "agent 0", "agent 1", "start", "end (heading)"):
+    for label in (
+        "undetected obstacle",
+        "detected",
+        "agent 0",
+        "agent 1",
+        "start",
+        "end (heading)",
+    ):
         assert label in texts
     assert any(t.startswith("final footprint") for t in texts)
     assert fig.axes[0].get_title() == "Fig. 6 replica"
@@ -139,7 +153,9 @@ def test_background_orientation_and_extent():
     grid = Grid.from_bounds([[0, 0], [30, 10]], 1.0)  # 30 x 10 cells
     c = grid.centres()
     field = c[:, 0] + 100.0 * c[:, 1]
-    view = MissionView(grid, None, t=np.arange(2.0), p=np.zeros((2, 1, 3)) + 5.0, coverage_final=field)
+    view = MissionView(
+        grid, None, t=np.arange(2.0), p=np.zeros((2, 1, 3)) + 5.0, coverage_final=field
+    )
     fig = mission_figure(view)
     image = fig.axes[0].images[0]
     arr = np.asarray(image.get_array())
@@ -224,9 +240,13 @@ def test_cost_linear_when_span_is_small_or_zero():
     T = 10
     grid = Grid.from_bounds([[0, 0], [1, 1]], 0.5)
     base = {"grid": grid, "obstacles": None, "t": np.arange(float(T)), "p": np.zeros((T, 1, 3))}
-    flat = MissionView(**base, J_df=np.linspace(2, 1, T), J_ca=np.full(T, 0.5), J=np.linspace(3, 2, T))
+    flat = MissionView(
+        **base, J_df=np.linspace(2, 1, T), J_ca=np.full(T, 0.5), J=np.linspace(3, 2, T)
+    )
     assert cost_figure(flat).axes[0].get_yscale() == "linear"
-    zero = MissionView(**base, J_df=np.linspace(1e4, 0, T), J_ca=np.zeros(T), J=np.linspace(1e4, 0, T))
+    zero = MissionView(
+        **base, J_df=np.linspace(1e4, 0, T), J_ca=np.zeros(T), J=np.linspace(1e4, 0, T)
+    )
     assert cost_figure(zero).axes[0].get_yscale() == "linear"
     with pytest.raises(ConfigError, match="needs J, J_df and J_ca"):
         cost_figure(MissionView(**base))
@@ -240,8 +260,12 @@ def green_pixels(frame):
 
 def test_animation_gif_shows_detection_growing(tmp_path):
     T = 40
-    history = [[RING.intersection(box([0, 0], [x, 20])) if x > 0 else None, None] for x in (0, 4, 6, 10)]
-    view = make_view(known=[KNOWN_RING, None], T=T, detected=np.linspace(0, 1, T)[:, None].repeat(2, 1))
+    history = [
+        [RING.intersection(box([0, 0], [x, 20])) if x > 0 else None, None] for x in (0, 4, 6, 10)
+    ]
+    view = make_view(
+        known=[KNOWN_RING, None], T=T, detected=np.linspace(0, 1, T)[:, None].repeat(2, 1)
+    )
     path = animate_mission(view, tmp_path / "run.gif", frames=8, fps=5, known_history=history,
                            known_steps=[0, 10, 20, 35])
     im = open_image(path, "GIF")
@@ -351,9 +375,13 @@ def test_view_rejects_bad_shapes():
     with pytest.raises(ConfigError, match=r"dstar_final: expected shape \(16,\)"):
         MissionView(grid, obs, t=np.arange(3.0), p=np.zeros((3, 2, 3)), dstar_final=np.zeros(15))
     with pytest.raises(ConfigError, match="descriptors: expected 0, 1 or N = 2"):
-        MissionView(grid, obs, t=np.arange(3.0), p=np.zeros((3, 2, 3)), descriptors=[Gaussian()] * 3)
+        MissionView(
+            grid, obs, t=np.arange(3.0), p=np.zeros((3, 2, 3)), descriptors=[Gaussian()] * 3
+        )
     with pytest.raises(ConfigError, match="background: expected"):
-        mission_figure(MissionView(grid, obs, t=np.arange(3.0), p=np.zeros((3, 2, 3))), background="d*")
+        mission_figure(
+            MissionView(grid, obs, t=np.arange(3.0), p=np.zeros((3, 2, 3))), background="d*"
+        )
 
 
 # ------------------------------------------------------------------ laziness

@@ -51,7 +51,8 @@ def test_proposition1_small_step_does_not_increase_J(law, states):
 
 # ------------------------------------------------------- Proposition 2
 def _held_still(kind, demand, steps=5, dt=0.05):
-    """J of one Gaussian (peak 1, sigma 1) held at the centre of a 10 m square, effective coverage."""
+    """J of one Gaussian (peak 1, sigma 1) held at the centre of a 10 m square, effective
+    coverage."""
     g = Grid.from_bounds([[0, 0], [10, 10]], 0.1)
     c = Controller(g, [Gaussian(peak=1.0, sigma=1.0)], weight=Weight(kind))
     task = EffectiveTask(demand=demand)
@@ -181,7 +182,11 @@ def test_proposition4_obstacle_term_points_away(law, kind, angle, gap, demand):
     assume(0.5 <= p[0, 0] <= 11.5 and 0.5 <= p[0, 1] <= 7.5)
     desc = Gaussian(sigma=0.5)
     term = ObstacleTerm(r=0.3, R=2.0, M=5.0, barrier=law)
-    floor = _clipping_floor(term, gap, desc.value(p[0], GRID.centres()[on])) if kind == "clipped" else 10.0
+    floor = (
+        _clipping_floor(term, gap, desc.value(p[0], GRID.centres()[on]))
+        if kind == "clipped"
+        else 10.0
+    )
     c = Controller(GRID, [desc], weight=Weight(kind, floor=floor), obstacle=term, obstacles=disc)
     t = c.evaluate(p, np.full(GRID.size, demand))
     fe = 2.0 * np.where(t.e > c.g, t.e, 0.0) if kind == "clipped" else 2.0 * t.e
@@ -243,8 +248,13 @@ def test_quadratic_weight_repulsion_grows_toward_r_clipped_switches_off():
     h exceeds floor - D (Finding 2)."""
     norms = {}
     for kind in ("clipped", "quadratic"):
-        c = Controller(GRID, [Gaussian(sigma=0.5)], weight=Weight(kind, floor=3.0),
-                       obstacle=ObstacleTerm(r=0.3, R=2.0, M=5.0), obstacles=Discs([[6.0, 4.0]], [1.2]))
+        c = Controller(
+            GRID,
+            [Gaussian(sigma=0.5)],
+            weight=Weight(kind, floor=3.0),
+            obstacle=ObstacleTerm(r=0.3, R=2.0, M=5.0),
+            obstacles=Discs([[6.0, 4.0]], [1.2]),
+        )
         norms[kind] = [np.linalg.norm(c.evaluate(np.array([[6.0 + 1.2 + gap, 4.0, 0.0]]),
                                                  np.zeros(GRID.size)).u_obs[0])
                        for gap in (1.5, 1.0, 0.6, 0.45, 0.35)]

@@ -38,7 +38,9 @@ def test_rerun_of_resolved_yaml_from_elsewhere_is_bit_for_bit(path, tmp_path, mo
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
     monkeypatch.chdir(elsewhere)
-    assert main(["run", str(run / "resolved.yaml"), "--out", str(rerun), "--no-plots", "--quiet"]) == 0
+    assert (
+        main(["run", str(run / "resolved.yaml"), "--out", str(rerun), "--no-plots", "--quiet"]) == 0
+    )
     a, b = _arrays(run), _arrays(rerun)
     assert sorted(a) == sorted(b)
     for key in a:
@@ -74,8 +76,12 @@ def test_resolved_data_paths_are_absolute(monkeypatch):
     from descswarm_geo.mapfile import load_map
 
     monkeypatch.chdir(ROOT)
-    for name, key in (("ros_house", "occupancy"), ("geojson_floor", "geojson"), ("mesh_room", "mesh"),
-                      ("movingai_room", "movingai")):
+    for name, key in (
+        ("ros_house", "occupancy"),
+        ("geojson_floor", "geojson"),
+        ("mesh_room", "mesh"),
+        ("movingai_room", "movingai"),
+    ):
         sc = load_map(f"maps/{name}.yaml", check_memory=False)
         paths = [o[key] for o in sc.resolved["obstacles"] if key in o]
         assert paths and all(Path(p).is_absolute() and Path(p).is_file() for p in paths), name

@@ -76,7 +76,8 @@ def _tol(sensor, geom):
 # ------------------------------------------------------------- S1 regions
 @given(sensing_descriptors(), st.integers(-180, 180))
 def test_S1_sensed_polygon_is_inscribed_in_the_level_set(desc, heading_deg):
-    """S1: every point of the polygon is in the exact disk/sector; its vertices lie on the circle."""
+    """S1: every point of the polygon is in the exact disk/sector; its vertices lie on the
+    circle."""
     th = math.radians(heading_deg)
     state = np.array([1.5, -2.0, th])
     poly = sensed_region(desc, state, SENSING_TAU)
@@ -101,7 +102,8 @@ def test_S1_sensed_polygon_is_inscribed_in_the_level_set(desc, heading_deg):
 
 
 def test_S1_disk_area_error_and_fov_sector_contains_the_exact_set():
-    """S1: disk area within 2 pi^2/(3 n^2); the FOV sector holds every point with d >= tau (9 % more area)."""
+    """S1: disk area within 2 pi^2/(3 n^2); the FOV sector holds every point with d >= tau (9 % more
+    area)."""
     disk = sensed_region(Sigmoid(range=2.0), np.zeros(3), 0.5)
     assert 1 - disk.area / (math.pi * 4.0) < 2 * math.pi**2 / (3 * 64**2)
     fov = SigmoidFOV(range=2.0, steepness=4.0, fov=math.radians(90), angular_steepness=8.0)
@@ -260,7 +262,8 @@ def _lawnmower(geom, radius, *, margin=0.2):
     )
 )
 def test_S4_full_coverage_sweep_knows_everything(geom):
-    """S4: after a lawnmower sweep the known area is the obstacle's, up to min_gain (dV / 4) per part."""
+    """S4: after a lawnmower sweep the known area is the obstacle's, up to min_gain (dV / 4) per
+    part."""
     grid = Grid.from_bounds([[-60, -60], [60, 60]], 0.5)
     obs = PolygonObstacles([geom])
     path = _lawnmower(geom, 3.0)
@@ -274,7 +277,8 @@ def test_S4_full_coverage_sweep_knows_everything(geom):
 
 
 def test_S4_masks_rows_match_the_planar_backend():
-    """known_masks() is what PolygonObstacles.masks gives for the known parts (the controller's view)."""
+    """known_masks() is what PolygonObstacles.masks gives for the known parts (the controller's
+    view)."""
     grid = Grid.from_bounds([[-10, -10], [10, 10]], 0.25)
     obs = PolygonObstacles([circle([2, 0], 2.0), box([-6, -1], [-3, 4])])
     s = PlanarSensor(
@@ -318,7 +322,8 @@ def _mission(task, steps=120, obstacles=None, known=None):
 
 
 def test_S5_mission_guard_and_terms_against_the_known_geometry_of_each_step():
-    """S5: recorded states keep r from the known set of their step; terms = fresh evaluation on it."""
+    """S5: recorded states keep r from the known set of their step; terms = fresh evaluation on
+    it."""
     sc = _mission(EffectiveTask(1.0))
     sensor = make_sensor(sc, history=True)
     res = Simulation(sc, sensor=sensor).run(progress=False)
@@ -387,7 +392,8 @@ def test_S5_u_obs_only_for_known_obstacles_and_d_star_only_on_known_cells():
 
 # --------------------------------------------------------------- S6 far
 def test_S6_detected_obstacle_beyond_R_never_acts():
-    """S6: seen from 1.2..1.5 m with R = 1: no pairs, u_obs = 0 at every state; a near one does act."""
+    """S6: seen from 1.2..1.5 m with R = 1: no pairs, u_obs = 0 at every state; a near one does
+    act."""
     obs = PolygonObstacles([box([4, 2.3], [6, 3]), box([4, -1.0], [6, 0.3])], ["far", "near"])
     grid = Grid.from_bounds([[0, -4], [10, 6]], 0.2)
     descs = [Sigmoid(range=1.5, steepness=4.0)]
@@ -572,7 +578,8 @@ def test_import_of_sensing_is_light():
     import subprocess
     import sys
 
-    code = "import sys, descswarm_geo.sensing; print('shapely' in sys.modules, 'trimesh' in sys.modules)"
+    code = ("import sys, descswarm_geo.sensing; "
+            "print('shapely' in sys.modules, 'trimesh' in sys.modules)")
     out = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, check=True
     ).stdout

@@ -14,7 +14,9 @@ from descswarm_geo.mapfile import apply_overrides, load_map
 from descswarm_geo.rundir import load_run, save_run
 from descswarm_geo.simulation import Simulation
 
-QUICK = apply_overrides(BASE, {"simulation.steps": 30, "simulation.dt": 0.05, "domain.resolution": 0.25})
+QUICK = apply_overrides(
+    BASE, {"simulation.steps": 30, "simulation.dt": 0.05, "domain.resolution": 0.25}
+)
 
 
 def scenario(tmp_path, data=QUICK, **over):
@@ -34,7 +36,10 @@ def test_recorded_terms_match_fresh_evaluation(tmp_path):
     for k in range(T):
         t = ctrl.evaluate(res.p[k], sc.task.target(sc.grid, z))
         for name in ("u_task", "u_obs", "u_ca"):
-            assert np.allclose(getattr(res, name)[k], getattr(t, name), rtol=1e-10, atol=1e-12), (k, name)
+            assert np.allclose(getattr(res, name)[k], getattr(t, name), rtol=1e-10, atol=1e-12), (
+                k,
+                name,
+            )
         assert res.J[k] == pytest.approx(t.J, rel=1e-12)
         if k + 1 < T:  # explicit Euler with the applied velocity
             z = sc.task.advance(z, t.D, sc.simulation.dt)
@@ -48,7 +53,9 @@ def test_recorded_terms_match_fresh_evaluation(tmp_path):
     res2 = sim.run(steps=3, progress=False)
     kept = res2.final_coverage.copy(), res2.final_dstar.copy()
     sim.run(steps=3, progress=False)
-    assert np.array_equal(res2.final_coverage, kept[0]) and np.array_equal(res2.final_dstar, kept[1])
+    assert np.array_equal(res2.final_coverage, kept[0]) and np.array_equal(
+        res2.final_dstar, kept[1]
+    )
 
 
 def test_guard_keeps_agents_r_away_even_when_dt_is_huge(tmp_path):
@@ -56,11 +63,16 @@ def test_guard_keeps_agents_r_away_even_when_dt_is_huge(tmp_path):
     data = copy.deepcopy(QUICK)
     data["obstacles"] = [{"box": {"min": [6, 0], "max": [7, 10]}}]
     data["agents"] = [{"position": [4.0, 5.0], "descriptor": {"type": "gaussian", "sigma": 1.0}}]
-    data["task"] = {"type": "static", "demand": [{"box": {"min": [7, 0], "max": [20, 10]}, "value": 5.0}]}
+    data["task"] = {
+        "type": "static",
+        "demand": [{"box": {"min": [7, 0], "max": [20, 10]}, "value": 5.0}],
+    }
     data["controller"]["collision"] = None
     data["controller"]["obstacle"] = {"r": 0.5, "R": 1.0, "M": 5.0}
     data["simulation"].update(dt=2.0, steps=40)
-    res_off = Simulation(scenario(tmp_path, data, **{"simulation.guard": False})).run(progress=False)
+    res_off = Simulation(scenario(tmp_path, data, **{"simulation.guard": False})).run(
+        progress=False
+    )
     res_on = Simulation(scenario(tmp_path, data)).run(progress=False)
     assert res_off.metrics["min_obstacle_distance"] < 0.5
     assert res_on.metrics["min_obstacle_distance"] >= 0.5 - 1e-12
@@ -76,8 +88,18 @@ def test_guard_keeps_agents_apart(tmp_path):
         {"position": [4.0, 5.0], "descriptor": {"type": "gaussian", "sigma": 1.0}},
         {"position": [6.0, 5.0], "descriptor": {"type": "gaussian", "sigma": 1.0}},
     ]
-    data["task"] = {"type": "static", "demand": [{"circle": {"center": [5, 5], "radius": 0.6}, "value": 30.0}]}
-    data["controller"]["collision"] = {"omega": 1e-6, "r": 0.8, "R": 0.9, "D": 10.0, "d": 30.0, "M": 1.0}
+    data["task"] = {
+        "type": "static",
+        "demand": [{"circle": {"center": [5, 5], "radius": 0.6}, "value": 30.0}],
+    }
+    data["controller"]["collision"] = {
+        "omega": 1e-6,
+        "r": 0.8,
+        "R": 0.9,
+        "D": 10.0,
+        "d": 30.0,
+        "M": 1.0,
+    }
     data["simulation"].update(dt=0.2, steps=60)
     res = Simulation(scenario(tmp_path, data)).run(progress=False)
     assert res.metrics["min_pair_distance"] >= 0.8 - 1e-12
@@ -92,7 +114,9 @@ def test_max_speed_caps_position_velocity(tmp_path):
 def test_stop_when_cost_below_stops_early(tmp_path):
     sc = scenario(tmp_path)
     J0 = Simulation(sc).run(steps=0, progress=False).J[0]
-    res = Simulation(scenario(tmp_path, **{"simulation.stop_when": {"cost_below": float(J0 * 0.999)}})).run(progress=False)
+    res = Simulation(
+        scenario(tmp_path, **{"simulation.stop_when": {"cost_below": float(J0 * 0.999)}})
+    ).run(progress=False)
     assert res.metrics["stopped"] == "cost_below" and res.steps < 30
 
 
@@ -101,7 +125,10 @@ def test_deadlock_reported_when_still_and_cost_high(tmp_path):
     data = copy.deepcopy(QUICK)
     data["obstacles"] = [{"box": {"min": [6, 0], "max": [7, 10]}}]
     data["agents"] = [{"position": [5.0, 5.0], "descriptor": {"type": "gaussian", "sigma": 1.0}}]
-    data["task"] = {"type": "static", "demand": [{"box": {"min": [7, 0], "max": [20, 10]}, "value": 1.0}]}
+    data["task"] = {
+        "type": "static",
+        "demand": [{"box": {"min": [7, 0], "max": [20, 10]}, "value": 1.0}],
+    }
     data["controller"]["collision"] = None
     data["controller"]["weight"] = {"kind": "quadratic"}
     data["controller"]["obstacle"] = {"r": 0.3, "R": 1.5, "M": 100.0}
@@ -157,9 +184,14 @@ def test_unknown_obstacle_is_ignored_by_controller_but_counted_in_3d(tmp_path):
     """``known: false`` with detection off: the controller never sees it; the metrics do."""
     data = {
         "domain": {"bounds": [[0, 0, 0], [8, 4, 4]], "resolution": 0.5},
-        "obstacles": [{"box": {"min": [4, 0, 0], "max": [5, 4, 4]}, "known": False},
-                      {"sphere": {"center": [2, 3, 3], "radius": 0.5}}],
-        "task": {"type": "static", "demand": [{"box": {"min": [5, 0, 0], "max": [8, 4, 4]}, "value": 3.0}]},
+        "obstacles": [
+            {"box": {"min": [4, 0, 0], "max": [5, 4, 4]}, "known": False},
+            {"sphere": {"center": [2, 3, 3], "radius": 0.5}},
+        ],
+        "task": {
+            "type": "static",
+            "demand": [{"box": {"min": [5, 0, 0], "max": [8, 4, 4]}, "value": 3.0}],
+        },
         "agents": [{"position": [3.0, 2.0, 2.0], "descriptor": {"type": "gaussian", "sigma": 0.8}}],
         "controller": {"obstacle": {"r": 0.2, "R": 1.0, "M": 5.0}},
         "simulation": {"dt": 0.1, "steps": 60, "guard": False},

@@ -56,19 +56,33 @@ def test_defaults_are_the_loaders():
     assert spec.obstacles == [] and c.obstacle is None and c.collision is None
     assert (c.beta, c.weight.kind, c.weight.floor) == (1.0, "clipped", 10.0)
     assert (spec.task.type, spec.task.demand, spec.task.decay) == ("static", 1.0, None)
-    assert (spec.sensing.detection, spec.sensing.threshold, spec.sensing.occlusion) == (False, 0.5, False)
+    assert (spec.sensing.detection, spec.sensing.threshold, spec.sensing.occlusion) == (
+        False,
+        0.5,
+        False,
+    )
     s = spec.simulation
     assert (s.dt, s.steps, s.max_speed, s.guard) == (0.01, 2000, None, True)
-    assert (s.stop_when.cost_below, s.stop_when.speed_below, s.stop_when.patience) == (None, None, 20)
+    assert (s.stop_when.cost_below, s.stop_when.speed_below, s.stop_when.patience) == (
+        None,
+        None,
+        20,
+    )
     a = spec.agents[0]
     assert a.heading_deg == 0.0 and a.descriptor.peak == 1.0
 
-    full = apply_overrides(MINIMAL, {"controller.obstacle": {"r": 0.2, "R": 2.0}, "controller.collision": {},
-                                     "task.type": "dynamic",
-                                     "obstacles": [{"movingai": str(ROOT / "maps/data/movingai/pibt2/map/"
-                                                                   "room-64-64-8.map")}],
-                                     "agents[0].random": {"count": 2, "region": {"box": {"min": [0, 0],
-                                                                                          "max": [5, 5]}}}})
+    full = apply_overrides(
+        MINIMAL,
+        {
+            "controller.obstacle": {"r": 0.2, "R": 2.0},
+            "controller.collision": {},
+            "task.type": "dynamic",
+            "obstacles": [
+                {"movingai": str(ROOT / "maps/data/movingai/pibt2/map/room-64-64-8.map")}
+            ],
+            "agents[0].random": {"count": 2, "region": {"box": {"min": [0, 0], "max": [5, 5]}}},
+        },
+    )
     del full["agents"][0]["position"]
     spec = validate(full, file="m.yaml")
     o, col = spec.controller.obstacle, spec.controller.collision
@@ -86,7 +100,9 @@ def test_barrier_keys_are_in_the_spec_and_the_schema():
     for name in ("ObstacleTermSpec", "CollisionTermSpec"):
         barrier = defs[name]["properties"]["barrier"]
         assert sorted(barrier["enum"]) == ["capped", "paper"] and barrier["default"] == "paper"
-    with pytest.raises(MapError, match=r"controller\.collision\.barrier: expected one of \['capped', 'paper'\]"):
+    with pytest.raises(
+        MapError, match=r"controller\.collision\.barrier: expected one of \['capped', 'paper'\]"
+    ):
         validate(apply_overrides(MINIMAL, {"controller.collision.barrier": "soft"}), file="m.yaml")
 
 
@@ -99,7 +115,9 @@ def test_every_key_is_documented():
     def documented(k):  # as `k` or as the last part of a key path, `controller.collision.D`
         return re.search(rf"`(?:[\w\[\]]+\.)*{re.escape(k)}`", doc) is not None
 
-    missing = sorted({f"{m.__name__}.{k}" for m in seen for k in m.model_fields if not documented(k)})
+    missing = sorted(
+        {f"{m.__name__}.{k}" for m in seen for k in m.model_fields if not documented(k)}
+    )
     assert not missing, missing
 
 
@@ -116,8 +134,11 @@ def test_schema_is_generated_from_the_spec():
 BAD = st.sampled_from([None, "text", -1, 0, 0.5, 2.5, float("nan"), [], {}, [1, 2], True, {"x": 1}])
 
 
-@settings(suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow], deadline=None,
-          max_examples=60)
+@settings(
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+    deadline=None,
+    max_examples=60,
+)
 @given(data=st.data())
 def test_what_the_schema_rejects_the_loader_rejects(tmp_path_factory, data):
     raw = copy.deepcopy(BASE)
@@ -133,29 +154,74 @@ def test_what_the_schema_rejects_the_loader_rejects(tmp_path_factory, data):
 
 
 # ------------------------------------------------------- 4. error locations
-@pytest.mark.parametrize("path, value, message", [
-    ("agents[0].descriptor.type", "foo",
-     "agents[0].descriptor.type: expected one of ['gaussian', 'sigmoid', 'sigmoid_fov'], got 'foo'"),
-    ("agents[0].descriptor", 3, "agents[0].descriptor: expected a mapping with a type, got 3"),
-    ("obstacles[1]", {"circle": {"center": [1, 1], "radius": 1}, "box": {"min": [0, 0], "max": [1, 1]}},
-     ("obstacles[1]: expected exactly one of ['polygon', 'circle', 'box', 'sphere', 'geojson', 'occupancy', "
-     "'movingai', 'mesh'], got ['circle', 'box']")),
-    ("obstacles[1].colour", 1, "obstacles[1].colour: unknown key; expected one of ['circle', 'known', 'name']"),
-    ("agents[2].random.sweep_seed", 3,
-     "agents[2].random.sweep_seed: unknown key; expected one of ['count', 'region', 'seed']"),
-    ("agents[2].random.region", {"sphere": {"center": [1, 1, 1], "radius": 1}},
-     "agents[2].random.region.sphere: a sphere region needs a 3-D domain"),
-    ("task.demand[0].value", -2, "task.demand[0].value: must be >= 0, got -2 (eq. 1)"),
-    ("task.demand", "lots", "task.demand: expected a number >= 0 or a list of regions with values, got 'lots'"),
-    ("controller.obstacle.R", -1, "controller.obstacle.R: must be > 0, got -1 (eq. 9)"),
-    ("controller.collision.omega", 0, "controller.collision.omega: must be > 0, got 0 (eq. 16)"),
-    ("agents[0].position", [1, 2, 3], "agents[0].position: expected 2 coordinates (the domain is 2-D), got 3"),
-    ("agents[0].position[1]", "x", "agents[0].position[1]: expected a number, got 'x'"),
-    ("obstacles[2].box.min", [1, 8, 0], "obstacles[2].box.min: expected 2 coordinates (the domain is 2-D)"),
-    ("domain.bounds", [[0, 0], [1, 1, 1]], "domain.bounds[1]: expected 2 coordinates (the domain is 2-D), got 3"),
-    ("seed", -1, "seed: must be >= 0, got -1"),
-    ("agents", [], "agents: expected a non-empty list of agents, got a list of 0"),
-])
+@pytest.mark.parametrize(
+    "path, value, message",
+    [
+        (
+            "agents[0].descriptor.type",
+            "foo",
+            (
+                "agents[0].descriptor.type: expected one of "
+                "['gaussian', 'sigmoid', 'sigmoid_fov'], got 'foo'"
+            ),
+        ),
+        ("agents[0].descriptor", 3, "agents[0].descriptor: expected a mapping with a type, got 3"),
+        (
+            "obstacles[1]",
+            {"circle": {"center": [1, 1], "radius": 1}, "box": {"min": [0, 0], "max": [1, 1]}},
+            (
+                "obstacles[1]: expected exactly one of ['polygon', 'circle', 'box', 'sphere', "
+                "'geojson', 'occupancy', "
+                "'movingai', 'mesh'], got ['circle', 'box']"
+            ),
+        ),
+        (
+            "obstacles[1].colour",
+            1,
+            "obstacles[1].colour: unknown key; expected one of ['circle', 'known', 'name']",
+        ),
+        (
+            "agents[2].random.sweep_seed",
+            3,
+            "agents[2].random.sweep_seed: unknown key; expected one of ['count', 'region', 'seed']",
+        ),
+        (
+            "agents[2].random.region",
+            {"sphere": {"center": [1, 1, 1], "radius": 1}},
+            "agents[2].random.region.sphere: a sphere region needs a 3-D domain",
+        ),
+        ("task.demand[0].value", -2, "task.demand[0].value: must be >= 0, got -2 (eq. 1)"),
+        (
+            "task.demand",
+            "lots",
+            "task.demand: expected a number >= 0 or a list of regions with values, got 'lots'",
+        ),
+        ("controller.obstacle.R", -1, "controller.obstacle.R: must be > 0, got -1 (eq. 9)"),
+        (
+            "controller.collision.omega",
+            0,
+            "controller.collision.omega: must be > 0, got 0 (eq. 16)",
+        ),
+        (
+            "agents[0].position",
+            [1, 2, 3],
+            "agents[0].position: expected 2 coordinates (the domain is 2-D), got 3",
+        ),
+        ("agents[0].position[1]", "x", "agents[0].position[1]: expected a number, got 'x'"),
+        (
+            "obstacles[2].box.min",
+            [1, 8, 0],
+            "obstacles[2].box.min: expected 2 coordinates (the domain is 2-D)",
+        ),
+        (
+            "domain.bounds",
+            [[0, 0], [1, 1, 1]],
+            "domain.bounds[1]: expected 2 coordinates (the domain is 2-D), got 3",
+        ),
+        ("seed", -1, "seed: must be >= 0, got -1"),
+        ("agents", [], "agents: expected a non-empty list of agents, got a list of 0"),
+    ],
+)
 def test_messages_name_the_key_path(path, value, message):
     with pytest.raises(MapError) as info:
         validate(apply_overrides(BASE, {path: value}), file="maps/x.yaml")
@@ -163,18 +229,27 @@ def test_messages_name_the_key_path(path, value, message):
 
 
 def test_every_mistake_is_reported_one_per_line():
-    raw = apply_overrides(BASE, {"controller.beta": -1, "sensing.colour": 1, "simulation.dt": "fast"})
+    raw = apply_overrides(
+        BASE, {"controller.beta": -1, "sensing.colour": 1, "simulation.dt": "fast"}
+    )
     with pytest.raises(MapError) as info:
         validate(raw, file="m.yaml")
     lines = str(info.value).splitlines()
     assert lines == ["m.yaml: controller.beta: must be > 0, got -1 (eq. 2)",
-                     "m.yaml: sensing.colour: unknown key; expected one of ['detection', 'occlusion', 'threshold']",
+                     ("m.yaml: sensing.colour: unknown key; "
+                      "expected one of ['detection', 'occlusion', 'threshold']"),
                      "m.yaml: simulation.dt: expected a number, got 'fast'"]
 
 
 def test_a_validation_error_never_escapes():
     """pydantic's own error type never reaches a caller: it is always a MapError."""
-    for raw in ({}, {"agents": None}, {"agents": [{}]}, {"agents": [[]]}, {"domain": [], "agents": [1]}):
+    for raw in (
+        {},
+        {"agents": None},
+        {"agents": [{}]},
+        {"agents": [[]]},
+        {"domain": [], "agents": [1]},
+    ):
         with pytest.raises(MapError):
             validate(raw, file="m.yaml")
 

@@ -153,8 +153,11 @@ def test_plan_is_the_product_and_ids_identify_runs(quick_map, tmp_path):
     other = tmp_path / "elsewhere" / "renamed.yaml"
     other.parent.mkdir()
     other.write_text(QUICK_MAP.replace("beta: 1.0", "beta: 1"))
-    again = plan(other, {"controller.beta": [0.5, 1.0, 2.0], "controller.collision.alpha": [0.1, 0.2]},
-                 range(4))
+    again = plan(
+        other,
+        {"controller.beta": [0.5, 1.0, 2.0], "controller.collision.alpha": [0.1, 0.2]},
+        range(4),
+    )
     assert [r.id for r in again] == [r.id for r in runs]
     # setting a key to its value in the file is the same run; steps and seed count
     base = plan(quick_map)[0]
@@ -184,7 +187,9 @@ def test_run_task_in_process(quick_map):
     assert json.loads(row["versions"])["descswarm_geo"]
     res = run_task(bad, keep_trajectories=True)
     assert res["files"] == {}
-    assert res["row"]["status"].startswith(f"{ok.map}: controller.collision: need 0 <= r < R <= D < d")
+    assert res["row"]["status"].startswith(
+        f"{ok.map}: controller.collision: need 0 <= r < R <= D < d"
+    )
 
 
 def test_sweep_files_go_through_fileio(quick_map, tmp_path):
@@ -450,7 +455,9 @@ def test_cli_killed_mid_sweep_leaves_a_readable_file(client2, quick_map, tmp_pat
     finally:
         proc.wait(30)
     # the kill must have hit a running sweep: one that had ended by itself exits with 0
-    assert proc.returncode == -signal.SIGKILL, f"the sweep ended before the kill ({proc.returncode})"
+    assert proc.returncode == -signal.SIGKILL, (
+        f"the sweep ended before the kill ({proc.returncode})"
+    )
     first = pq.read_table(out / RESULTS_FILE)
     assert 1 <= first.num_rows < 12
     assert cli.main(argv) == 0

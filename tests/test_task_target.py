@@ -9,7 +9,8 @@ from descswarm_geo.tasks import DynamicTask, EffectiveTask, StaticTask
 
 
 def test_task_target_matches_the_task():
-    """TaskTarget keeps Z and d* as task.advance / task.target would (eq. 7, persistent coverage)."""
+    """TaskTarget keeps Z and d* as task.advance / task.target would (eq. 7, persistent
+    coverage)."""
     g = Grid.from_bounds([[0, 0], [3, 2]], 0.5)
     rng = np.random.default_rng(0)
     D = np.zeros(g.size)

@@ -14,7 +14,15 @@ import math
 
 import numpy as np
 
-__all__ = ["Crossings", "NearestFaces", "chunks", "closest_relative", "expand", "local_frame", "winding_number"]
+__all__ = [
+    "Crossings",
+    "NearestFaces",
+    "chunks",
+    "closest_relative",
+    "expand",
+    "local_frame",
+    "winding_number",
+]
 
 #: elements per vectorised block (bounds temporary memory to a few tens of MB)
 CHUNK = 1 << 18
@@ -137,7 +145,9 @@ class NearestFaces:
             tri = self.triangles
             boxes = np.hstack([tri.min(axis=1), tri.max(axis=1)])
             prop = rtree.index.Property(dimension=3)
-            self._boxes = rtree.index.Index(((f, boxes[f], None) for f in range(len(boxes))), properties=prop)
+            self._boxes = rtree.index.Index(
+                ((f, boxes[f], None) for f in range(len(boxes))), properties=prop
+            )
         return self._boxes
 
     def _candidates(self, q: np.ndarray):
@@ -150,7 +160,10 @@ class NearestFaces:
         try:
             faces, counts = tree.intersection_v(lo, hi)
         except AttributeError:  # rtree < 1.4: one query per point
-            hits = [np.fromiter(tree.intersection(np.concatenate([a, b])), dtype=np.int64) for a, b in zip(lo, hi)]
+            hits = [
+                np.fromiter(tree.intersection(np.concatenate([a, b])), dtype=np.int64)
+                for a, b in zip(lo, hi)
+            ]
             counts = np.array([len(h) for h in hits], dtype=np.int64)
             faces = np.concatenate(hits) if hits else np.zeros(0, dtype=np.int64)
         return np.asarray(faces, dtype=np.int64), np.asarray(counts, dtype=np.int64)
@@ -260,7 +273,9 @@ class Crossings:
         cross = edge[:, :, 0] * rel[:, :, 1] - edge[:, :, 1] * rel[:, :, 0]
         L = self.length[t]
         with np.errstate(divide="ignore", invalid="ignore"):
-            line = np.where(L > self.tol, np.abs(cross) / L, np.sqrt(np.einsum("nei,nei->ne", rel, rel)))
+            line = np.where(
+                L > self.tol, np.abs(cross) / L, np.sqrt(np.einsum("nei,nei->ne", rel, rel))
+            )
         near = np.any(line <= self.tol, axis=1)
         z = self.zsign[t]
         inside = ~near & (z != 0) & np.all(np.sign(cross) == z[:, None], axis=1)
@@ -284,7 +299,9 @@ class Crossings:
         b1 = np.clip(np.floor((self.tmax[:, :2] + tol - lo) / h), 0, shape - 1).astype(np.int64)
         nb = b1 - b0 + 1
         owner, local = expand(nb[:, 0] * nb[:, 1])
-        bucket = (b0[owner, 0] + local // nb[owner, 1]) * shape[1] + b0[owner, 1] + local % nb[owner, 1]
+        bucket = (
+            (b0[owner, 0] + local // nb[owner, 1]) * shape[1] + b0[owner, 1] + local % nb[owner, 1]
+        )
         order = np.argsort(bucket, kind="stable")
         indptr = np.zeros(int(shape.prod()) + 1, dtype=np.int64)
         np.add.at(indptr, bucket + 1, 1)

@@ -96,7 +96,9 @@ def _as_points(points, name: str = "points") -> np.ndarray:
     try:
         p = np.asarray(points, dtype=float)
     except (TypeError, ValueError):
-        raise ConfigError(f"{name}: expected an array of shape (N, 3), got {type(points).__name__}") from None
+        raise ConfigError(
+            f"{name}: expected an array of shape (N, 3), got {type(points).__name__}"
+        ) from None
     if p.size == 0:
         return np.zeros((0, 3))
     if p.ndim != 2 or p.shape[1] != 3:
@@ -143,7 +145,8 @@ def _mesh_point(result, mesh_geometry):
 
 
 def _volume(mesh: trimesh.Trimesh, origin: np.ndarray, unit: float) -> float:
-    """Signed volume of a closed mesh, computed in its local frame (exact to rounding of its size)."""
+    """Signed volume of a closed mesh, computed in its local frame (exact to rounding of its
+    size)."""
     local = trimesh.Trimesh((np.asarray(mesh.vertices) - origin) / unit, mesh.faces, process=False)
     return float(local.volume) * unit**3
 
@@ -204,7 +207,9 @@ def _prepare(mesh, label: str, require_watertight: bool) -> trimesh.Trimesh:
         m.invert()
         volume = -volume
     if not volume > 0:
-        raise GeometryError(f"{label}: closed mesh encloses no volume (got {volume}); {_REPAIR_HINT}")
+        raise GeometryError(
+            f"{label}: closed mesh encloses no volume (got {volume}); {_REPAIR_HINT}"
+        )
     return m
 
 
@@ -265,7 +270,9 @@ def box(lo, hi) -> trimesh.Trimesh:
     lo = _as_vector3(lo, "lo")
     hi = _as_vector3(hi, "hi")
     if not np.all(hi > lo):
-        raise ConfigError(f"box: need lo < hi on every axis, got lo={lo.tolist()}, hi={hi.tolist()}")
+        raise ConfigError(
+            f"box: need lo < hi on every axis, got lo={lo.tolist()}, hi={hi.tolist()}"
+        )
     return trimesh.creation.box(bounds=np.stack([lo, hi]))
 
 
@@ -309,7 +316,9 @@ def load_mesh(path, *, scale: float = 1.0, translate=(0.0, 0.0, 0.0)) -> trimesh
     try:
         loaded = trimesh.load_mesh(name, process=False)
     except Exception as exc:  # trimesh raises many types for bad files
-        raise GeometryError(f"{name}: could not be read as a mesh ({type(exc).__name__}: {exc})") from exc
+        raise GeometryError(
+            f"{name}: could not be read as a mesh ({type(exc).__name__}: {exc})"
+        ) from exc
     if not isinstance(loaded, trimesh.Trimesh):
         raise GeometryError(f"{name}: expected a triangle mesh, got {type(loaded).__name__}")
     faces = np.asarray(loaded.faces)
@@ -373,21 +382,26 @@ class MeshObstacles(ObstacleSet):
 
     def __init__(self, meshes, names=None, *, require_watertight: bool = True):
         if isinstance(meshes, trimesh.Trimesh):
-            raise GeometryError("meshes: expected a sequence of trimesh.Trimesh, got one Trimesh; wrap it in a list")
+            raise GeometryError(
+                "meshes: expected a sequence of trimesh.Trimesh, got one Trimesh; wrap it in a list"
+            )
         meshes = list(meshes)
         if names is None:
             names = [f"mesh{k}" for k in range(len(meshes))]
         else:
             names = list(names)
             if len(names) != len(meshes):
-                raise ConfigError(f"names: expected {len(meshes)} names, one per mesh, got {len(names)}")
+                raise ConfigError(
+                    f"names: expected {len(meshes)} names, one per mesh, got {len(names)}"
+                )
             for k, n in enumerate(names):
                 if not isinstance(n, str):
                     raise ConfigError(f"names[{k}]: expected a str, got {type(n).__name__}")
         self._names = tuple(names)
         self._solid = bool(require_watertight)
         self._meshes = tuple(
-            _prepare(m, f"obstacle {n!r} (index {k})", self._solid) for k, (m, n) in enumerate(zip(meshes, names))
+            _prepare(m, f"obstacle {n!r} (index {k})", self._solid)
+            for k, (m, n) in enumerate(zip(meshes, names))
         )
         K = len(self._meshes)
         if K:
@@ -454,7 +468,8 @@ class MeshObstacles(ObstacleSet):
         return (p - self._origin[k]) / self._unit[k]
 
     def _exact_closest(self, k: int, q: np.ndarray):
-        """Exact nearest points ``(n, 3)`` and distances ``(n,)`` of local points ``q`` to mesh k."""
+        """Exact nearest points ``(n, 3)`` and distances ``(n,)`` of local points ``q`` to mesh
+        k."""
         if self._exact[k] is None:
             self._exact[k] = NearestFaces(self._triangles[k])
         return self._exact[k].closest(q)
@@ -465,7 +480,8 @@ class MeshObstacles(ObstacleSet):
         return self._query
 
     def _closest(self, k: int, points: np.ndarray):
-        """Nearest surface points ``(n, 3)`` and unsigned distances ``(n,)`` to mesh k, all local."""
+        """Nearest surface points ``(n, 3)`` and unsigned distances ``(n,)`` to mesh k, all
+        local."""
         n = len(points)
         c = np.full((n, 3), np.nan)
         d = np.full(n, np.nan)
@@ -684,7 +700,8 @@ class MeshObstacles(ObstacleSet):
         self._require_solid("masks")
         if getattr(grid, "dim", None) != 3:
             raise GeometryError(
-                f"masks: mesh obstacles need a 3-D grid, got {getattr(grid, 'dim', type(grid).__name__)}-D"
+                "masks: mesh obstacles need a 3-D grid, "
+                f"got {getattr(grid, 'dim', type(grid).__name__)}-D"
             )
         rows, cols = [], []
         for k in range(len(self)):
@@ -705,7 +722,10 @@ class MeshObstacles(ObstacleSet):
     def measures(self) -> np.ndarray:
         """Volume of each obstacle ``(K,)`` in cubic metres."""
         self._require_solid("measures")
-        return np.array([_volume(m, o, u) for m, o, u in zip(self._meshes, self._origin, self._unit)], dtype=float)
+        return np.array(
+            [_volume(m, o, u) for m, o, u in zip(self._meshes, self._origin, self._unit)],
+            dtype=float,
+        )
 
     def bounds(self) -> np.ndarray:
         """``(K, 2, 3)`` axis-aligned bounding boxes ``[lo, hi]`` per obstacle."""
@@ -789,7 +809,9 @@ class MeshObstacles(ObstacleSet):
         amb = np.flatnonzero(ambiguous)
         if len(amb):
             ai, aj = np.divmod(amb, ny)
-            pts = np.column_stack([np.repeat(xs[ai], nz), np.repeat(ys[aj], nz), np.tile(zs, len(amb))])
+            pts = np.column_stack(
+                [np.repeat(xs[ai], nz), np.repeat(ys[aj], nz), np.tile(zs, len(amb))]
+            )
             flat = (amb[:, None] * nz + np.arange(nz)[None]).reshape(-1)
             inside[flat] = self._inside(k, pts)
 

@@ -69,7 +69,9 @@ def circle(center, radius, *, segments: int = 64) -> shapely.Polygon:
     """
     c = np.asarray(center, dtype=float)
     if c.shape != (2,) or not np.all(np.isfinite(c)):
-        raise GeometryError(f"circle: center must be 2 finite numbers, got {np.asarray(center).tolist()}")
+        raise GeometryError(
+            f"circle: center must be 2 finite numbers, got {np.asarray(center).tolist()}"
+        )
     r = float(radius)
     if not (np.isfinite(r) and r > 0):
         raise GeometryError(f"circle: radius must be > 0 and finite, got {radius}")
@@ -99,7 +101,11 @@ def box(lo, hi) -> shapely.Polygon:
     """
     a = np.asarray(lo, dtype=float)
     b = np.asarray(hi, dtype=float)
-    if a.shape != (2,) or b.shape != (2,) or not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
+    if (
+        a.shape != (2,)
+        or b.shape != (2,)
+        or not (np.all(np.isfinite(a)) and np.all(np.isfinite(b)))
+    ):
         raise GeometryError(
             f"box: lo and hi must be 2 finite numbers each, got {np.asarray(lo).tolist()} and "
             f"{np.asarray(hi).tolist()}"
@@ -135,9 +141,13 @@ def from_coords(exterior, holes=None) -> shapely.Polygon:
     for label, ring in rings:
         a = np.asarray(ring, dtype=float)
         if a.ndim != 2 or a.shape[1] != 2:
-            raise GeometryError(f"from_coords: {label}: expected an array of shape (n, 2), got shape {a.shape}")
+            raise GeometryError(
+                f"from_coords: {label}: expected an array of shape (n, 2), got shape {a.shape}"
+            )
         if a.shape[0] < 3:
-            raise GeometryError(f"from_coords: {label}: ring needs at least 3 points, got {a.shape[0]}")
+            raise GeometryError(
+                f"from_coords: {label}: ring needs at least 3 points, got {a.shape[0]}"
+            )
         arrays.append(a)
     return shapely.Polygon(arrays[0], arrays[1:])
 
@@ -205,7 +215,9 @@ def _check(geom, index: int, name: str, repair: bool):
         )
     fixed = _polygonal_part(shapely.make_valid(geom, method="structure", keep_collapsed=False))
     if fixed is None:
-        raise GeometryError(f"{label}: invalid polygon: {why}; nothing polygonal remains after repair")
+        raise GeometryError(
+            f"{label}: invalid polygon: {why}; nothing polygonal remains after repair"
+        )
     n_parts = shapely.get_num_geometries(fixed)
     note = (
         f"{label}: {why}; repaired with shapely.make_valid(method='structure') into a "
@@ -283,7 +295,9 @@ class PolygonObstacles(ObstacleSet):
         else:
             names = list(names)
             if len(names) != len(geoms):
-                raise ConfigError(f"names: expected {len(geoms)} names (one per obstacle), got {len(names)}")
+                raise ConfigError(
+                    f"names: expected {len(geoms)} names (one per obstacle), got {len(names)}"
+                )
             for k, n in enumerate(names):
                 if not isinstance(n, str):
                     raise ConfigError(f"names[{k}]: expected a string, got {type(n).__name__}")
@@ -295,7 +309,9 @@ class PolygonObstacles(ObstacleSet):
                 repairs.append(note)
         self._setup(checked, names, repairs)
         if repairs:
-            warnings.warn("repaired invalid obstacles: " + "; ".join(repairs), GeometryWarning, stacklevel=2)
+            warnings.warn(
+                "repaired invalid obstacles: " + "; ".join(repairs), GeometryWarning, stacklevel=2
+            )
 
     def _setup(self, geoms, names, repairs):
         self.geoms = tuple(geoms)

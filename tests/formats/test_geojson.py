@@ -111,7 +111,8 @@ def test_projection_error_below_1e4_against_the_ellipsoid():
 
 
 def test_sphere_option_is_the_mean_radius_formula():
-    """earth='sphere': x = R (lon - lon0) cos(lat0), y = R (lat - lat0), radians, R = 6371008.8 m."""
+    """earth='sphere': x = R (lon - lon0) cos(lat0), y = R (lat - lat0), radians, R = 6371008.8
+    m."""
     m = read_geojson(OUTLINE, earth="sphere")
     ring = lonlat_of(OUTLINE)[0]
     lon0, lat0 = m.tangent_plane.lon0, m.tangent_plane.lat0

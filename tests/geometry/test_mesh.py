@@ -62,7 +62,9 @@ def closest_point_on_triangle(p, a, b, c):
         w = (d4 - d3) / ((d4 - d3) + (d5 - d6))
         put((va <= 0) & (d4 - d3 >= 0) & (d5 - d6 >= 0), b + w[:, None] * (c - b))  # edge BC
         denom = 1.0 / (va + vb + vc)
-        put(np.ones(len(p), dtype=bool), a + (vb * denom)[:, None] * ab + (vc * denom)[:, None] * ac)
+        put(
+            np.ones(len(p), dtype=bool), a + (vb * denom)[:, None] * ab + (vc * denom)[:, None] * ac
+        )
     return out
 
 
@@ -176,7 +178,11 @@ def unit_box():
 
 
 # ------------------------------------------------- nearest: property tests
-@given(meshes=st_geo.mesh_lists(1, 3), fractions=st_geo.box_fractions(1, 12), R=st.sampled_from([0.25, 1.0, 3.0]))
+@given(
+    meshes=st_geo.mesh_lists(1, 3),
+    fractions=st_geo.box_fractions(1, 12),
+    R=st.sampled_from([0.25, 1.0, 3.0]),
+)
 def test_nearest_matches_bruteforce_on_random_meshes(meshes, fractions, R):
     """c_i^k and the signed distance (> 0 out, 0 on, < 0 in) equal a brute-force scan."""
     obs = MeshObstacles(meshes)
@@ -196,7 +202,9 @@ def test_nearest_on_box_obj_after_merging(box_obj):
     """box.obj becomes watertight once merged by position; exact distances on it."""
     obs = MeshObstacles([box_obj], ["box.obj"])
     rng = np.random.default_rng(7)
-    points = np.vstack([rng.uniform(-2.0, 2.0, (40, 3)), [[0, 0, 0], [0.5, 0.25, -0.1], [1.5, 1.5, 1.5]]])
+    points = np.vstack(
+        [rng.uniform(-2.0, 2.0, (40, 3)), [[0, 0, 0], [0.5, 0.25, -0.1], [1.5, 1.5, 1.5]]]
+    )
     res = check_against_oracle(obs, [box_obj], points, 1.0)
     # exact values: the centre is 1 m inside, (1.5, 1.5, 1.5) is sqrt(3)/2 m from the corner
     j = {int(i): n for n, i in enumerate(res.agent)}
@@ -300,7 +308,9 @@ def test_contains_on_rays_through_edges_and_vertices():
     obs = MeshObstacles([b])
     xy = np.vstack([b.vertices[:, :2], b.triangles_center[:, :2],
                     [[0.5, 0.5], [0.0, 0.5], [1.0, 1.0], [0.25, 0.25], [0.75, 0.25]]])
-    pts = np.vstack([np.column_stack([xy, np.full(len(xy), z)]) for z in (-1.0, 0.0, 0.3, 1.0, 2.0)])
+    pts = np.vstack(
+        [np.column_stack([xy, np.full(len(xy), z)]) for z in (-1.0, 0.0, 0.3, 1.0, 2.0)]
+    )
     assert np.array_equal(obs.contains(pts), reference_inside(b, pts))
 
 
@@ -564,15 +574,21 @@ def test_fcl_trap_touching_and_penetrating_queries():
     assert abs(res.distance[4] + 3e-8) < 1e-15 and abs(res.distance[5] - 4e-7) < 1e-15
     assert abs(res.distance[6] + 0.02) < 1e-15
     assert np.abs(res.point[:3] - pts[:3]).max() <= 1e-15
-    assert np.allclose(res.point[4:], [[1.0, 0.2, 0.7], [1.0, 0.6, 0.1], [1.0, 0.3, 0.2]], atol=1e-15)
+    assert np.allclose(
+        res.point[4:], [[1.0, 0.2, 0.7], [1.0, 0.6, 0.1], [1.0, 0.3, 0.2]], atol=1e-15
+    )
 
 
 def test_fcl_trap_gjk_solver_type_is_ignored():
     """Bit-identical GJK answers for both solver types: the binding passes the field
     positionally into FCL's ``DistanceRequest(nearest, signed, rel_err, ...)``, so it
     sets rel_err instead of the solver; mesh.py never sets it."""
-    req = {s: fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True, gjk_solver_type=s)
-           for s in (fcl.GJKSolverType.GST_LIBCCD, fcl.GJKSolverType.GST_INDEP)}
+    req = {
+        s: fcl.DistanceRequest(
+            enable_nearest_points=True, enable_signed_distance=True, gjk_solver_type=s
+        )
+        for s in (fcl.GJKSolverType.GST_LIBCCD, fcl.GJKSolverType.GST_INDEP)
+    }
     rng = np.random.default_rng(5)
     out = {s: [] for s in req}
     for t in rng.uniform(-2, 2, (50, 3)):
@@ -614,9 +630,16 @@ def test_load_ply_and_ascii_stl(tmp_path):
 def test_load_concatenates_multi_object_files(tmp_path):
     a = trimesh.exchange.obj.export_obj(unit_box())
     b = trimesh.exchange.obj.export_obj(box([3, 0, 0], [4, 1, 1]))
-    text = "o a\n" + a + "\no b\n" + "\n".join(
-        line if not line.startswith("f ") else "f " + " ".join(str(int(v) + 8) for v in line.split()[1:])
-        for line in b.splitlines()
+    text = (
+        "o a\n"
+        + a
+        + "\no b\n"
+        + "\n".join(
+            line
+            if not line.startswith("f ")
+            else "f " + " ".join(str(int(v) + 8) for v in line.split()[1:])
+            for line in b.splitlines()
+        )
     )
     path = tmp_path / "two.obj"
     path.write_text(text)
@@ -657,7 +680,9 @@ def test_helpers_validate():
 # ------------------------------------------------------------ validation
 def test_argument_errors_state_the_rule():
     obs = MeshObstacles([unit_box()])
-    with pytest.raises(ConfigError, match=r"points: expected an array of shape \(N, 3\), got shape \(2, 2\)"):
+    with pytest.raises(
+        ConfigError, match=r"points: expected an array of shape \(N, 3\), got shape \(2, 2\)"
+    ):
         obs.nearest(np.zeros((2, 2)), within=1.0)
     with pytest.raises(ConfigError, match=r"shape \(3,\)"):
         obs.signed_distance(np.zeros(3))
@@ -670,7 +695,9 @@ def test_argument_errors_state_the_rule():
         MeshObstacles([unit_box(), unit_box()], ["only one"])
     with pytest.raises(GeometryError, match="wrap it in a list"):
         MeshObstacles(unit_box())
-    with pytest.raises(GeometryError, match=r"obstacle 'x' \(index 0\): expected a trimesh.Trimesh"):
+    with pytest.raises(
+        GeometryError, match=r"obstacle 'x' \(index 0\): expected a trimesh.Trimesh"
+    ):
         MeshObstacles([np.zeros((3, 3))], ["x"])
 
 
@@ -688,5 +715,7 @@ def test_geometry_does_not_import_the_controller():
         "print(sorted(n for n in sys.modules if n.startswith('descswarm_geo.controller')))"
     )
     env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[2]))
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True)
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True
+    )
     assert out.stdout.strip() == "[]"

@@ -39,7 +39,8 @@ def _dot(u, v):
 
 
 def ericson_relative(a, b, c):
-    """Closest points of triangles to the origin, corners ``a, b, c (m, 3)`` relative to the query."""
+    """Closest points of triangles to the origin, corners ``a, b, c (m, 3)`` relative to the
+    query."""
     ab, ac = b - a, c - a
     d1, d2 = -_dot(ab, a), -_dot(ac, a)
     d3, d4 = -_dot(ab, b), -_dot(ac, b)
@@ -65,7 +66,9 @@ def ericson_relative(a, b, c):
         w = (d4 - d3) / ((d4 - d3) + (d5 - d6))
         put((va <= 0) & (d4 - d3 >= 0) & (d5 - d6 >= 0), b + w[:, None] * (c - b))
         denom = 1.0 / (va + vb + vc)
-        put(np.ones(len(a), dtype=bool), a + (vb * denom)[:, None] * ab + (vc * denom)[:, None] * ac)
+        put(
+            np.ones(len(a), dtype=bool), a + (vb * denom)[:, None] * ab + (vc * denom)[:, None] * ac
+        )
     return out
 
 
@@ -117,14 +120,17 @@ def _unit_vectors(rng, n):
 
 
 def probe_points(mesh, rng, n=40):
-    """Points 1e-8 .. 1e-3 (relative) off edges, vertices and faces, a few farther, a few on vertices."""
+    """Points 1e-8 .. 1e-3 (relative) off edges, vertices and faces, a few farther, a few on
+    vertices."""
     L = size_of(mesh)
     V, E = np.asarray(mesh.vertices), mesh.edges_unique
     e = E[rng.integers(0, len(E), n)]
     on_edge = V[e[:, 0]] + rng.uniform(0, 1, (n, 1)) * (V[e[:, 1]] - V[e[:, 0]])
     on_vertex = V[rng.integers(0, len(V), n // 2)]
     bary = rng.dirichlet([1, 1, 1], n // 2)
-    on_face = np.einsum("fk,fki->fi", bary, mesh.triangles[rng.integers(0, len(mesh.faces), n // 2)])
+    on_face = np.einsum(
+        "fk,fki->fi", bary, mesh.triangles[rng.integers(0, len(mesh.faces), n // 2)]
+    )
     base = np.vstack([on_edge, on_vertex, on_face])
     near = 10.0 ** rng.uniform(-8, -3, len(base)) * L
     far = 10.0 ** rng.uniform(-2, -0.3, n // 2) * L
@@ -141,7 +147,8 @@ def place(mesh, scale, shift):
 
 
 def check_exact(obs, mesh, points, *, solid=True):
-    """Proposition: nearest points and signed distances equal the brute-force oracle, at any scale."""
+    """Proposition: nearest points and signed distances equal the brute-force oracle, at any
+    scale."""
     L, tol = size_of(mesh), surface_tol(mesh)
     res = obs.nearest(points, within=np.inf)
     assert res.agent.tolist() == list(range(len(points)))
@@ -185,7 +192,8 @@ GENERATED = {
     "icosphere": lambda: trimesh.creation.icosphere(subdivisions=3, radius=0.8),
     "box": lambda: box([-0.3, -0.2, -0.5], [0.7, 0.4, 0.5]),
     "bumpy": bumpy_sphere,
-    "cylinder": lambda: trimesh.creation.cylinder(radius=0.1, height=2.0, sections=24),  # long thin faces
+    # long thin faces
+    "cylinder": lambda: trimesh.creation.cylinder(radius=0.1, height=2.0, sections=24),
 }
 SHIPPED = {"torus.STL": True, "fixed_top.ply": True, "box.obj": True, "teapot.stl": False}
 
@@ -198,13 +206,16 @@ def _mesh(name):
 
 #: every placement for the torus and the generated meshes, the extremes for the other files
 CASES = [(name, *pl) for name in ["torus.STL", *GENERATED] for pl in PLACEMENTS] + [
-    (name, *pl) for name in ["fixed_top.ply", "box.obj", "teapot.stl"] for pl in (PLACEMENTS[2], PLACEMENTS[3],
-                                                                                  PLACEMENTS[6])]
+    (name, *pl)
+    for name in ["fixed_top.ply", "box.obj", "teapot.stl"]
+    for pl in (PLACEMENTS[2], PLACEMENTS[3], PLACEMENTS[6])
+]
 
 
 @pytest.mark.parametrize("name, scale, shift", CASES)
 def test_nearest_is_exact_at_any_scale_and_offset(name, scale, shift):
-    """Shipped and generated meshes, moved up to 1e6 m and scaled 1e-3 .. 1e3, against brute force."""
+    """Shipped and generated meshes, moved up to 1e6 m and scaled 1e-3 .. 1e3, against brute
+    force."""
     base, solid = _mesh(name)
     mesh = place(base, scale, shift)
     obs = MeshObstacles([mesh], [name], require_watertight=solid)
@@ -213,7 +224,8 @@ def test_nearest_is_exact_at_any_scale_and_offset(name, scale, shift):
 
 
 def test_issue_example_far_torus_points_next_to_edges():
-    """The failure of issue 15: 0.1 .. 0.9 mm off edges of a mesh 1000 m out (up to 15 % too large)."""
+    """The failure of issue 15: 0.1 .. 0.9 mm off edges of a mesh 1000 m out (up to 15 % too
+    large)."""
     mesh = load_mesh(MODELS / "torus.STL", translate=1e3 * DIRECTION)
     obs = MeshObstacles([mesh])
     rng = np.random.default_rng(0)
@@ -249,9 +261,16 @@ def test_tiny_offsets_are_not_swallowed_by_the_coordinates():
     assert obs.contains(pts).tolist() == [False, True, False, True]
 
 
-@pytest.mark.parametrize("lo, hi", [([0, 0, 0], [1, 1, 1]), ([-5, -5, -5], [5, 5, 5]),
-                                    ([1e6, -7e5, 4e5], [1e6 + 3.4, -7e5 + 1, 4e5 + 0.5]),
-                                    ([1e-3, 0, 0], [2e-3, 1e-4, 1e-4]), ([-1e3, 2e3, 0], [1e3, 3e3, 10])])
+@pytest.mark.parametrize(
+    "lo, hi",
+    [
+        ([0, 0, 0], [1, 1, 1]),
+        ([-5, -5, -5], [5, 5, 5]),
+        ([1e6, -7e5, 4e5], [1e6 + 3.4, -7e5 + 1, 4e5 + 0.5]),
+        ([1e-3, 0, 0], [2e-3, 1e-4, 1e-4]),
+        ([-1e3, 2e3, 0], [1e3, 3e3, 10]),
+    ],
+)
 def test_local_frame_is_a_power_of_two_around_the_mesh(lo, hi):
     lo, hi = np.array(lo, float), np.array(hi, float)
     origin, unit = local_frame(lo, hi)
@@ -270,7 +289,9 @@ def test_degenerate_faces_of_a_surface_are_their_edges():
     F = np.array([[0, 1, 2], [0, 3, 4], [5, 5, 5]])  # collinear, a real triangle, a point
     mesh = trimesh.Trimesh(V, F, process=False)
     obs = MeshObstacles([mesh], require_watertight=False)
-    pts = 1e3 + np.array([[2.5, 1e-7, 0], [2.0, 0, -3e-5], [3.0 + 1e-6, 0, 0], [5, 5, 5 + 1e-6], [-1e-8, 2.5, 0.5]])
+    pts = 1e3 + np.array(
+        [[2.5, 1e-7, 0], [2.0, 0, -3e-5], [3.0 + 1e-6, 0, 0], [5, 5, 5 + 1e-6], [-1e-8, 2.5, 0.5]]
+    )
     res = obs.nearest(pts, within=np.inf)
     expected = [1e-7, 3e-5, 1e-6, 1e-6, 1e-8]
     assert np.abs(res.distance - expected).max() <= 1e-9 * 5
@@ -294,7 +315,8 @@ def test_measures_and_orientation_far_away(scale, shift):
 
 @pytest.mark.parametrize("shift", [1e3, 1e6])
 def test_masks_of_a_far_box_are_the_closed_box(shift):
-    """Cell centres on the faces, edges and corners of a box 1e6 m out are inside, the rest exact."""
+    """Cell centres on the faces, edges and corners of a box 1e6 m out are inside, the rest
+    exact."""
     lo = np.round(shift * DIRECTION)
     obs = MeshObstacles([box(lo + 0.25, lo + [1.25, 1.75, 0.75])])
     grid = Grid(lo - 0.125, lo + 2.125, 0.25)  # centres on the 1/4 m lattice through the faces
@@ -344,5 +366,9 @@ def test_nearest_is_exact_wherever_the_mesh_is(mesh, placement, probes):
     V, E = m.vertices, m.edges_unique
     edge, t, direction, log_offset = probes
     e = E[(edge * len(E)).astype(int)]
-    pts = V[e[:, 0]] + t[:, None] * (V[e[:, 1]] - V[e[:, 0]]) + direction * (10.0**log_offset * size_of(m))[:, None]
+    pts = (
+        V[e[:, 0]]
+        + t[:, None] * (V[e[:, 1]] - V[e[:, 0]])
+        + direction * (10.0**log_offset * size_of(m))[:, None]
+    )
     check_exact(obs, m, pts)

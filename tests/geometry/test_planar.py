@@ -247,7 +247,9 @@ def test_exactly_at_R_is_excluded_just_below_is_included():
 
 def test_hole_is_outside():
     """A point in a hole has positive distance (to the hole's ring) and is not contained."""
-    donut = from_coords([[0, 0], [10, 0], [10, 10], [0, 10]], holes=[[[4, 4], [6, 4], [6, 6], [4, 6]]])
+    donut = from_coords(
+        [[0, 0], [10, 0], [10, 10], [0, 10]], holes=[[[4, 4], [6, 4], [6, 6], [4, 6]]]
+    )
     obs = PolygonObstacles([donut])
     p = np.array([[4.5, 5.0], [2.0, 5.0], [4.0, 5.0]])
     np.testing.assert_allclose(obs.signed_distance(p), [0.5, -2.0, 0.0])
@@ -326,7 +328,9 @@ def test_empty_set_and_empty_points():
 def test_point_and_within_validation():
     """Points must be finite (N, 2) rows and within > 0."""
     obs = PolygonObstacles([box([0, 0], [1, 1])])
-    with pytest.raises(ConfigError, match=r"points: expected an array of shape \(N, 2\), got shape \(2,\)"):
+    with pytest.raises(
+        ConfigError, match=r"points: expected an array of shape \(N, 2\), got shape \(2,\)"
+    ):
         obs.nearest(np.array([1.0, 2.0]), within=1.0)
     with pytest.raises(ConfigError, match="points: must be finite"):
         obs.signed_distance(np.array([[np.nan, 0.0]]))
