@@ -196,23 +196,8 @@ def _delete(node, path):
     del node[parts[-1]]
 
 
-BAD_VALUES = st.sampled_from(
-    [
-        None,
-        "text",
-        -1,
-        -1e9,
-        0,
-        float("nan"),
-        float("inf"),
-        [],
-        {},
-        [1],
-        True,
-        {"x": 1},
-        "missing.file",
-    ]
-)
+BAD_VALUES = st.sampled_from([None, "text", -1, -1e9, 0, float("nan"), float("inf"), [], {}, [1],
+                              True, {"x": 1}, "missing.file"])
 
 
 def _maps():
@@ -252,13 +237,8 @@ def test_random_mutations_end_in_a_map_error_naming_a_key(tmp_path_factory, data
 
 
 def test_geojson_select_and_exclude(tmp_path):
-    floor = (
-        ROOT
-        / (
-            "tests/data/realmaps/floorplans/wrld-indoor-maps-api/examples/westport-house/"
-            "westport-house-floor-1.geojson"
-        )
-    )
+    floor = ROOT / ("tests/data/realmaps/floorplans/wrld-indoor-maps-api/examples/westport-house/"
+                    "westport-house-floor-1.geojson")
     data = {"domain": {"bounds": [[-30, -32], [30, 32]], "resolution": 1.0},
             "obstacles": [{"geojson": str(floor), "exclude": {"type": ["building_outline"]}}],
             "agents": [{"position": [29, 31], "descriptor": {"type": "gaussian", "sigma": 1.0}}]}

@@ -56,18 +56,12 @@ def test_defaults_are_the_loaders():
     assert spec.obstacles == [] and c.obstacle is None and c.collision is None
     assert (c.beta, c.weight.kind, c.weight.floor) == (1.0, "clipped", 10.0)
     assert (spec.task.type, spec.task.demand, spec.task.decay) == ("static", 1.0, None)
-    assert (spec.sensing.detection, spec.sensing.threshold, spec.sensing.occlusion) == (
-        False,
-        0.5,
-        False,
-    )
+    assert (spec.sensing.detection, spec.sensing.threshold,
+            spec.sensing.occlusion) == (False, 0.5, False)
     s = spec.simulation
     assert (s.dt, s.steps, s.max_speed, s.guard) == (0.01, 2000, None, True)
-    assert (s.stop_when.cost_below, s.stop_when.speed_below, s.stop_when.patience) == (
-        None,
-        None,
-        20,
-    )
+    assert (s.stop_when.cost_below, s.stop_when.speed_below,
+            s.stop_when.patience) == (None, None, 20)
     a = spec.agents[0]
     assert a.heading_deg == 0.0 and a.descriptor.peak == 1.0
 
@@ -171,8 +165,7 @@ def test_what_the_schema_rejects_the_loader_rejects(tmp_path_factory, data):
             {"circle": {"center": [1, 1], "radius": 1}, "box": {"min": [0, 0], "max": [1, 1]}},
             (
                 "obstacles[1]: expected exactly one of ['polygon', 'circle', 'box', 'sphere', "
-                "'geojson', 'occupancy', "
-                "'movingai', 'mesh'], got ['circle', 'box']"
+                "'geojson', 'occupancy', 'movingai', 'mesh'], got ['circle', 'box']"
             ),
         ),
         (
@@ -243,13 +236,8 @@ def test_every_mistake_is_reported_one_per_line():
 
 def test_a_validation_error_never_escapes():
     """pydantic's own error type never reaches a caller: it is always a MapError."""
-    for raw in (
-        {},
-        {"agents": None},
-        {"agents": [{}]},
-        {"agents": [[]]},
-        {"domain": [], "agents": [1]},
-    ):
+    for raw in ({}, {"agents": None}, {"agents": [{}]}, {"agents": [[]]},
+                {"domain": [], "agents": [1]}):
         with pytest.raises(MapError):
             validate(raw, file="m.yaml")
 
