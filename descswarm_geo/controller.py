@@ -156,7 +156,7 @@ class CollisionTerm:
         r, R, D, d = vals["r"], vals["R"], vals["D"], vals["d"]
         if not (0 <= r < R <= D < d):
             raise ConfigError(
-                f"collision: need 0 <= r < R <= D < d (eq. 20), "
+                "collision: need 0 <= r < R <= D < d (eq. 20), "
                 f"got r={r:g}, R={R:g}, D={D:g}, d={d:g}"
             )
         if self.alpha is not None:
