@@ -326,11 +326,8 @@ def _ball_cases(grid, rng):
         on_centre = grid.lo + (k + 0.5) * step
         on_edge = grid.lo + k * step
         for c in (on_centre, on_edge, rng.uniform(grid.lo, grid.hi)):
-            for r in (
-                float(rng.integers(1, 9)) * step.min(),
-                5.0 * step[0],
-                float(rng.uniform(0.1, 2.5)),
-            ):
+            for r in (float(rng.integers(1, 9)) * step.min(), 5.0 * step[0],
+                      float(rng.uniform(0.1, 2.5))):
                 yield c, r
 
 
@@ -358,9 +355,8 @@ def test_kernel_window_rule_is_grid_ball_cell_for_cell(dim):
         box = grid.window(c, r)
         fast._radii = np.array([[r]])
         lo3, hi3 = fast._boxes(c[None, :])
-        assert lo3[0, 3 - dim :].tolist() == list(box.start) and hi3[0, 3 - dim :].tolist() == list(
-            box.stop
-        )
+        assert (lo3[0, 3 - dim:].tolist() == list(box.start)
+                and hi3[0, 3 - dim:].tolist() == list(box.stop))
         st = fast._states3(np.append(c, 0.0)[None, :])[0]
         multi = np.stack(np.unravel_index(ball.index, grid.shape), axis=1)
         multi3 = (

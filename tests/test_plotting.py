@@ -134,14 +134,8 @@ def test_legend_and_title():
     view = make_view(known=[KNOWN_RING, None], name="Fig. 6 replica")
     fig = mission_figure(view)
     texts = [t.get_text() for t in fig.legends[0].get_texts()]
-    for label in (
-        "undetected obstacle",
-        "detected",
-        "agent 0",
-        "agent 1",
-        "start",
-        "end (heading)",
-    ):
+    for label in ("undetected obstacle", "detected", "agent 0", "agent 1", "start",
+                  "end (heading)"):
         assert label in texts
     assert any(t.startswith("final footprint") for t in texts)
     assert fig.axes[0].get_title() == "Fig. 6 replica"

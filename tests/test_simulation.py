@@ -36,10 +36,8 @@ def test_recorded_terms_match_fresh_evaluation(tmp_path):
     for k in range(T):
         t = ctrl.evaluate(res.p[k], sc.task.target(sc.grid, z))
         for name in ("u_task", "u_obs", "u_ca"):
-            assert np.allclose(getattr(res, name)[k], getattr(t, name), rtol=1e-10, atol=1e-12), (
-                k,
-                name,
-            )
+            assert np.allclose(getattr(res, name)[k], getattr(t, name),
+                               rtol=1e-10, atol=1e-12), (k, name)
         assert res.J[k] == pytest.approx(t.J, rel=1e-12)
         if k + 1 < T:  # explicit Euler with the applied velocity
             z = sc.task.advance(z, t.D, sc.simulation.dt)
@@ -53,9 +51,8 @@ def test_recorded_terms_match_fresh_evaluation(tmp_path):
     res2 = sim.run(steps=3, progress=False)
     kept = res2.final_coverage.copy(), res2.final_dstar.copy()
     sim.run(steps=3, progress=False)
-    assert np.array_equal(res2.final_coverage, kept[0]) and np.array_equal(
-        res2.final_dstar, kept[1]
-    )
+    assert (np.array_equal(res2.final_coverage, kept[0])
+            and np.array_equal(res2.final_dstar, kept[1]))
 
 
 def test_guard_keeps_agents_r_away_even_when_dt_is_huge(tmp_path):
@@ -92,14 +89,8 @@ def test_guard_keeps_agents_apart(tmp_path):
         "type": "static",
         "demand": [{"circle": {"center": [5, 5], "radius": 0.6}, "value": 30.0}],
     }
-    data["controller"]["collision"] = {
-        "omega": 1e-6,
-        "r": 0.8,
-        "R": 0.9,
-        "D": 10.0,
-        "d": 30.0,
-        "M": 1.0,
-    }
+    data["controller"]["collision"] = {"omega": 1e-6, "r": 0.8, "R": 0.9, "D": 10.0, "d": 30.0,
+                                       "M": 1.0}
     data["simulation"].update(dt=0.2, steps=60)
     res = Simulation(scenario(tmp_path, data)).run(progress=False)
     assert res.metrics["min_pair_distance"] >= 0.8 - 1e-12
