@@ -6,7 +6,9 @@ options of each.
 
 Exit codes: 0 success; 2 the input is wrong (the message says what and where);
 3 the request was refused for lack of memory; 130 interrupted by Ctrl-C (what
-was simulated is saved); 1 an unexpected internal error.
+was simulated is saved); 1 writing an output failed (disk full, I/O error: the
+message says which file; only whole files are left) or an unexpected internal
+error.
 """
 
 from __future__ import annotations
@@ -18,12 +20,14 @@ import time
 import warnings
 from pathlib import Path
 
-from .errors import DescswarmError, ResourceError
+from .errors import DescswarmError, OutputError, ResourceError, WriteError
 
 __all__ = ["main"]
 
 # 1 (an unexpected internal error) is Python's own exit code for an uncaught exception
 EXIT_OK, EXIT_INPUT, EXIT_RESOURCE, EXIT_INTERRUPT = 0, 2, 3, 130
+# writing an output failed part-way (disk full, I/O error): only whole files are left
+EXIT_WRITE = 1
 
 
 def _err(msg):
@@ -45,6 +49,17 @@ def _compile_kernels(quiet):
         print(f"descswarm: compiled in {time.perf_counter() - t0:.0f} s", file=sys.stderr)
 
 
+def _out_dir(args, name):
+    """The run directory, checked before the simulation starts (exit 2 if it cannot be used)."""
+    from .rundir import check_run_dir, default_run_dir
+
+    out = Path(args.out) if args.out else default_run_dir(name)
+    try:
+        return check_run_dir(out, overwrite=args.overwrite)
+    except OutputError as exc:
+        raise OutputError(f"--out: {exc}" if args.out else str(exc)) from None
+
+
 def _cmd_run(args):
     from .mapfile import load_map, parse_overrides
     from .rundir import save_run
@@ -56,16 +71,16 @@ def _cmd_run(args):
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         sc = load_map(args.map, overrides, seed=args.seed)
+        out = _out_dir(args, sc.name)  # before anything slow: never lose a run to its --out
         _compile_kernels(quiet=args.quiet)
         sim = Simulation(sc)
     for w in caught:
         print(f"descswarm: warning: {w.message}", file=sys.stderr)
-    out = Path(args.out) if args.out else Path("runs") / f"{sc.name}-{time.strftime('%Y%m%d-%H%M%S')}"
     if not args.quiet:
         print(f"{sc.name}: {sc.n_agents} agents, {len(sc.obstacles)} obstacles, grid {sc.grid.shape}, "
               f"{sc.simulation.steps} steps of dt = {sc.simulation.dt:g}", file=sys.stderr)
     result = sim.run(progress=not args.quiet)
-    files = save_run(result, out, plots=not args.no_plots, animate=args.animate)
+    files = save_run(result, out, plots=not args.no_plots, animate=args.animate, overwrite=True)
     m = result.metrics
     if not args.quiet:
         for f in files:
@@ -179,8 +194,13 @@ def _cmd_schema(args):
     if args.out:
         from .fileio import atomic_write
 
-        with atomic_write(args.out, "w") as fh:
-            fh.write(text + "\n")
+        try:
+            with atomic_write(args.out, "w") as fh:
+                fh.write(text + "\n")
+        except WriteError:
+            raise
+        except OutputError as exc:
+            raise OutputError(f"--out: {exc}") from None
     else:
         print(text)
     return EXIT_OK
@@ -216,7 +236,11 @@ def build_parser():
 
     r = sub.add_parser("run", help="run a mission and write trajectories, metrics and figures")
     r.add_argument("map", help="map file (YAML)")
-    r.add_argument("--out", help="output directory (default runs/<name>-<timestamp>)")
+    r.add_argument("--out", help="output directory (default runs/<name>-<timestamp>); checked "
+                   "before the run starts")
+    r.add_argument("--overwrite", action="store_true",
+                   help="reuse an --out that holds a run: its files are removed before the new "
+                   "ones are written (default: refuse, exit 2)")
     r.add_argument("--steps", type=int, help="number of steps (overrides simulation.steps)")
     r.add_argument("--set", action="append", default=[], metavar="KEY.PATH=VALUE",
                    help="override a map key, e.g. --set controller.beta=2 (repeatable)")
@@ -276,6 +300,9 @@ def main(argv=None):
     args = parser.parse_args(argv)
     try:
         return args.func(args)
+    except WriteError as exc:  # disk full, I/O error: whole files only, no traceback
+        _err(str(exc))
+        return EXIT_WRITE
     except ResourceError as exc:
         _err(str(exc))
         return EXIT_RESOURCE

@@ -13,8 +13,10 @@ __all__ = [
     "GeometryError",
     "GeometryWarning",
     "MapError",
+    "OutputError",
     "ParameterWarning",
     "ResourceError",
+    "WriteError",
 ]
 
 
@@ -35,6 +37,19 @@ class MapError(DescswarmError, ValueError):
 
     The message starts with the file and the key path, e.g.
     ``maps/x.yaml: agents[3].descriptor.sigma: must be > 0, got -1``.
+    """
+
+
+class OutputError(DescswarmError, OSError):
+    """An output path cannot be used: a file where a directory is needed, not writable,
+    a device node, a FIFO, a reused run directory without ``overwrite`` (CLI exit 2)."""
+
+
+class WriteError(OutputError):
+    """Writing an output failed part-way: disk full, quota, I/O error (CLI exit 1).
+
+    Only whole files are left: the temporary file is removed and the target,
+    if it existed, keeps its earlier complete content.
     """
 
 

@@ -66,60 +66,13 @@ def _load(run):
 def _read_run(run_dir: Path):
     from .rundir import load_run
 
-    if not run_dir.is_dir():
-        raise MapError(f"{run_dir}: not a run directory (no such directory)")
-    try:
-        return load_run(run_dir)
-    except MapError:
-        raise
-    except _unreadable() as exc:  # a damaged file: name it
-        raise MapError(f"{_damaged(run_dir)}: cannot be read ({type(exc).__name__}: {exc})") from exc
-
-
-def _unreadable():
-    import zipfile
-
-    import yaml
-
-    return (OSError, EOFError, ValueError, KeyError, zipfile.BadZipFile, yaml.YAMLError)
-
-
-def _damaged(run_dir: Path) -> Path:
-    """The first file of a run directory that does not parse (for the error message)."""
-    import json
-
-    import yaml
-
-    def npz(path):
-        with np.load(path) as data:
-            for key in data.files:
-                data[key]
-
-    parsers = (("trajectory.npz", npz), ("metrics.json", lambda p: json.loads(p.read_text())),
-               ("resolved.yaml", lambda p: yaml.safe_load(p.read_text())),
-               ("known.json", lambda p: json.loads(p.read_text())))
-    for name, parse in parsers:
-        path = run_dir / name
-        if path.exists():
-            try:
-                parse(path)
-            except _unreadable():
-                return path
-    return run_dir
+    return load_run(run_dir)  # names a missing directory and a damaged file
 
 
 def _check_arrays(file: Path, arrays):
-    missing = [k for k in ("t", "p") if k not in arrays]
-    if missing:
-        raise MapError(f"{file}: expected arrays t and p, got {sorted(arrays)}")
-    t, p = np.asarray(arrays["t"]), np.asarray(arrays["p"])
-    if p.ndim != 3 or p.shape[2] not in (3, 4) or t.shape != (p.shape[0],):
-        raise MapError(f"{file}: p: expected shape (T, N, 3 or 4) and t (T,), got p {p.shape} "
-                       f"and t {t.shape}")
-    if p.shape[0] == 0 or not (np.all(np.isfinite(p)) and np.all(np.isfinite(t))):
-        raise MapError(f"{file}: t, p: expected at least one state, all finite")
-    if np.any(t < 0) or np.any(np.diff(t) < 0):
-        raise MapError(f"{file}: t: expected non-negative and non-decreasing times")
+    from .rundir import check_arrays
+
+    check_arrays(file, arrays)
 
 
 def _scenario(run_dir: Path):

@@ -17,7 +17,12 @@ Files (``docs/outputs.md`` documents each array and metric):
 
 Every file is written atomically through :mod:`descswarm_geo.fileio`: an
 interrupted run never leaves a truncated file and an older complete file is
-never lost.
+never lost.  :data:`RUN_FILES` is the one list of the names a run writes:
+:func:`save_run` removes each of them before writing its own, so no file of
+an earlier run stays beside a new one; :func:`check_run_dir` refuses a
+directory that holds a run unless told to overwrite it (``descswarm run
+--overwrite``), and :func:`run_slug` makes a map's ``name`` safe as a
+directory name.  ``docs/outputs.md``, "Output safety", states the rules.
 
 From Python::
 
@@ -31,23 +36,44 @@ From Python::
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
+import re
+import stat
+import tempfile
+import time
+import unicodedata
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from .errors import MapError
-from .fileio import atomic_write, write_json, write_npz, write_yaml
+from .errors import MapError, OutputError
+from .fileio import (
+    atomic_write,
+    check_target,
+    make_dirs,
+    output_error,
+    write_json,
+    write_npz,
+    write_yaml,
+)
 from .plotting import MissionView, animate_mission, frame_steps, plot_cost, plot_mission
 
 __all__ = [
+    "RUN_FILES",
     "TRAJECTORY_KEYS",
     "Run",
+    "check_arrays",
+    "check_run_dir",
+    "clear_run_files",
+    "default_run_dir",
     "load_run",
     "mission_view",
     "replot",
     "run_mission",
+    "run_slug",
     "save_run",
     "trajectory_arrays",
 ]
@@ -56,6 +82,105 @@ __all__ = [
 TRAJECTORY_KEYS = ("t", "p", "u_task", "u_obs", "u_ca", "u", "J_df", "J_ca", "J")
 #: arrays a run records only in some missions (detection on, effective tasks, ...)
 _OPTIONAL_KEYS = ("detected", "task_state", "final_dstar", "final_coverage")
+#: every file a run directory may hold, in the order :func:`save_run` writes them
+RUN_FILES = ("trajectory.npz", "metrics.json", "resolved.yaml", "known.json", "mission.png",
+             "cost.png", "mission.gif")
+#: the figures, drawn to ``.<stem>.partial<suffix>`` and then renamed
+_FIGURES = ("mission.png", "cost.png", "mission.gif")
+_SLUG_MAX = 64
+
+
+# ------------------------------------------------------------------ the directory
+def run_slug(name) -> str:
+    """``name`` reduced to a safe directory name: ASCII letters, digits, ``.``, ``_``, ``-``.
+
+    Separators, ``..``, NUL and other characters become ``-``; leading dots and
+    dashes are dropped (no hidden or parent names); at most 64 characters;
+    ``"run"`` if nothing is left.
+
+    Examples
+    --------
+    >>> run_slug("../../x"), run_slug("/etc/passwd"), run_slug("fig 3\x00"), run_slug("..")
+    ('x', 'etc-passwd', 'fig-3', 'run')
+    """
+    text = unicodedata.normalize("NFKD", str(name)).encode("ascii", "ignore").decode()
+    text = re.sub(r"[^A-Za-z0-9._-]+", "-", text)
+    text = re.sub(r"\.{2,}", "-", text)
+    text = re.sub(r"-{2,}", "-", text).strip(".-")[:_SLUG_MAX].strip(".-")
+    return text or "run"
+
+
+def default_run_dir(name, *, root="runs") -> Path:
+    """``root/<slug>-<timestamp>`` for a map named ``name``, never one that exists already."""
+    base = Path(root) / f"{run_slug(name)}-{time.strftime('%Y%m%d-%H%M%S')}"
+    out, k = base, 1
+    while os.path.lexists(out):
+        k += 1
+        out = base.with_name(f"{base.name}-{k}")
+    return out
+
+
+def _held(out: Path) -> list:
+    """The names of :data:`RUN_FILES` (and partial figures) present in ``out``."""
+    names = list(RUN_FILES) + [f".{Path(f).stem}.partial{Path(f).suffix}" for f in _FIGURES]
+    return [n for n in names if os.path.lexists(out / n)]
+
+
+def check_run_dir(out_dir, *, overwrite=False) -> Path:
+    """Make sure a run can be saved in ``out_dir``, before it is simulated.
+
+    ``out_dir`` is created if missing; it must be a directory where a file can
+    be created.  A directory that already holds a run (any of
+    :data:`RUN_FILES`) is refused unless ``overwrite``; its files are removed
+    only when :func:`save_run` writes the new ones.
+
+    Raises
+    ------
+    OutputError
+        ``out_dir`` is a file or lies under one, cannot be written, or holds
+        a run and ``overwrite`` is false.
+    """
+    out = make_dirs(out_dir)
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".descswarm-probe.", dir=out)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise output_error(out, exc) from None
+    held = _held(out)
+    if held and not overwrite:
+        raise OutputError(f"{out}: holds a run already ({', '.join(held)}); overwrite it "
+                          f"(--overwrite) or choose another directory")
+    for name in held:
+        _check_removable(out / name)
+    return out
+
+
+def _check_removable(path: Path):
+    st = os.lstat(path)
+    if not (stat.S_ISREG(st.st_mode) or stat.S_ISLNK(st.st_mode)):
+        raise OutputError(f"{path}: expected a file of an earlier run, got something else "
+                          f"(a directory or a special file); refusing to remove it")
+
+
+def clear_run_files(out_dir) -> list:
+    """Remove every file of :data:`RUN_FILES` (and partial figures) from ``out_dir``.
+
+    Other files are left alone.  Returns the paths removed.
+    """
+    out = Path(out_dir)
+    removed = []
+    for name in _held(out):
+        path = out / name
+        _check_removable(path)
+        try:
+            path.unlink()
+        except FileNotFoundError:
+            continue
+        except OSError as exc:
+            raise output_error(path, exc) from None
+        removed.append(path)
+    return removed
 
 
 # ------------------------------------------------------------------ running
@@ -103,7 +228,7 @@ def trajectory_arrays(result) -> dict:
     return arrays
 
 
-def save_run(result, out_dir, *, plots=True, animate=False) -> list:
+def save_run(result, out_dir, *, plots=True, animate=False, overwrite=True) -> list:
     """Write a run directory from a finished mission.
 
     Parameters
@@ -112,20 +237,32 @@ def save_run(result, out_dir, *, plots=True, animate=False) -> list:
         What :meth:`Simulation.run <descswarm_geo.simulation.Simulation.run>`
         returned.
     out_dir : str or os.PathLike
-        The run directory; created if missing, files in it are replaced.
+        The run directory; created if missing.
     plots : bool, optional
         Draw ``mission.png`` and ``cost.png`` (default True).
     animate : bool, optional
         Draw ``mission.gif`` (default False); with detection on in 2-D its
         frames show what was known at each time.
+    overwrite : bool, optional
+        Replace a run saved there before (default True): every file of
+        :data:`RUN_FILES` is removed first, so none of the earlier run stays.
+        False refuses such a directory (:func:`check_run_dir`).
 
     Returns
     -------
     list of pathlib.Path
         The files written, in the order of the module docstring.
+
+    Raises
+    ------
+    OutputError
+        ``out_dir`` cannot be used (see :func:`check_run_dir`).
+    WriteError
+        Writing failed part-way (disk full, I/O error); the files written
+        are whole, the others missing.
     """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = check_run_dir(out_dir, overwrite=overwrite)
+    clear_run_files(out)
     written = [out / "trajectory.npz", out / "metrics.json"]
     write_npz(written[0], trajectory_arrays(result))
     write_json(written[1], result.metrics)
@@ -168,11 +305,19 @@ def _figures(view, out, *, plots, animate, history=None):
     for fn, name in jobs:
         target = out / name
         # draw to a temporary name, then rename: never a half-written figure
-        tmp = out / f".{target.stem}.partial{target.suffix}"
-        fn(view, tmp)
-        with atomic_write(target, "wb") as fh:
-            fh.write(tmp.read_bytes())
-        tmp.unlink()
+        tmp = check_target(out / f".{target.stem}.partial{target.suffix}")
+        check_target(target)
+        try:
+            fn(view, tmp)
+            with atomic_write(target, "wb") as fh:
+                fh.write(tmp.read_bytes())
+        except OutputError:
+            raise
+        except OSError as exc:
+            raise output_error(target, exc) from None
+        finally:
+            with contextlib.suppress(OSError):
+                tmp.unlink()
         written.append(target)
     return written
 
@@ -221,30 +366,127 @@ class Run:
 def load_run(run_dir) -> Run:
     """Read a run directory back: arrays, metrics, the resolved map and the known geometry.
 
+    This is the one reader of run directories (``plot`` and ``export`` use
+    it); a damaged file is an error that names it and says what is wrong,
+    never its content.
+
     Raises
     ------
     MapError
-        ``run_dir`` has no ``trajectory.npz``.
+        ``run_dir`` has no ``trajectory.npz``, or one of its files cannot be
+        read: ``<file>: cannot be read (<what is wrong>)``.
     """
-    import yaml
-
     run = Path(run_dir)
-    if not (run / "trajectory.npz").exists():
+    if not run.is_dir():
+        raise MapError(f"{run}: not a run directory (no such directory)")
+    if not os.path.lexists(run / "trajectory.npz"):
         raise MapError(f"{run}: not a run directory (no trajectory.npz)")
-    with np.load(run / "trajectory.npz") as data:
-        arrays = {k: data[k] for k in data.files}
-    metrics = _read(run / "metrics.json", json.loads) or {}
+    arrays = _read(run / "trajectory.npz", _parse_npz)
+    check_arrays(run / "trajectory.npz", arrays)
+    metrics = _read(run / "metrics.json", _parse_json, dict) or {}
     return Run(
         dir=run,
         arrays=arrays,
         metrics=metrics,
-        resolved=_read(run / "resolved.yaml", yaml.safe_load),
-        known=_read(run / "known.json", json.loads),
+        resolved=_read(run / "resolved.yaml", _parse_yaml, dict),
+        known=_read(run / "known.json", _parse_json, (dict, list)),
     )
 
 
-def _read(path, parse):
-    return parse(path.read_text()) if path.exists() else None
+def check_arrays(file, arrays):
+    """Refuse arrays that no run writes: ``t`` (T,) and ``p`` (T, N, 3 or 4), finite, time ordered."""
+    missing = [k for k in ("t", "p") if k not in arrays]
+    if missing:
+        raise MapError(f"{file}: expected arrays t and p, got {sorted(arrays)}")
+    t, p = np.asarray(arrays["t"]), np.asarray(arrays["p"])
+    if p.ndim != 3 or p.shape[2] not in (3, 4) or t.shape != (p.shape[0],):
+        raise MapError(f"{file}: p: expected shape (T, N, 3 or 4) and t (T,), got p {p.shape} "
+                       f"and t {t.shape}")
+    if not (np.issubdtype(p.dtype, np.number) and np.issubdtype(t.dtype, np.number)):
+        raise MapError(f"{file}: t, p: expected numbers, got {t.dtype} and {p.dtype}")
+    if p.shape[0] == 0 or not (np.all(np.isfinite(p)) and np.all(np.isfinite(t))):
+        raise MapError(f"{file}: t, p: expected at least one state, all finite")
+    if np.any(t < 0) or np.any(np.diff(t) < 0):
+        raise MapError(f"{file}: t: expected non-negative and non-decreasing times")
+
+
+class _Unreadable(Exception):
+    """A file of a run does not parse; the text says why (never the file's content)."""
+
+
+def _read(path, parse, expected=None):
+    """``parse(path)`` or None if ``path`` is missing; a damaged file is a :class:`MapError`."""
+    if not os.path.lexists(path):
+        return None
+    try:
+        st = os.stat(path)
+        if not stat.S_ISREG(st.st_mode):
+            raise _Unreadable("not a regular file")
+        value = parse(path)
+    except _Unreadable as exc:
+        raise MapError(f"{path}: cannot be read ({exc})") from None
+    except OSError as exc:
+        raise MapError(f"{path}: cannot be read ({exc.strerror or type(exc).__name__})") from None
+    if expected is not None and not isinstance(value, expected):
+        names = {dict: "a mapping", list: "a list"}
+        want = " or ".join(names[t] for t in (expected if isinstance(expected, tuple) else (expected,)))
+        raise MapError(f"{path}: cannot be read (expected {want} at the top, got "
+                       f"{type(value).__name__})")
+    return value
+
+
+def _parse_npz(path):
+    import zipfile
+    import zlib
+
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            if not hasattr(data, "files"):
+                raise _Unreadable("a single .npy array, expected a .npz archive")
+            return {k: data[k] for k in data.files}
+    except _Unreadable:
+        raise
+    except (zipfile.BadZipFile, zlib.error, EOFError, KeyError) as exc:
+        raise _Unreadable(f"not a whole .npz archive: {type(exc).__name__}") from None
+    except ValueError as exc:
+        if "pickle" in str(exc):
+            raise _Unreadable("holds pickled objects, which are never loaded") from None
+        raise _Unreadable(f"not a valid .npz archive: {type(exc).__name__}") from None
+
+
+def _text(path):
+    try:
+        return path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise _Unreadable(f"not UTF-8 text (byte {exc.start})") from None
+
+
+def _parse_json(path):
+    try:
+        return json.loads(_text(path))
+    except json.JSONDecodeError as exc:
+        raise _Unreadable(f"not valid JSON: {exc.msg} at line {exc.lineno}, column {exc.colno}") \
+            from None
+    except RecursionError:
+        raise _Unreadable("JSON nested too deeply") from None
+
+
+def _parse_yaml(path):
+    import yaml
+
+    try:
+        return yaml.safe_load(_text(path))
+    except yaml.constructor.ConstructorError as exc:
+        raise _Unreadable(f"a YAML tag or construct the safe loader refuses{_where(exc)}") from None
+    except yaml.YAMLError as exc:
+        raise _Unreadable(f"not valid YAML{_where(exc)}") from None
+    except RecursionError:
+        raise _Unreadable("YAML nested too deeply") from None
+
+
+def _where(exc) -> str:
+    mark = getattr(exc, "problem_mark", None)
+    return "" if mark is None else f" at line {mark.line + 1}, column {mark.column + 1}"
 
 
 # ------------------------------------------------------------------ redrawing
@@ -304,5 +546,25 @@ def replot(run_dir, *, animate=False) -> list:
         The files written.
     """
     run = load_run(run_dir)
-    view = mission_view(run.scenario(), run.arrays, known=run.known)
+    sc = run.scenario()
+    npz = run.dir / "trajectory.npz"
+    p = run.arrays["p"]
+    if p.shape[1:] != (sc.n_agents, sc.grid.dim + 1):
+        raise MapError(f"{npz}: p: expected (T, {sc.n_agents}, {sc.grid.dim + 1}) for the map in "
+                       f"resolved.yaml, got {p.shape}")
+    for key in ("J_df", "J_ca", "J"):
+        if key in run.arrays and run.arrays[key].shape != (p.shape[0],):
+            raise MapError(f"{npz}: {key}: expected shape ({p.shape[0]},), got "
+                           f"{run.arrays[key].shape}")
+    for key in ("final_dstar", "final_coverage"):
+        if key in run.arrays and run.arrays[key].shape != (sc.grid.size,):
+            raise MapError(f"{npz}: {key}: expected shape ({sc.grid.size},), got "
+                           f"{run.arrays[key].shape}")
+    try:
+        view = mission_view(sc, run.arrays, known=run.known)
+    except (ValueError, TypeError, KeyError, AttributeError) as exc:
+        if run.known is None:
+            raise
+        raise MapError(f"{run.dir / 'known.json'}: cannot be read (expected GeoJSON geometries: "
+                       f"{type(exc).__name__})") from None
     return _figures(view, run.dir, plots=True, animate=animate)
