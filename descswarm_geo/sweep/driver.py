@@ -31,6 +31,7 @@ from .storage import (
     require,
     rows_table,
     run_files,
+    sweep_lock,
     table_cell,
     write_results,
     write_run_files,
@@ -253,6 +254,16 @@ def sweep(map_path, grid=None, seeds=None, *, client=None, workers=None, out=Non
         raise ConfigError("keep_trajectories: needs an output directory (out)")
     if not (isinstance(flush_every, (int, float)) and flush_every >= 0):
         raise ConfigError(f"flush_every: must be a number of seconds >= 0, got {flush_every!r}")
+    lock = contextlib.nullcontext() if out is None else sweep_lock(out)
+    with lock:  # one sweep at a time reads and rewrites results.parquet
+        return _sweep(runs, grid, seed_list, out=out, map_path=map_path, client=client,
+                      workers=workers, keep_trajectories=keep_trajectories, progress=progress,
+                      flush_every=flush_every)
+
+
+def _sweep(runs, grid, seed_list, *, out, map_path, client, workers, keep_trajectories,
+           progress, flush_every):
+    """:func:`sweep` once the run list is made and the directory locked."""
     parameters = list(grid)
     ids = [r.id for r in runs]
     path = None if out is None else Path(out) / RESULTS_FILE

@@ -9,16 +9,23 @@ complete file, never a truncated one.  See ``docs/cluster.md``, Results.
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
+import socket
+import sys
+import time
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import ConfigError
-from ..fileio import atomic_write, json_text, npz_bytes, write_json, yaml_text
+from ..errors import ConfigError, OutputError
+from ..fileio import atomic_write, json_text, make_dirs, npz_bytes, write_json, yaml_text
 
 __all__ = [
     "LEAD_COLUMNS",
+    "LOCK_FILE",
+    "OWNER_FILE",
     "RESULTS_FILE",
     "SWEEP_FILE",
     "TIMING_COLUMNS",
@@ -29,6 +36,7 @@ __all__ = [
     "require",
     "rows_table",
     "run_files",
+    "sweep_lock",
     "table_cell",
     "write_results",
     "write_run_files",
@@ -37,6 +45,10 @@ __all__ = [
 
 RESULTS_FILE = "results.parquet"
 SWEEP_FILE = "sweep.json"
+#: the lock a sweep holds on its directory while it reads and writes the results
+LOCK_FILE = ".sweep.lock"
+#: who holds the lock: ``{"pid", "host", "since", "command"}``, removed on release
+OWNER_FILE = ".sweep.owner.json"
 #: columns that measure wall time: they differ between otherwise identical runs
 TIMING_COLUMNS = ("wall_time_s", "steps_per_s", "task_wall_s")
 #: the first columns of the results table
@@ -65,8 +77,12 @@ def require(what):
             import pyarrow.parquet
 
             return pyarrow
+        if what == "filelock":
+            import filelock
+
+            return filelock
     except ImportError as exc:
-        raise ImportError(f"sweeps need dask[distributed], pandas and pyarrow ({exc}); "
+        raise ImportError(f"sweeps need dask[distributed], pandas, pyarrow and filelock ({exc}); "
                           f"install them with: pip install 'descswarm_geo[sweep]'") from None
     raise AssertionError(what)
 
@@ -145,23 +161,32 @@ def concat_tables(tables, parameters=()):
     return out.select(_order(out.column_names, parameters))
 
 
-def read_table(path):
+def read_table(path, *, reason="cannot read the results of an earlier sweep"):
     """The results table at ``path`` as a pyarrow table, for a sweep to resume from.
 
     Raises
     ------
     ConfigError
         The file exists but cannot be read (it is never half-written by a
-        sweep, so something else wrote it).
+        sweep, so something else wrote it).  The message names the file and
+        the kind of error, never the file's content.
     """
     require("pyarrow")
+    import os
+    import stat
+
     import pyarrow.parquet as pq
 
     try:
+        if not stat.S_ISREG(os.stat(path).st_mode):
+            raise ConfigError(f"{path}: {reason} (not a regular file)")
         return pq.read_table(path)
+    except ConfigError:
+        raise
     except Exception as exc:  # noqa: BLE001 - pyarrow raises several kinds
-        raise ConfigError(f"{path}: cannot read the results of an earlier sweep ({exc}); "
-                          f"move it away to start afresh") from None
+        hint = "; move it away to start afresh" if reason.startswith("cannot read the") else ""
+        raise ConfigError(f"{path}: {reason} (not a valid Parquet file: {type(exc).__name__})"
+                          f"{hint}") from None
 
 
 def write_results(path, table):
@@ -191,7 +216,12 @@ def read_results(out_dir):
     path = Path(out_dir) / RESULTS_FILE
     if not path.exists():
         return pd.DataFrame(columns=list(LEAD_COLUMNS))
-    return pd.read_parquet(path)
+    df = read_table(path, reason="cannot be read").to_pandas()
+    missing = [c for c in ("id", "status") if c not in df.columns]
+    if missing:
+        raise ConfigError(f"{path}: cannot be read (expected the columns id and status of a "
+                          f"sweep's results, missing {missing})")
+    return df
 
 
 # ------------------------------------------------------------- sweep.json
@@ -241,3 +271,47 @@ def write_run_files(out_dir, rid, files):
     for name, data in files.items():
         with atomic_write(run_dir / name, "wb" if isinstance(data, bytes) else "w") as fh:
             fh.write(data)
+
+
+# ------------------------------------------------------------------ the lock
+@contextlib.contextmanager
+def sweep_lock(out_dir):
+    """Hold the lock of a sweep directory (``DIR/.sweep.lock``, the ``filelock`` package).
+
+    One sweep at a time reads and rewrites ``results.parquet``: a second one
+    into the same directory is refused at once, naming the holder (pid, host,
+    start time and command, from ``DIR/.sweep.owner.json``).  The lock is an
+    OS lock on an open file, so a sweep that dies releases it.
+
+    Raises
+    ------
+    OutputError
+        Another sweep holds the lock.
+    """
+    filelock = require("filelock")
+    out = make_dirs(out_dir)
+    lock = filelock.FileLock(str(out / LOCK_FILE), timeout=0)
+    try:
+        lock.acquire()
+    except filelock.Timeout:
+        raise OutputError(f"{out}: another sweep is writing to this directory ({_owner(out)}); "
+                          f"wait for it to finish or choose another --out") from None
+    owner = out / OWNER_FILE
+    try:
+        write_json(owner, {"pid": os.getpid(), "host": socket.gethostname(),
+                           "since": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+                           "command": " ".join(sys.argv)[:200]})
+        yield out
+    finally:
+        with contextlib.suppress(OSError):
+            owner.unlink()
+        lock.release()
+
+
+def _owner(out: Path) -> str:
+    try:
+        info = json.loads((out / OWNER_FILE).read_text())
+        return (f"held by pid {int(info['pid'])} on {str(info['host'])[:64]} since "
+                f"{str(info['since'])[:32]}")
+    except (OSError, ValueError, KeyError, TypeError):
+        return "held by a process that has not said who it is yet"
