@@ -98,7 +98,7 @@ def test_read_only_out_is_refused_before_the_run(work, no_simulation, capsys, tm
     ro = tmp_path / "ro"
     ro.mkdir()
     if subprocess.run(["mount", "-t", "tmpfs", "-o", "ro,size=64k", "tmpfs", str(ro)],
-                      capture_output=True).returncode:
+                      check=False, capture_output=True).returncode:
         pytest.skip("cannot mount a read-only tmpfs here")
     try:
         assert main(["run", "quick.yaml", "--out", str(ro), "--quiet"]) == 2
@@ -157,9 +157,9 @@ def test_atomic_write_never_replaces_a_non_regular_file(tmp_path, kind):
     else:
         make(target)
     before = _tree(tmp_path)
-    with pytest.raises(OutputError, match=r"target: expected a regular file or a new name, got a"):
-        with atomic_write(target, "w") as fh:
-            fh.write("x")
+    with pytest.raises(OutputError, match=r"target: expected a regular file or a new name, got a"), \
+            atomic_write(target, "w") as fh:
+        fh.write("x")
     assert _tree(tmp_path) == before
 
 
@@ -270,7 +270,7 @@ def test_a_real_full_disk(work, capsys, tmp_path):
     small = tmp_path / "small"
     small.mkdir()
     if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=256k", "tmpfs", str(small)],
-                      capture_output=True).returncode:
+                      check=False, capture_output=True).returncode:
         pytest.skip("cannot mount a tmpfs here")
     try:
         doc = dict(QUICK)
