@@ -440,9 +440,10 @@ def _parse_npz(path):
     import zlib
 
     try:
-        with np.load(path, allow_pickle=False) as data:
-            if not hasattr(data, "files"):
-                raise _Unreadable("a single .npy array, expected a .npz archive")
+        data = np.load(path, allow_pickle=False)
+        if not isinstance(data, np.lib.npyio.NpzFile):
+            raise _Unreadable("a single .npy array, expected a .npz archive")
+        with data:
             return {k: data[k] for k in data.files}
     except _Unreadable:
         raise
@@ -450,7 +451,8 @@ def _parse_npz(path):
         raise _Unreadable(f"not a whole .npz archive: {type(exc).__name__}") from None
     except ValueError as exc:
         if "pickle" in str(exc):
-            raise _Unreadable("holds pickled objects, which are never loaded") from None
+            raise _Unreadable("not a .npz archive of plain arrays: reading it would need "
+                              "unpickling, which is never done") from None
         raise _Unreadable(f"not a valid .npz archive: {type(exc).__name__}") from None
 
 
