@@ -100,8 +100,8 @@ def run_slug(name) -> str:
 
     Examples
     --------
-    >>> run_slug("../../x"), run_slug("/etc/passwd"), run_slug("fig 3\x00"), run_slug("..")
-    ('x', 'etc-passwd', 'fig-3', 'run')
+    >>> run_slug("../../x"), run_slug("/etc/passwd"), run_slug("fig 3/a"), run_slug("..")
+    ('x', 'etc-passwd', 'fig-3-a', 'run')
     """
     text = unicodedata.normalize("NFKD", str(name)).encode("ascii", "ignore").decode()
     text = re.sub(r"[^A-Za-z0-9._-]+", "-", text)
