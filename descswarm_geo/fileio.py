@@ -71,8 +71,10 @@ def check_target(path) -> Path:
     except OSError as exc:
         raise output_error(path, exc) from None
     if not stat.S_ISREG(st.st_mode):
-        raise OutputError(f"{path}: expected a regular file or a new name, got {_kind(st.st_mode)}; "
-                          f"refusing to replace it")
+        raise OutputError(
+            f"{path}: expected a regular file or a new name, got {_kind(st.st_mode)}; "
+            f"refusing to replace it"
+        )
     return path
 
 
@@ -178,8 +180,9 @@ def json_text(obj, *, indent=2, sort_keys=False) -> str:
     >>> json_text({"b": np.float64(0.5), "a": [1, 2]}, indent=None, sort_keys=True)
     '{"a": [1, 2], "b": 0.5}'
     """
-    text = json.dumps(obj, indent=indent, sort_keys=sort_keys, default=_json_default,
-                      allow_nan=False)
+    text = json.dumps(
+        obj, indent=indent, sort_keys=sort_keys, default=_json_default, allow_nan=False
+    )
     return text if indent is None else text + "\n"
 
 

@@ -55,8 +55,9 @@ class StopFlag:
 @contextlib.contextmanager
 def stop_on_signals(signals=(signal.SIGINT, signal.SIGTERM)):
     """Within the block the first of ``signals`` sets the yielded :class:`StopFlag`; a second
-    one raises :class:`Aborted` (a ``KeyboardInterrupt``). Handlers are restored on exit. Outside the main thread
-    (where Python cannot install handlers) the flag is yielded and never set.
+    one raises :class:`Aborted` (a ``KeyboardInterrupt``). Handlers are restored on exit.
+    Outside the main thread (where Python cannot install handlers) the flag is yielded and
+    never set.
 
     Examples
     --------

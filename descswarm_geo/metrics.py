@@ -20,7 +20,16 @@ def versions() -> dict:
     from importlib import metadata
 
     out = {"python": platform.python_version(), "machine": platform.machine()}
-    for dist in ("descswarm_geo", "numpy", "numba", "llvmlite", "scipy", "shapely", "trimesh", "python-fcl"):
+    for dist in (
+        "descswarm_geo",
+        "numpy",
+        "numba",
+        "llvmlite",
+        "scipy",
+        "shapely",
+        "trimesh",
+        "python-fcl",
+    ):
         try:
             out[dist] = metadata.version(dist)
         except metadata.PackageNotFoundError:
@@ -86,8 +95,18 @@ def _num(x):
     return x if math.isfinite(x) else None
 
 
-def compute_metrics(result, *, wall_time_s, guard_interventions, deadlock, deadlock_step, stopped,
-                    gain_warning=None, sensor=None, switched_off=None) -> dict:
+def compute_metrics(
+    result,
+    *,
+    wall_time_s,
+    guard_interventions,
+    deadlock,
+    deadlock_step,
+    stopped,
+    gain_warning=None,
+    sensor=None,
+    switched_off=None,
+) -> dict:
     """The metrics of a finished run (see ``docs/outputs.md`` for each key)."""
     sc = result.scenario
     m = sc.grid.dim

@@ -394,14 +394,17 @@ def load_run(run_dir) -> Run:
 
 
 def check_arrays(file, arrays):
-    """Refuse arrays that no run writes: ``t`` (T,) and ``p`` (T, N, 3 or 4), finite, time ordered."""
+    """Refuse arrays that no run writes.
+
+    ``t`` (T,) and ``p`` (T, N, 3 or 4), finite, time ordered."""
     missing = [k for k in ("t", "p") if k not in arrays]
     if missing:
         raise MapError(f"{file}: expected arrays t and p, got {sorted(arrays)}")
     t, p = np.asarray(arrays["t"]), np.asarray(arrays["p"])
     if p.ndim != 3 or p.shape[2] not in (3, 4) or t.shape != (p.shape[0],):
-        raise MapError(f"{file}: p: expected shape (T, N, 3 or 4) and t (T,), got p {p.shape} "
-                       f"and t {t.shape}")
+        raise MapError(
+            f"{file}: p: expected shape (T, N, 3 or 4) and t (T,), got p {p.shape} and t {t.shape}"
+        )
     if not (np.issubdtype(p.dtype, np.number) and np.issubdtype(t.dtype, np.number)):
         raise MapError(f"{file}: t, p: expected numbers, got {t.dtype} and {p.dtype}")
     if p.shape[0] == 0 or not (np.all(np.isfinite(p)) and np.all(np.isfinite(t))):
@@ -429,9 +432,12 @@ def _read(path, parse, expected=None):
         raise MapError(f"{path}: cannot be read ({exc.strerror or type(exc).__name__})") from None
     if expected is not None and not isinstance(value, expected):
         names = {dict: "a mapping", list: "a list"}
-        want = " or ".join(names[t] for t in (expected if isinstance(expected, tuple) else (expected,)))
-        raise MapError(f"{path}: cannot be read (expected {want} at the top, got "
-                       f"{type(value).__name__})")
+        want = " or ".join(
+            names[t] for t in (expected if isinstance(expected, tuple) else (expected,))
+        )
+        raise MapError(
+            f"{path}: cannot be read (expected {want} at the top, got {type(value).__name__})"
+        )
     return value
 
 
@@ -451,8 +457,10 @@ def _parse_npz(path):
         raise _Unreadable(f"not a whole .npz archive: {type(exc).__name__}") from None
     except ValueError as exc:
         if "pickle" in str(exc):
-            raise _Unreadable("not a .npz archive of plain arrays: reading it would need "
-                              "unpickling, which is never done") from None
+            raise _Unreadable(
+                "not a .npz archive of plain arrays: reading it would need "
+                "unpickling, which is never done"
+            ) from None
         raise _Unreadable(f"not a valid .npz archive: {type(exc).__name__}") from None
 
 
@@ -467,8 +475,9 @@ def _parse_json(path):
     try:
         return json.loads(_text(path))
     except json.JSONDecodeError as exc:
-        raise _Unreadable(f"not valid JSON: {exc.msg} at line {exc.lineno}, column {exc.colno}") \
-            from None
+        raise _Unreadable(
+            f"not valid JSON: {exc.msg} at line {exc.lineno}, column {exc.colno}"
+        ) from None
     except RecursionError:
         raise _Unreadable("JSON nested too deeply") from None
 
@@ -552,21 +561,27 @@ def replot(run_dir, *, animate=False) -> list:
     npz = run.dir / "trajectory.npz"
     p = run.arrays["p"]
     if p.shape[1:] != (sc.n_agents, sc.grid.dim + 1):
-        raise MapError(f"{npz}: p: expected (T, {sc.n_agents}, {sc.grid.dim + 1}) for the map in "
-                       f"resolved.yaml, got {p.shape}")
+        raise MapError(
+            f"{npz}: p: expected (T, {sc.n_agents}, {sc.grid.dim + 1}) for the map in "
+            f"resolved.yaml, got {p.shape}"
+        )
     for key in ("J_df", "J_ca", "J"):
         if key in run.arrays and run.arrays[key].shape != (p.shape[0],):
-            raise MapError(f"{npz}: {key}: expected shape ({p.shape[0]},), got "
-                           f"{run.arrays[key].shape}")
+            raise MapError(
+                f"{npz}: {key}: expected shape ({p.shape[0]},), got {run.arrays[key].shape}"
+            )
     for key in ("final_dstar", "final_coverage"):
         if key in run.arrays and run.arrays[key].shape != (sc.grid.size,):
-            raise MapError(f"{npz}: {key}: expected shape ({sc.grid.size},), got "
-                           f"{run.arrays[key].shape}")
+            raise MapError(
+                f"{npz}: {key}: expected shape ({sc.grid.size},), got {run.arrays[key].shape}"
+            )
     try:
         view = mission_view(sc, run.arrays, known=run.known)
     except (ValueError, TypeError, KeyError, AttributeError) as exc:
         if run.known is None:
             raise
-        raise MapError(f"{run.dir / 'known.json'}: cannot be read (expected GeoJSON geometries: "
-                       f"{type(exc).__name__})") from None
+        raise MapError(
+            f"{run.dir / 'known.json'}: cannot be read (expected GeoJSON geometries: "
+            f"{type(exc).__name__})"
+        ) from None
     return _figures(view, run.dir, plots=True, animate=animate)

@@ -1,4 +1,5 @@
-"""Damaged run and sweep directories: ``plot``, ``export`` and ``sweep-report`` exit 2 naming the file.
+"""Damaged run and sweep directories: ``plot``, ``export`` and ``sweep-report`` exit 2 naming
+the file.
 
 Each case asserts the exit code, that the message names the damaged file and
 what is wrong with it, that no traceback is printed, that none of the file's
@@ -119,7 +120,10 @@ def _yaml_list(p):
 DAMAGE = {
     ("trajectory.npz", "truncated"): (_npz_truncated, "cannot be read (not a whole .npz archive"),
     ("trajectory.npz", "text"): (_npz_text, "cannot be read (not a .npz archive of plain arrays"),
-    ("trajectory.npz", "pickled"): (_npz_pickled, "cannot be read (not a .npz archive of plain arrays"),
+    ("trajectory.npz", "pickled"): (
+        _npz_pickled,
+        "cannot be read (not a .npz archive of plain arrays",
+    ),
     ("trajectory.npz", "npy"): (_npz_single_npy, "cannot be read (a single .npy array"),
     ("trajectory.npz", "no p"): (_npz_no_p, "expected arrays t and p"),
     ("trajectory.npz", "shape"): (_npz_bad_shape, "p: expected shape (T, N, 3 or 4)"),
@@ -127,15 +131,22 @@ DAMAGE = {
     ("trajectory.npz", "fifo"): (_fifo, "cannot be read (not a regular file)"),
     ("metrics.json", "invalid"): (_json_invalid, "cannot be read (not valid JSON: Expecting value"),
     ("metrics.json", "latin-1"): (_json_latin1, "cannot be read (not UTF-8 text"),
-    ("metrics.json", "list"): (_json_list, "cannot be read (expected a mapping at the top, got list)"),
+    ("metrics.json", "list"): (
+        _json_list,
+        "cannot be read (expected a mapping at the top, got list)",
+    ),
     ("metrics.json", "fifo"): (_fifo, "cannot be read (not a regular file)"),
-    ("resolved.yaml", "tagged"): (_yaml_tagged, ("cannot be read (a YAML tag or construct the "
-                                                 "safe loader refuses at line 1")),
+    ("resolved.yaml", "tagged"): (
+        _yaml_tagged,
+        ("cannot be read (a YAML tag or construct the safe loader refuses at line 1"),
+    ),
     ("resolved.yaml", "invalid"): (_yaml_invalid, "cannot be read (not valid YAML at line 2"),
     ("resolved.yaml", "list"): (_yaml_list, "cannot be read (expected a mapping at the top"),
     ("known.json", "invalid"): (_json_invalid, "cannot be read (not valid JSON: Expecting value"),
-    ("known.json", "string"): (lambda p: p.write_text(f'"{SECRET}"'),
-                               "cannot be read (expected a mapping or a list at the top, got str)"),
+    ("known.json", "string"): (
+        lambda p: p.write_text(f'"{SECRET}"'),
+        "cannot be read (expected a mapping or a list at the top, got str)",
+    ),
 }
 
 
@@ -208,8 +219,10 @@ def test_sweep_report_names_a_truncated_parquet(sweep_dir, capsys):
     pa = pytest.importorskip("pyarrow")
     import pyarrow.parquet as pq
 
-    pq.write_table(pa.table({"id": ["a", "b"], "status": ["ok", "ok"], "J_final": [1.0, 2.0]}),
-                   sweep_dir / "results.parquet")
+    pq.write_table(
+        pa.table({"id": ["a", "b"], "status": ["ok", "ok"], "J_final": [1.0, 2.0]}),
+        sweep_dir / "results.parquet",
+    )
     data = (sweep_dir / "results.parquet").read_bytes()
     (sweep_dir / "results.parquet").write_bytes(data[: len(data) - 20])
     before = _tree(sweep_dir.parent)

@@ -82,7 +82,9 @@ def test_stop_flag_is_polled_between_steps():
         calls.append(1)
         return len(calls) > 5
 
-    res = Simulation(load_map(ROOT / "maps" / "fig8.yaml")).run(steps=100, progress=False, stop=stop)
+    res = Simulation(load_map(ROOT / "maps" / "fig8.yaml")).run(
+        steps=100, progress=False, stop=stop
+    )
     assert res.interrupted and res.metrics["stopped"] == "interrupted"
     assert res.p.shape[0] == 6  # five steps taken, the state after the fifth recorded
 

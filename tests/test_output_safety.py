@@ -1,4 +1,5 @@
-"""Output safety of ``descswarm run`` and ``schema``: where a run may write, and what it may replace.
+"""Output safety of ``descswarm run`` and ``schema``: where a run may write, and what it may
+replace.
 
 Each case asserts the exit code, that the message names the option and the
 path, that no traceback is printed and that nothing is written outside the
@@ -30,7 +31,10 @@ def _tree(root):
     out = {}
     for p in sorted(Path(root).rglob("*")):
         st = os.lstat(p)
-        out[str(p.relative_to(root))] = (stat.S_IFMT(st.st_mode), st.st_size if stat.S_ISREG(st.st_mode) else 0)
+        out[str(p.relative_to(root))] = (
+            stat.S_IFMT(st.st_mode),
+            st.st_size if stat.S_ISREG(st.st_mode) else 0,
+        )
     return out
 
 
@@ -97,8 +101,11 @@ def test_read_only_out_is_refused_before_the_run(work, no_simulation, capsys, tm
     """A read-only mount (root included): needs mount rights, else skipped."""
     ro = tmp_path / "ro"
     ro.mkdir()
-    if subprocess.run(["mount", "-t", "tmpfs", "-o", "ro,size=64k", "tmpfs", str(ro)],
-                      check=False, capture_output=True).returncode:
+    if subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", "ro,size=64k", "tmpfs", str(ro)],
+        check=False,
+        capture_output=True,
+    ).returncode:
         pytest.skip("cannot mount a read-only tmpfs here")
     try:
         assert main(["run", "quick.yaml", "--out", str(ro), "--quiet"]) == 2
@@ -108,8 +115,17 @@ def test_read_only_out_is_refused_before_the_run(work, no_simulation, capsys, tm
 
 
 # ------------------------------------------------------------------ the default directory
-@pytest.mark.parametrize("name", ["../../escape", "/tmp/abs-" + uuid.uuid4().hex, "nul\x00name",
-                                  "..", "a/../../b", "\u00e9t\u00e9 \u2603"])
+@pytest.mark.parametrize(
+    "name",
+    [
+        "../../escape",
+        "/tmp/abs-" + uuid.uuid4().hex,
+        "nul\x00name",
+        "..",
+        "a/../../b",
+        "\u00e9t\u00e9 \u2603",
+    ],
+)
 def test_default_directory_is_a_slug_under_runs(work, capsys, name):
     doc = dict(QUICK, name=name)
     (work / "hostile.yaml").write_text(yaml.safe_dump(doc))
@@ -127,7 +143,17 @@ def test_default_directory_is_a_slug_under_runs(work, capsys, name):
 
 
 def test_slugs_are_plain_names():
-    for name in ["../../x", "/etc/passwd", "a\x00b", "..", ".hidden", "-rf", "x" * 300, "", "\u2603"]:
+    for name in [
+        "../../x",
+        "/etc/passwd",
+        "a\x00b",
+        "..",
+        ".hidden",
+        "-rf",
+        "x" * 300,
+        "",
+        "\u2603",
+    ]:
         s = run_slug(name)
         assert s and len(s) <= 64 and "/" not in s and "\x00" not in s
         assert not s.startswith((".", "-")) and s not in (".", "..")
@@ -143,7 +169,9 @@ def test_schema_out_over_a_device_node_is_refused(tmp_path, capsys):
         pytest.skip("cannot make a device node here")
     assert main(["schema", "--out", str(dev)]) == 2
     _refused(capsys, f"--out: {dev}: expected a regular file or a new name, got a character device")
-    assert stat.S_ISCHR(os.lstat(dev).st_mode) and sorted(p.name for p in tmp_path.iterdir()) == ["null"]
+    assert stat.S_ISCHR(os.lstat(dev).st_mode) and sorted(p.name for p in tmp_path.iterdir()) == [
+        "null"
+    ]
 
 
 @pytest.mark.parametrize("kind", ["fifo", "directory", "symlink to fifo", "symlink to directory"])
@@ -157,8 +185,10 @@ def test_atomic_write_never_replaces_a_non_regular_file(tmp_path, kind):
     else:
         make(target)
     before = _tree(tmp_path)
-    with pytest.raises(OutputError, match=r"target: expected a regular file or a new name, got a"), \
-            atomic_write(target, "w") as fh:
+    with (
+        pytest.raises(OutputError, match=r"target: expected a regular file or a new name, got a"),
+        atomic_write(target, "w") as fh,
+    ):
         fh.write("x")
     assert _tree(tmp_path) == before
 
@@ -259,7 +289,9 @@ def test_disk_full_keeps_the_earlier_complete_file(tmp_path, monkeypatch):
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
 
     monkeypatch.setattr(os, "fsync", fsync)
-    with pytest.raises(WriteError, match=r"metrics\.json: writing failed \(No space left on device\)"):
+    with pytest.raises(
+        WriteError, match=r"metrics\.json: writing failed \(No space left on device\)"
+    ):
         write_json(target, {"new": 2})
     assert json.loads(target.read_text()) == {"old": 1}
     assert sorted(p.name for p in tmp_path.iterdir()) == ["metrics.json"]
@@ -269,8 +301,11 @@ def test_a_real_full_disk(work, capsys, tmp_path):
     """A 256 KiB tmpfs: the run's files do not fit (needs mount rights, else skipped)."""
     small = tmp_path / "small"
     small.mkdir()
-    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=256k", "tmpfs", str(small)],
-                      check=False, capture_output=True).returncode:
+    if subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", "size=256k", "tmpfs", str(small)],
+        check=False,
+        capture_output=True,
+    ).returncode:
         pytest.skip("cannot mount a tmpfs here")
     try:
         doc = dict(QUICK)

@@ -34,7 +34,8 @@ from descswarm_geo import _kernels
 from descswarm_geo.cli import main
 out, maps = sys.argv[1], json.loads(sys.argv[2])
 for name, path, steps in maps:
-    rc = main(["run", path, "--out", f"{out}/{name}", "--no-plots", "--quiet", "--steps", str(steps)])
+    rc = main(["run", path, "--out", f"{out}/{name}", "--no-plots", "--quiet",
+               "--steps", str(steps)])
     if rc != 0:
         sys.exit(f"{path}: exit {rc}")
 stats = {}
@@ -50,12 +51,22 @@ with open(f"{out}/kernel_stats.json", "w") as fh:
 
 def _run_maps(out, cache, threads):
     """Run :data:`MAPS` in a new process with ``NUMBA_CACHE_DIR=cache``; the kernel statistics."""
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(cache), "NUMBA_NUM_THREADS": str(threads),
-           "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+    env = {
+        **os.environ,
+        "NUMBA_CACHE_DIR": str(cache),
+        "NUMBA_NUM_THREADS": str(threads),
+        "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]),
+    }
     maps = [[name, str(ROOT / path), steps] for name, path, steps in MAPS]
     out.mkdir(parents=True, exist_ok=True)
-    proc = subprocess.run([sys.executable, "-c", DRIVER, str(out), json.dumps(maps)], check=False,
-                          env=env, capture_output=True, text=True, cwd=str(out.parent))
+    proc = subprocess.run(
+        [sys.executable, "-c", DRIVER, str(out), json.dumps(maps)],
+        check=False,
+        env=env,
+        capture_output=True,
+        text=True,
+        cwd=str(out.parent),
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     return json.loads((out / "kernel_stats.json").read_text())
 
@@ -85,10 +96,16 @@ def _assert_same_trajectories(a, b):
                 x, y = fa[key], fb[key]
                 assert x.dtype == y.dtype and x.shape == y.shape, (name, key)
                 if x.tobytes() != y.tobytes():
-                    diff = np.abs(x - y).reshape(x.shape[0], -1).max(axis=1) if x.ndim else np.abs(x - y)
+                    diff = (
+                        np.abs(x - y).reshape(x.shape[0], -1).max(axis=1)
+                        if x.ndim
+                        else np.abs(x - y)
+                    )
                     first = int(np.flatnonzero(diff != 0)[0]) if x.ndim else 0
-                    pytest.fail(f"{name}: {key} differs bit-wise, first at index {first}, "
-                                f"by up to {np.nanmax(diff):.3g}")
+                    pytest.fail(
+                        f"{name}: {key} differs bit-wise, first at index {first}, "
+                        f"by up to {np.nanmax(diff):.3g}"
+                    )
                 assert np.array_equal(x, y, equal_nan=True)
 
 

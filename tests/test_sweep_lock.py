@@ -1,4 +1,5 @@
-"""Concurrent sweeps: one sweep at a time writes a sweep directory; a second is refused, naming the holder.
+"""Concurrent sweeps: one sweep at a time writes a sweep directory; a second is refused, naming
+the holder.
 
 Each case asserts the exit code, that the message names the directory and
 who holds it, that no traceback is printed, and that no row is lost.
@@ -46,8 +47,13 @@ def quick_map(tmp_path):
 def holder(tmp_path):
     """Another process holding the lock of ``tmp_path/sw``."""
     out = tmp_path / "sw"
-    proc = subprocess.Popen([sys.executable, "-c", HOLD, str(out)], env=ENV, text=True,
-                            stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", HOLD, str(out)],
+        env=ENV,
+        text=True,
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+    )
     try:
         assert proc.stdout.readline().strip() == "locked"
         yield out, proc
@@ -101,10 +107,26 @@ def test_two_sweep_processes_into_one_directory_lose_no_row(quick_map, tmp_path)
         addr = client.scheduler.address
 
         def start(seeds):
-            argv = ["sweep", str(quick_map), "--seeds", seeds, "--out", str(out), "--scheduler",
-                    addr, "--steps", "60", "--quiet"]
-            return subprocess.Popen([sys.executable, "-m", "descswarm_geo.cli", *argv], env=ENV,
-                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            argv = [
+                "sweep",
+                str(quick_map),
+                "--seeds",
+                seeds,
+                "--out",
+                str(out),
+                "--scheduler",
+                addr,
+                "--steps",
+                "60",
+                "--quiet",
+            ]
+            return subprocess.Popen(
+                [sys.executable, "-m", "descswarm_geo.cli", *argv],
+                env=ENV,
+                stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE,
+                text=True,
+            )
 
         first = start("0..7")
         deadline = time.monotonic() + 120
