@@ -1,6 +1,6 @@
 """Map files: YAML missions (format version 1) and the formats they refer to.
 
-:func:`load_map` reads a map with :func:`yaml.safe_load`, applies any
+:func:`load_map` reads a map with :func:`descswarm_geo.safeyaml.load`, applies any
 overrides, checks it against the spec (:mod:`descswarm_geo.spec`, which owns
 every key, its type, default and range), builds the geometry, the swarm, the
 task and the parameters, and returns a :class:`~descswarm_geo.scenario.Scenario`.
@@ -276,6 +276,7 @@ def read_raw(path) -> dict:
     """The map file's YAML as a dict, or a MapError naming the file (and line, for bad YAML)."""
     import yaml
 
+    from .safeyaml import load
     from .spec import show
 
     file = str(path)
@@ -286,7 +287,7 @@ def read_raw(path) -> dict:
     except (OSError, UnicodeDecodeError) as exc:
         raise MapError(f"{file}: cannot read the file ({exc})") from None
     try:
-        raw = yaml.safe_load(text)
+        raw = load(text, where=file)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""

@@ -23,8 +23,12 @@ __all__ = ["apply_overrides", "format_path", "parse_assignment", "parse_override
            "split_path"]
 
 
-def parse_value(text):
+def parse_value(text, *, where="--set value"):
     """One ``--set`` value: ``text`` parsed as YAML, or ``text`` itself if it is not YAML.
+
+    The YAML is read by :func:`descswarm_geo.safeyaml.load`: a duplicate key, a
+    recursive alias or a value beyond its size and depth limits is a MapError
+    starting with ``where``.
 
     Examples
     --------
@@ -33,8 +37,10 @@ def parse_value(text):
     """
     import yaml
 
+    from .safeyaml import load
+
     try:
-        return yaml.safe_load(text)
+        return load(text, where=where)
     except yaml.YAMLError:
         return text
 
@@ -116,7 +122,7 @@ def parse_overrides(items) -> dict:
     out = {}
     for item in items or []:
         key, text = parse_assignment(item)
-        out[key] = parse_value(text)
+        out[key] = parse_value(text, where=f"--set {key}")
     return out
 
 

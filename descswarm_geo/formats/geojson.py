@@ -222,6 +222,7 @@ def read_geojson(
     prefix = head(path, where)
     raw = read_bytes(path, prefix)
     try:
+        _check_depth(raw, prefix)
         doc = json.loads(raw)
     except UnicodeDecodeError as exc:
         raise MapError(f"{prefix}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
@@ -285,6 +286,31 @@ def read_geojson(
         skipped=skipped,
         source=path,
     )
+
+
+#: Most nesting levels of arrays and objects a GeoJSON file may have (a MultiPolygon needs 9).
+MAX_JSON_DEPTH = 100
+_JSON_STRING = re.compile(rb'"(?:[^"\\]|\\.)*"', re.DOTALL)
+
+
+def _check_depth(raw, prefix):
+    """MapError if the JSON nests deeper than MAX_JSON_DEPTH (json.loads would hit RecursionError).
+
+    The brackets are counted outside strings, vectorised, before anything is parsed.
+    """
+    data = raw if isinstance(raw, bytes) else str(raw).encode("utf-8", "surrogatepass")
+    if data.count(b"[") + data.count(b"{") <= MAX_JSON_DEPTH:
+        return
+    bare = _JSON_STRING.sub(b'""', data)  # valid JSON strings hold no raw newline: lines are kept
+    codes = np.frombuffer(bare, dtype=np.uint8)
+    step = ((codes == ord("[")) | (codes == ord("{"))).astype(np.int64) \
+        - ((codes == ord("]")) | (codes == ord("}")))
+    depth = np.cumsum(step)
+    if depth.size and depth.max() > MAX_JSON_DEPTH:
+        at = int(np.argmax(depth > MAX_JSON_DEPTH))
+        line = bare.count(b"\n", 0, at) + 1
+        raise MapError(f"{prefix}: JSON nested deeper than {MAX_JSON_DEPTH} levels "
+                       f"(arrays and objects, at line {line})")
 
 
 def _units(doc, prefix, found, coordinates):

@@ -116,11 +116,13 @@ def read_ros_map(yaml_path, *, where=None, simplify=True) -> RasterMap:
     """
     import yaml
 
+    from ..safeyaml import load
+
     yaml_path = Path(yaml_path)
     prefix = head(yaml_path, where)
     text = read_bytes(yaml_path, prefix)
     try:
-        doc = yaml.safe_load(text)
+        doc = load(text, where=prefix)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""

@@ -21,7 +21,12 @@ import numpy as np
 from ..errors import ConfigError, MapError
 from ..overrides import parse_assignment, parse_value
 
-__all__ = ["Run", "describe", "parse_grid", "parse_seeds", "parse_values", "plan", "run_id"]
+#: Most runs one sweep may plan (grid values x seeds); a larger study is several sweeps.
+MAX_RUNS = 1_000_000
+#: Largest seed (seeds are stored as int64 in results.parquet).
+MAX_SEED = 2**63 - 1
+
+__all__ = ["MAX_RUNS", "MAX_SEED", "Run", "describe", "parse_grid", "parse_seeds", "parse_values", "plan", "run_id"]
 
 
 # ------------------------------------------------------------------ parsing
@@ -107,6 +112,9 @@ def parse_values(text, *, key="value"):
             if not isinstance(n, int) or n < 1:
                 raise ConfigError(f"--set {key}={text}: range {piece}: N must be an integer >= 1, "
                                   f"got {m.group(3)}")
+            if n + len(out) > MAX_RUNS:
+                raise ConfigError(f"--set {key}={text}: range {piece}: N is more than the "
+                                  f"{MAX_RUNS:,} runs a sweep may have")
             if not (math.isfinite(lo) and math.isfinite(hi)):
                 raise ConfigError(f"--set {key}={text}: range {piece}: LO and HI must be finite")
             if n == 1:
@@ -117,7 +125,7 @@ def parse_values(text, *, key="value"):
             else:
                 out.extend(_tidy(v) for v in np.linspace(float(lo), float(hi), n))
             continue
-        out.append(parse_value(piece))
+        out.append(parse_value(piece, where=f"--set {key}"))
     return out
 
 
@@ -207,6 +215,9 @@ def parse_seeds(seeds) -> list:
                 if b < a:
                     raise ConfigError(f"--seeds {seeds}: range {piece} runs backwards "
                                       f"(A..B needs A <= B)")
+                if b - a + 1 + len(out) > MAX_RUNS:
+                    raise ConfigError(f"--seeds {seeds}: range {piece} has {b - a + 1:,} seeds, more "
+                                      f"than the {MAX_RUNS:,} runs a sweep may have")
                 out.extend(range(a, b + 1))
             elif re.fullmatch(r"-?\d+", piece):
                 out.append(int(piece))
@@ -222,9 +233,9 @@ def parse_seeds(seeds) -> list:
             out.append(int(s))
     if not out:
         raise ConfigError(f"seeds: no seeds in {seeds!r}")
-    bad = [s for s in out if s < 0]
+    bad = [s for s in out if not 0 <= s <= MAX_SEED]
     if bad:
-        raise ConfigError(f"seeds: must be >= 0, got {bad[0]}")
+        raise ConfigError(f"seeds: must be in [0, {MAX_SEED}], got {bad[0]}")
     return list(dict.fromkeys(out))
 
 
@@ -374,6 +385,10 @@ def plan(map_path, grid=None, seeds=None, *, steps=None) -> list:
         steps = int(steps)
         if "simulation.steps" in grid:
             raise ConfigError("steps: given and also swept as simulation.steps; use one of them")
+    n_runs = len(seed_list) * math.prod(len(v) for v in grid.values())
+    if n_runs > MAX_RUNS:
+        raise ConfigError(f"sweep: {n_runs:,} runs (values x seeds), more than the limit of "
+                          f"{MAX_RUNS:,}; split it into several sweeps")
     keys = list(grid)
     shown = {k: dict(zip(map(_canonical_json, grid[k]), _column_values(grid[k]))) for k in keys}
     runs, seen = [], set()
