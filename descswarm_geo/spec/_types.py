@@ -29,16 +29,36 @@ from pydantic import (
 )
 from pydantic_core import PydanticCustomError
 
+from ..limits import (
+    MAX_COORD,
+    MAX_COUNT,
+    MAX_GAIN,
+    MAX_LENGTH,
+    MAX_SEED,
+    MAX_STEPS,
+    MAX_TIME,
+    MIN_GAIN,
+    MIN_LENGTH,
+    MIN_TIME,
+)
+
 __all__ = [
     "Bool",
+    "BoundedCount",
+    "Coordinate",
     "Count",
     "DataPath",
+    "Duration",
     "Either",
     "Filter",
+    "Gain",
     "Holes",
+    "Length",
     "Name",
     "NonNeg",
+    "NonNegGain",
     "NonNegInt",
+    "NonNegLength",
     "Number",
     "OneOfKeys",
     "OneOfType",
@@ -47,7 +67,9 @@ __all__ = [
     "Point3",
     "Positive",
     "Ring",
+    "Seed",
     "Spec",
+    "Steps",
     "Text",
     "by_key",
     "by_type",
@@ -107,10 +129,10 @@ def number(*, gt=None, ge=None, le=None, integer=False):
         except OverflowError:
             x = math.inf
         if not math.isfinite(x):
-            raise fail(f"must be finite, got {v}")
+            raise fail(f"must be finite, got {show(v) if len(str(v)) < 40 else 'a huge integer'}")
         if integer and x != int(x):
             raise fail(f"must be an integer, got {v}")
-        if gt is not None and le is not None and not gt < x <= le:
+        if gt is not None and le is not None and ge is None and not gt < x <= le:
             raise fail(f"must be in ({gt:g}, {le:g}], got {v}")
         if gt is not None and not x > gt:
             raise fail(f"must be > {gt:g}, got {v}")
@@ -118,7 +140,7 @@ def number(*, gt=None, ge=None, le=None, integer=False):
             raise fail(f"must be >= {ge:g}, got {v}")
         if le is not None and not x <= le:
             raise fail(f"must be <= {le:g}, got {v}")
-        return int(x) if integer else x
+        return int(v) if integer and isinstance(v, int) else (int(x) if integer else x)
 
     bounds = [b for b in (None if gt is None else at.Gt(gt), None if ge is None else at.Ge(ge),
                           None if le is None else at.Le(le)) if b is not None]
@@ -130,6 +152,16 @@ Positive = number(gt=0)
 NonNeg = number(ge=0)
 Count = number(gt=0, integer=True)
 NonNegInt = number(ge=0, integer=True)
+# the numeric domains (descswarm_geo.limits): ranges where the maths stays finite
+Coordinate = number(ge=-MAX_COORD, le=MAX_COORD)
+Length = number(gt=0, ge=MIN_LENGTH, le=MAX_LENGTH)
+NonNegLength = number(ge=0, le=MAX_LENGTH)
+Gain = number(gt=0, ge=MIN_GAIN, le=MAX_GAIN)
+NonNegGain = number(ge=0, le=MAX_GAIN)
+Duration = number(gt=0, ge=MIN_TIME, le=MAX_TIME)
+Steps = number(ge=0, le=MAX_STEPS, integer=True)
+BoundedCount = number(gt=0, ge=1, le=MAX_COUNT, integer=True)
+Seed = number(ge=0, le=MAX_SEED, integer=True)
 
 
 def _check_bool(v):
@@ -207,7 +239,7 @@ def point(sizes, form):
             raise fail(f"expected a point {form}, got {show(v)}")
         return list(v)
 
-    return Annotated[list[Number], BeforeValidator(check), at.Len(min(sizes), max(sizes))]
+    return Annotated[list[Coordinate], BeforeValidator(check), at.Len(min(sizes), max(sizes))]
 
 
 Point = point((2, 3), "[x, y] or [x, y, z]")

@@ -32,21 +32,25 @@ from ..controller import BARRIERS, CollisionTerm, ObstacleTerm, Weight
 from ..errors import ConfigError
 from ._types import (
     Bool,
-    Count,
+    BoundedCount,
     DataPath,
+    Duration,
     Either,
     Filter,
+    Gain,
     Holes,
+    Length,
     Name,
-    NonNeg,
-    NonNegInt,
+    NonNegGain,
+    NonNegLength,
     Number,
     Point,
     Point2,
     Point3,
-    Positive,
     Ring,
+    Seed,
     Spec,
+    Steps,
     Text,
     by_key,
     by_type,
@@ -72,7 +76,7 @@ REGIONS_3D = ("box", "sphere")
 # --------------------------------------------------------------- shapes
 class Circle(Spec):
     center: Point2 = key(..., "centre [x, y]")
-    radius: Positive = key(..., "radius, > 0")
+    radius: Length = key(..., "radius, > 0")
 
 
 class Box(Spec):
@@ -88,7 +92,7 @@ class Box(Spec):
 
 class Sphere(Spec):
     center: Point3 = key(..., "centre [x, y, z]")
-    radius: Positive = key(..., "radius, > 0")
+    radius: Length = key(..., "radius, > 0")
 
 
 class PolygonShape(Spec):
@@ -116,7 +120,7 @@ Region = by_key(polygon=PolygonShape, circle=CircleShape, box=BoxShape, sphere=S
 
 
 class _Valued(Spec):
-    value: NonNeg = key(..., "demand on the region, >= 0; regions add up, 0 elsewhere", eq="eq. 1")
+    value: NonNegGain = key(..., "demand on the region, >= 0; regions add up, 0 elsewhere", eq="eq. 1")
 
 
 class DemandPolygon(_Valued, PolygonShape):
@@ -145,7 +149,7 @@ def _demand_tag(v):
 
 DemandRegions = Annotated[list[by_key(polygon=DemandPolygon, circle=DemandCircle, box=DemandBox,
                                       sphere=DemandSphere)], at.MinLen(1)]
-Demand = Annotated[Union[Annotated[NonNeg, Tag("number")], Annotated[DemandRegions, Tag("regions")]],  # noqa: UP007
+Demand = Annotated[Union[Annotated[NonNegGain, Tag("number")], Annotated[DemandRegions, Tag("regions")]],  # noqa: UP007
                    Discriminator(_demand_tag), Either("a number >= 0 or a list of regions with values")]
 
 
@@ -187,13 +191,13 @@ class _Occupancy(Spec):
 class _Movingai(Spec):
     kind: ClassVar[str] = "movingai"
     movingai: DataPath = key(..., "MovingAI .map file; each blocked region is a polygon (2-D)")
-    cell_size: Positive = key(1.0, "cell width in the map's unit, > 0")
+    cell_size: Length = key(1.0, "cell width in the map's unit, > 0")
 
 
 class _Mesh(Spec):
     kind: ClassVar[str] = "mesh"
     mesh: DataPath = key(..., "STL / OBJ / PLY file read with trimesh (3-D)")
-    scale: Positive = key(1.0, "scale factor applied first, > 0")
+    scale: Length = key(1.0, "scale factor applied first, > 0")
     translate: Point3 = key([0.0, 0.0, 0.0], "then translated by [x, y, z]")
 
 
@@ -221,8 +225,8 @@ Obstacle = by_key(polygon=PolygonObstacle, circle=CircleObstacle, box=BoxObstacl
 # ----------------------------------------------------------- descriptors
 class GaussianSpec(Spec):
     type: Literal["gaussian"] = key(..., "A exp(-rho^2 / (2 sigma^2))")
-    peak: Positive = key(default_of(_desc.Gaussian, "peak"), "peak value A, > 0")
-    sigma: Positive = key(..., "spread sigma, > 0")
+    peak: Gain = key(default_of(_desc.Gaussian, "peak"), "peak value A, > 0")
+    sigma: Length = key(..., "spread sigma, > 0")
 
     def build(self):
         return _desc.Gaussian(peak=self.peak, sigma=self.sigma)
@@ -230,9 +234,9 @@ class GaussianSpec(Spec):
 
 class SigmoidSpec(Spec):
     type: Literal["sigmoid"] = key(..., "A sig(k (Rs - rho))")
-    peak: Positive = key(default_of(_desc.Sigmoid, "peak"), "peak value A, > 0")
-    range: Positive = key(..., "sensing range Rs, > 0")
-    steepness: Positive = key(..., "steepness k, > 0")
+    peak: Gain = key(default_of(_desc.Sigmoid, "peak"), "peak value A, > 0")
+    range: Length = key(..., "sensing range Rs, > 0")
+    steepness: Gain = key(..., "steepness k, > 0")
 
     def build(self):
         return _desc.Sigmoid(peak=self.peak, range=self.range, steepness=self.steepness)
@@ -240,11 +244,11 @@ class SigmoidSpec(Spec):
 
 class SigmoidFOVSpec(Spec):
     type: Literal["sigmoid_fov"] = key(..., "A sig(k (Rs - rho)) sig(k_t (phi/2 - alpha)) (Fig. 1)")
-    peak: Positive = key(default_of(_desc.SigmoidFOV, "peak"), "peak value A, > 0")
-    range: Positive = key(..., "sensing range Rs, > 0")
-    steepness: Positive = key(..., "steepness k, > 0")
+    peak: Gain = key(default_of(_desc.SigmoidFOV, "peak"), "peak value A, > 0")
+    range: Length = key(..., "sensing range Rs, > 0")
+    steepness: Gain = key(..., "steepness k, > 0")
     fov_deg: number(gt=0, le=360) = key(..., "field of view phi in degrees, in (0, 360]")
-    angular_steepness: Positive = key(..., "angular steepness k_t, > 0")
+    angular_steepness: Gain = key(..., "angular steepness k_t, > 0")
 
     def build(self):
         return _desc.SigmoidFOV(peak=self.peak, range=self.range, steepness=self.steepness,
@@ -262,9 +266,9 @@ class FixedAgent(Spec):
 
 
 class RandomPlacement(Spec):
-    count: Count = key(..., "number of agents, an integer > 0")
+    count: BoundedCount = key(..., "number of agents, an integer > 0")
     region: Region = key(..., "where they start: polygon, circle or box (2-D); box or sphere (3-D)")
-    seed: NonNegInt = key(0, "seed of the draw, an integer >= 0 (combined with the map's seed)")
+    seed: Seed = key(0, "seed of the draw, an integer >= 0 (combined with the map's seed)")
 
 
 class RandomGroup(Spec):
@@ -294,9 +298,9 @@ class DomainSpec(Spec):
     bounds: Annotated[list[Point], BeforeValidator(_check_bounds), at.Len(2, 2)] | None = key(
         None, "[[min...], [max...]], 2 or 3 numbers each; fixes the dimension "
         "(default: the extent of the first occupancy or movingai obstacle)")
-    resolution: Positive | None = key(
+    resolution: Length | None = key(
         None, "cell width h > 0; round((hi - lo) / h) cells per axis (default: the raster's resolution)")
-    importance: Positive = key(1.0, "importance sigma(q) of every cell, > 0", eq="eqs. 5-6")
+    importance: Gain = key(1.0, "importance sigma(q) of every cell, > 0", eq="eqs. 5-6")
 
     @model_validator(mode="after")
     def _box(self):
@@ -315,7 +319,7 @@ class TaskSpec(Spec):
         "static", "static; effective (eq. 7); dynamic (coverage decays)")
     demand: Demand = key(default_of(_tasks.StaticTask, "demand"), "a number >= 0, or a list of regions "
                          "{polygon|circle|box|sphere: ..., value: v}", eq="eq. 1")
-    decay: NonNeg | None = key(
+    decay: NonNegGain | None = key(
         None, f"decay lambda >= 0 of a dynamic task (default {default_of(_tasks.DynamicTask, 'decay')})")
 
     @model_validator(mode="after")
@@ -343,7 +347,7 @@ class TaskSpec(Spec):
 class WeightSpec(Spec):
     kind: choice("quadratic", "positive", "clipped") = key(
         default_of(Weight, "kind"), "error weight f(e): quadratic (eq. 12), positive (eq. 13), clipped (eq. 15)")
-    floor: NonNeg = key(default_of(Weight, "floor"), "depth -g on known obstacle cells (clipped only), >= 0",
+    floor: NonNegGain = key(default_of(Weight, "floor"), "depth -g on known obstacle cells (clipped only), >= 0",
                         eq="eq. 15")
 
     def build(self):
@@ -358,9 +362,9 @@ def _term(cls, **values):
 
 
 class ObstacleTermSpec(Spec):
-    r: NonNeg = key(..., "safety distance r >= 0: h = M within it", eq="eq. 9")
-    R: Positive = key(..., "influence distance R > r: h = 0 beyond it", eq="eq. 9")
-    M: Positive = key(default_of(ObstacleTerm, "M"), "value of h within r, > 0", eq="eq. 9")
+    r: NonNegLength = key(..., "safety distance r >= 0: h = M within it", eq="eq. 9")
+    R: Length = key(..., "influence distance R > r: h = 0 beyond it", eq="eq. 9")
+    M: Gain = key(default_of(ObstacleTerm, "M"), "value of h within r, > 0", eq="eq. 9")
     barrier: choice(*BARRIERS) = key(default_of(ObstacleTerm, "barrier"),
                                      "the scalar law: paper (eq. 9) or capped")
 
@@ -378,13 +382,13 @@ def _c(name):
 
 
 class CollisionTermSpec(Spec):
-    omega: Positive = key(_c("omega"), "weight omega of J_ca in J, > 0", eq="eq. 16")
-    r: NonNeg = key(_c("r"), "safety distance between agents", eq="eq. 20")
-    R: Positive = key(_c("R"), "end of the repulsive band (r, R)", eq="eq. 20")
-    D: Positive = key(_c("D"), "start of the attractive band (D, d)", eq="eq. 20")
-    d: Positive = key(_c("d"), "largest distance between agents; 0 <= r < R <= D < d", eq="eq. 20")
-    M: Positive = key(_c("M"), "value of f_ca outside (r, d), > 0", eq="eq. 20")
-    alpha: Positive | None = key(_c("alpha"), "gain alpha of u_ca (null: omega * beta)",
+    omega: Gain = key(_c("omega"), "weight omega of J_ca in J, > 0", eq="eq. 16")
+    r: NonNegLength = key(_c("r"), "safety distance between agents", eq="eq. 20")
+    R: Length = key(_c("R"), "end of the repulsive band (r, R)", eq="eq. 20")
+    D: Length = key(_c("D"), "start of the attractive band (D, d)", eq="eq. 20")
+    d: Length = key(_c("d"), "largest distance between agents; 0 <= r < R <= D < d", eq="eq. 20")
+    M: Gain = key(_c("M"), "value of f_ca outside (r, d), > 0", eq="eq. 20")
+    alpha: Gain | None = key(_c("alpha"), "gain alpha of u_ca (null: omega * beta)",
                                     eq="eq. 21")
     barrier: choice(*BARRIERS) = key(_c("barrier"), "the scalar law: paper (eq. 20) or capped")
 
@@ -399,7 +403,7 @@ class CollisionTermSpec(Spec):
 
 
 class ControllerSpec(Spec):
-    beta: Positive = key(default_of(_scn.Scenario, "beta"), "gain of the task and obstacle terms, > 0",
+    beta: Gain = key(default_of(_scn.Scenario, "beta"), "gain of the task and obstacle terms, > 0",
                          eq="eq. 2")
     weight: section(WeightSpec) = key(WeightSpec, "the error weight f(e)")
     obstacle: ObstacleTermSpec | None = key(
@@ -411,7 +415,7 @@ class ControllerSpec(Spec):
 class SensingSpec(Spec):
     detection: Bool = key(default_of(_scn.Sensing, "detection"),
                           "obstacles start unknown and become known when seen (Section II-E)")
-    threshold: Positive = key(default_of(_scn.Sensing, "threshold"),
+    threshold: Gain = key(default_of(_scn.Sensing, "threshold"),
                               "tau > 0: the sensed region is {q : d_i(p_i, q) >= tau}")
     occlusion: Bool = key(default_of(_scn.Sensing, "occlusion"), "what is hidden behind an obstacle is not sensed")
 
@@ -419,9 +423,9 @@ class SensingSpec(Spec):
 class StopWhenSpec(Spec):
     cost_below: Number | None = key(default_of(_scn.StopWhen, "cost_below"),
                                        "stop once J is below this (null: never)")
-    speed_below: Positive | None = key(default_of(_scn.StopWhen, "speed_below"),
+    speed_below: Length | None = key(default_of(_scn.StopWhen, "speed_below"),
                                           "stop once every agent is slower than this for patience steps")
-    patience: Count = key(default_of(_scn.StopWhen, "patience"),
+    patience: BoundedCount = key(default_of(_scn.StopWhen, "patience"),
                           "steps of stillness for speed_below and for deadlock detection, an integer > 0")
 
     def build(self):
@@ -433,9 +437,9 @@ def _s(name):
 
 
 class SimulationSpec(Spec):
-    dt: Positive = key(_s("dt"), "explicit Euler step, > 0")
-    steps: NonNegInt = key(_s("steps"), "number of steps, an integer >= 0 (steps + 1 recorded states)")
-    max_speed: Positive | None = key(_s("max_speed"),
+    dt: Duration = key(_s("dt"), "explicit Euler step, > 0")
+    steps: Steps = key(_s("steps"), "number of steps, an integer >= 0 (steps + 1 recorded states)")
+    max_speed: Length | None = key(_s("max_speed"),
                                         "cap on the norm of each agent's position velocity (null: none)")
     guard: Bool = key(_s("guard"), "the safety guard (docs/outputs.md)")
     stop_when: section(StopWhenSpec) = key(StopWhenSpec, "early-stop rules")
@@ -458,7 +462,7 @@ class MapSpec(Spec):
 
     version: Annotated[Literal[1], BeforeValidator(_check_version)] = key(VERSION, "format version; only 1")
     name: Name | None = key(None, "mission name, used for the run directory (default: the file's stem)")
-    seed: NonNegInt | None = key(
+    seed: Seed | None = key(
         None, "seed combined with each random group's own (descswarm run --seed; null: none)")
     domain: section(DomainSpec) = key(DomainSpec, "the grid")
     obstacles: Annotated[Annotated[list[Obstacle], list_of("obstacles")] | None,
