@@ -18,7 +18,7 @@ import time
 import warnings
 from pathlib import Path
 
-from .errors import DescswarmError, ResourceError
+from .errors import DescswarmError, DivergenceError, ResourceError
 
 __all__ = ["main"]
 
@@ -64,7 +64,13 @@ def _cmd_run(args):
     if not args.quiet:
         print(f"{sc.name}: {sc.n_agents} agents, {len(sc.obstacles)} obstacles, grid {sc.grid.shape}, "
               f"{sc.simulation.steps} steps of dt = {sc.simulation.dt:g}", file=sys.stderr)
-    result = sim.run(progress=not args.quiet)
+    try:
+        result = sim.run(progress=not args.quiet)
+    except DivergenceError as exc:  # save what was simulated, then report it (exit 2)
+        if exc.result is not None:
+            save_run(exc.result, out, plots=False)
+            exc.args = (f"{args.map}: {exc}; saved the {exc.result.steps} steps before it to {out}",)
+        raise
     files = save_run(result, out, plots=not args.no_plots, animate=args.animate)
     m = result.metrics
     if not args.quiet:

@@ -9,6 +9,7 @@ __all__ = [
     "ConfigError",
     "DependencyError",
     "DescswarmError",
+    "DivergenceError",
     "GainWarning",
     "GeometryError",
     "GeometryWarning",
@@ -44,6 +45,13 @@ class DependencyError(DescswarmError, ImportError):
 
 class ResourceError(DescswarmError, MemoryError):
     """A request would need more memory than the machine has."""
+
+
+class DivergenceError(DescswarmError, ArithmeticError):
+    """A run's next step would leave finite arithmetic (an overflow, NaN, or a position beyond
+    ``limits.MAX_REACH``); the run stops before it.  ``result``, when set, holds what was simulated."""
+
+    result = None
 
 
 class GainWarning(UserWarning):

@@ -7,8 +7,19 @@ physically generous: a length of 1e-9 map units is a nanometre on a metre map,
 lists which key has which range.
 """
 
-__all__ = ["MAX_COORD", "MAX_COUNT", "MAX_GAIN", "MAX_LENGTH", "MAX_SEED", "MAX_STEPS", "MAX_TIME",
-           "MIN_GAIN", "MIN_LENGTH", "MIN_TIME"]
+__all__ = [
+           "MAX_COORD",
+           "MAX_COUNT",
+           "MAX_GAIN",
+           "MAX_LENGTH",
+           "MAX_REACH",
+           "MAX_SEED",
+           "MAX_STEPS",
+           "MAX_TIME",
+           "MIN_GAIN",
+           "MIN_LENGTH",
+           "MIN_TIME",
+]
 
 #: Positive lengths (sigma, ranges, radii, distances, resolution, cell size, speeds) lie in
 #: [MIN_LENGTH, MAX_LENGTH] map units (per unit time for speeds).
@@ -23,6 +34,9 @@ MAX_GAIN = 1e12
 #: The time step dt lies in [MIN_TIME, MAX_TIME].
 MIN_TIME = 1e-9
 MAX_TIME = 1e9
+#: A run stops (DivergenceError) before a step that would put an agent beyond this distance
+#: from the origin: 1000 times the largest coordinate a map may give.
+MAX_REACH = 1e12
 #: Most steps of a run, and most agents or patience steps (counts).
 MAX_STEPS = 10**9
 MAX_COUNT = 10**9

@@ -36,7 +36,8 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .descriptors import wrap_angle
-from .errors import ConfigError
+from .errors import ConfigError, DivergenceError
+from .limits import MAX_REACH
 
 __all__ = ["Progress", "Result", "Simulation"]
 
@@ -374,13 +375,29 @@ class Simulation:
     def applied_velocity(self, terms=None):
         """The velocity applied at the current state: cap, then guard."""
         terms = terms or self._terms
-        return self._guard(self._cap(terms.u))
+        u = self._cap(terms.u)
+        self._check_step(u)
+        return self._guard(u)
+
+    def _check_step(self, u):
+        """DivergenceError unless ``state + dt u`` is finite and within MAX_REACH (before any library
+        call sees it: an overflow inside cKDTree or a kernel is no message)."""
+        m = self.m
+        with np.errstate(over="ignore", invalid="ignore"):
+            nxt = self.state[:, :m] + self.settings.dt * u[:, :m]
+            ok = np.isfinite(u).all() and np.isfinite(nxt).all() and not (np.abs(nxt) > MAX_REACH).any()
+        if not ok:
+            raise DivergenceError(
+                f"step {self.k + 1}: the run diverged (the next positions would be non-finite or beyond "
+                f"{MAX_REACH:g} map units; dt = {self.settings.dt:g}); lower simulation.dt or the gains"
+                + ("" if self.settings.guard else ", or turn simulation.guard on"))
 
     # --------------------------------------------------------------- step
     def step(self, u=None):
         """Advance one explicit Euler step; returns the new controller terms."""
         if u is None:
             u = self.applied_velocity()
+        self._check_step(u)
         dt = self.settings.dt
         terms = self._terms
         new = self.state + dt * u
@@ -420,6 +437,7 @@ class Simulation:
         bar = Progress(steps, enabled=progress, label=self.scenario.name)
         wall0 = time.perf_counter()
         interrupted = False
+        diverged = None
         stopped = "steps"
         deadlock = False
         deadlock_step = None
@@ -474,6 +492,12 @@ class Simulation:
             stopped = "interrupted"
             # keep only the fully recorded states
             k = max(last_full, 0)
+        except DivergenceError as exc:  # the caller saves exc.result, then reports exc
+            diverged = exc
+            stopped = "diverged"
+            if last_full < 0:  # diverged at once: the initial positions are all there is
+                rec["p"][0] = self.state
+            k = max(last_full, 0)
         wall = time.perf_counter() - wall0
         bar.close(k, costs["J"][k])
         T = k + 1
@@ -509,5 +533,8 @@ class Simulation:
             sensor=self.sensor,
             switched_off=switched_off[:T],
         )
+        if diverged is not None:
+            diverged.result = result
+            raise diverged
         return result
 
