@@ -30,6 +30,63 @@ def _err(msg):
     print(f"descswarm: error: {msg}", file=sys.stderr)
 
 
+# ------------------------------------------------------- option values (argparse types)
+def _integer(lo, hi=None):
+    """An argparse type: an integer in [lo, hi] (the message names the option; exit 2)."""
+    def parse(text):
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        if v < lo or (hi is not None and v > hi):
+            rule = f">= {lo}" if hi is None else f"in [{lo}, {hi}]"
+            raise argparse.ArgumentTypeError(f"must be an integer {rule}, got {text}")
+        return v
+
+    return parse
+
+
+def _positive_float(text):
+    """An argparse type: a finite number > 0 and <= limits.MAX_GAIN."""
+    from .limits import MAX_GAIN
+
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not 0 < v <= MAX_GAIN:  # NaN fails too
+        raise argparse.ArgumentTypeError(f"must be a number in (0, {MAX_GAIN:g}], got {text}")
+    return v
+
+
+def _seeds(text):
+    """An argparse type: a seed list for ``sweep --seeds`` (checked now, kept as text)."""
+    from .errors import ConfigError
+    from .sweep.plan import parse_seeds
+
+    try:
+        parse_seeds(text)
+    except ConfigError as exc:
+        raise argparse.ArgumentTypeError(str(exc).removeprefix(f"--seeds {text}: ")) from None
+    return text
+
+
+_SCHEDULER = r"(tcp|tls|ucx|ws|wss|inproc)://[A-Za-z0-9._\-\[\]:]+:\d{1,5}"
+
+
+def _scheduler(text):
+    """An argparse type: a Dask scheduler address ``tcp://host:port`` or a scheduler file."""
+    import re
+
+    m = re.fullmatch(_SCHEDULER, text)
+    if m and 0 < int(text.rsplit(":", 1)[1]) < 65536:
+        return text
+    if not m and "://" not in text and Path(text).is_file():
+        return text
+    raise argparse.ArgumentTypeError(
+        f"expected a scheduler address like tcp://host:8786 or an existing scheduler file, got {text!r}")
+
+
 def _compile_kernels(quiet):
     """Compile the fast path's kernels up front, with a message, when numba's cache lacks them."""
     from .fast import kernels_cached, warm_up
@@ -102,9 +159,12 @@ def _cmd_validate(args):
                 warnings.simplefilter("ignore")
                 sc = load_map(path, check_memory=False)
             print(f"{path}: ok ({sc.n_agents} agents, {len(sc.obstacles)} obstacles, {sc.dim}-D)")
-        except DescswarmError as exc:
+        except (DescswarmError, FileNotFoundError) as exc:
             ok = False
             print(str(exc), file=sys.stderr)
+        except RecursionError:  # a safety net: the loaders bound nesting (descswarm_geo.safeyaml)
+            ok = False
+            print(f"{path}: nested too deeply to check", file=sys.stderr)
     return EXIT_OK if ok else EXIT_INPUT
 
 
@@ -167,11 +227,11 @@ def _add_export(sub):
     e.add_argument("--format", choices=("rosbag2",), default="rosbag2",
                    help="output format (default rosbag2: a ROS 2 bag with MCAP storage)")
     e.add_argument("--out", required=True, metavar="DIR", help="bag directory to create (must not exist)")
-    e.add_argument("--coverage-every", type=int, default=10, metavar="K",
+    e.add_argument("--coverage-every", type=_integer(0), default=10, metavar="K",
                    help="a /coverage frame every K recorded states and at the last (default 10; 0: none)")
-    e.add_argument("--coverage-scale", type=float, default=None, metavar="D",
+    e.add_argument("--coverage-scale", type=_positive_float, default=None, metavar="D",
                    help="coverage D shown as 100 on /coverage (default: the largest demand d*)")
-    e.add_argument("--path-every", type=int, default=0, metavar="K",
+    e.add_argument("--path-every", type=_integer(0), default=0, metavar="K",
                    help="publish each agent's growing Path every K states (default 0: once, at the end)")
     e.add_argument("--epoch", default="0", metavar="SECONDS",
                    help="seconds since 1970 added to the run's time t for every stamp (default 0)")
@@ -216,6 +276,8 @@ def build_parser():
     p = argparse.ArgumentParser(prog="descswarm", description="Swarm coverage control with obstacle and "
                                 "collision avoidance on real geometry (descriptor functions).")
     from . import __version__
+    from .limits import MAX_SEED, MAX_STEPS
+    from .sweep.plan import MAX_RUNS
 
     p.add_argument("--version", action="version", version=f"descswarm_geo {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
@@ -223,10 +285,10 @@ def build_parser():
     r = sub.add_parser("run", help="run a mission and write trajectories, metrics and figures")
     r.add_argument("map", help="map file (YAML)")
     r.add_argument("--out", help="output directory (default runs/<name>-<timestamp>)")
-    r.add_argument("--steps", type=int, help="number of steps (overrides simulation.steps)")
+    r.add_argument("--steps", type=_integer(0, MAX_STEPS), help="number of steps (overrides simulation.steps)")
     r.add_argument("--set", action="append", default=[], metavar="KEY.PATH=VALUE",
                    help="override a map key, e.g. --set controller.beta=2 (repeatable)")
-    r.add_argument("--seed", type=int, help="re-draw random agent placements with this seed")
+    r.add_argument("--seed", type=_integer(0, MAX_SEED), help="re-draw random agent placements with this seed")
     r.add_argument("--no-plots", action="store_true", help="do not draw mission.png and cost.png")
     r.add_argument("--animate", action="store_true", help="also write mission.gif")
     r.add_argument("--quiet", action="store_true", help="no progress bar or file list")
@@ -254,7 +316,7 @@ def build_parser():
 
     b = sub.add_parser("bench", help="benchmark the fast path against the naive full-grid evaluation")
     b.add_argument("--scenarios", default="all", help="comma-separated names, or 'all'")
-    b.add_argument("--steps", type=int, default=None, help="steps per scenario")
+    b.add_argument("--steps", type=_integer(1, MAX_STEPS), default=None, help="steps per scenario")
     b.add_argument("--out", default="bench.json", help="JSON output file")
     b.add_argument("--quick", action="store_true", help="small sizes (for a smoke test)")
     b.set_defaults(func=_cmd_bench)
@@ -262,11 +324,13 @@ def build_parser():
     sw = sub.add_parser("sweep", help="parameter sweep / Monte Carlo study on Dask")
     sw.add_argument("map")
     sw.add_argument("--set", action="append", default=[], metavar="KEY.PATH=V1,V2|LO:HI:N")
-    sw.add_argument("--seeds", default=None, help="e.g. 0..99 or 1,2,3")
+    sw.add_argument("--seeds", type=_seeds, default=None,
+                    help=f"e.g. 0..99 or 1,2,3 (seeds in [0, 2^63 - 1], at most {MAX_RUNS:,} runs)")
     sw.add_argument("--out", required=True)
-    sw.add_argument("--workers", type=int, default=None)
-    sw.add_argument("--scheduler", default=None, help="address of a running Dask scheduler")
-    sw.add_argument("--steps", type=int, default=None)
+    sw.add_argument("--workers", type=_integer(1, 4096), default=None, help="local Dask workers, >= 1")
+    sw.add_argument("--scheduler", type=_scheduler, default=None,
+                    help="address of a running Dask scheduler (tcp://host:port) or its scheduler file")
+    sw.add_argument("--steps", type=_integer(0, MAX_STEPS), default=None)
     sw.add_argument("--keep-trajectories", action="store_true")
     sw.add_argument("--quiet", action="store_true")
     sw.set_defaults(func=_cmd_sweep)

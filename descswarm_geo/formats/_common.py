@@ -89,7 +89,11 @@ def number(value, where: str, *, positive: bool = False, unit: tuple | None = No
     """
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise MapError(f"{where}: expected a number, got {kind(value)}")
-    value = float(value)
+    try:
+        value = float(value)
+    except OverflowError:  # an integer beyond the float range
+        raise MapError(f"{where}: expected a finite number, got an integer of {len(str(value))} digits") \
+            from None
     if not math.isfinite(value):
         raise MapError(f"{where}: expected a finite number, got {value}")
     if positive and not value > 0:

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import MapError
+from ..limits import MAX_LENGTH, MIN_LENGTH
 from ._common import head, number, read_bytes
 from .raster import RasterMap, occupancy_to_polygons, raster_extent
 
@@ -82,7 +83,7 @@ def read_movingai(path, *, cell_size=1.0, where=None, simplify=True) -> RasterMa
     """
     path = Path(path)
     prefix = head(path, where)
-    cell_size = number(cell_size, f"{prefix}: cell_size", positive=True)
+    cell_size = number(cell_size, f"{prefix}: cell_size", positive=True, unit=(MIN_LENGTH, MAX_LENGTH))
     text = read_bytes(path, prefix).decode("latin-1")
     lines = text.split("\n")
     lines = [line.removesuffix("\r") for line in lines]

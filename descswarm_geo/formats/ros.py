@@ -54,6 +54,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import MapError
+from ..limits import MAX_COORD, MAX_LENGTH, MIN_LENGTH
 from ._common import head, kind, number, read_bytes
 from .raster import RasterMap, occupancy_to_polygons, raster_extent
 
@@ -140,11 +141,13 @@ def read_ros_map(yaml_path, *, where=None, simplify=True) -> RasterMap:
     image = doc["image"]
     if not isinstance(image, str) or not image.strip():
         raise MapError(f"{prefix}: image: expected a non-empty file name, got {kind(image)}")
-    resolution = number(doc["resolution"], f"{prefix}: resolution", positive=True)
+    resolution = number(doc["resolution"], f"{prefix}: resolution", positive=True,
+                        unit=(MIN_LENGTH, MAX_LENGTH))
     origin = doc["origin"]
     if not isinstance(origin, (list, tuple)) or len(origin) != 3:
         raise MapError(f"{prefix}: origin: expected [x, y, yaw] (3 numbers), got {kind(origin)}")
-    origin = tuple(number(v, f"{prefix}: origin[{k}]") for k, v in enumerate(origin))
+    origin = tuple(number(v, f"{prefix}: origin[{k}]", unit=(-MAX_COORD, MAX_COORD))
+                   for k, v in enumerate(origin))
     negate = doc["negate"]
     if isinstance(negate, bool):
         pass

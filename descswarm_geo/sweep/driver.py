@@ -157,8 +157,11 @@ def _open_client(client, workers, progress):
             raise ConfigError(f"workers: only for the local cluster; the scheduler {client} "
                               f"has its own workers")
         try:
-            c = distributed.Client(client, timeout="20s")
-        except (OSError, TimeoutError) as exc:
+            if "://" not in client and Path(client).is_file():  # a scheduler file (dask's --scheduler-file)
+                c = distributed.Client(scheduler_file=client, timeout="20s")
+            else:
+                c = distributed.Client(client, timeout="20s")
+        except (OSError, TimeoutError, ValueError) as exc:
             raise ConfigError(f"scheduler {client}: cannot connect ({exc})") from None
         n = len(c.scheduler_info().get("workers", {}))
         _say(progress, f"sweep: connected to {client} ({n} workers)")
