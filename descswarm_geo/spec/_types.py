@@ -132,6 +132,8 @@ def number(*, gt=None, ge=None, le=None, integer=False):
             raise fail(f"must be finite, got {show(v) if len(str(v)) < 40 else 'a huge integer'}")
         if integer and x != int(x):
             raise fail(f"must be an integer, got {v}")
+        if integer and isinstance(v, int):
+            x = v  # compare exactly: 2**63 - 1 is not a float
         if gt is not None and le is not None and ge is None and not gt < x <= le:
             raise fail(f"must be in ({gt:g}, {le:g}], got {v}")
         if gt is not None and not x > gt:
@@ -139,7 +141,7 @@ def number(*, gt=None, ge=None, le=None, integer=False):
         if ge is not None and not x >= ge:
             raise fail(f"must be >= {ge:g}, got {v}")
         if le is not None and not x <= le:
-            raise fail(f"must be <= {le:g}, got {v}")
+            raise fail(f"must be <= {le if isinstance(le, int) else format(le, 'g')}, got {v}")
         return int(v) if integer and isinstance(v, int) else (int(x) if integer else x)
 
     bounds = [b for b in (None if gt is None else at.Gt(gt), None if ge is None else at.Ge(ge),
