@@ -71,6 +71,19 @@ def _seeds(text):
     return text
 
 
+def _epoch(text):
+    """An argparse type: ``export --epoch`` seconds since 1970, in [0, 2^31 - 1] (kept as text)."""
+    from decimal import Decimal, InvalidOperation
+
+    try:
+        d = Decimal(text.strip())
+    except InvalidOperation:
+        d = None
+    if d is None or not d.is_finite() or not 0 <= d <= 2**31 - 1:
+        raise argparse.ArgumentTypeError(f"expected seconds since 1970 in [0, 2^31 - 1], got {text!r}")
+    return text
+
+
 _SCHEDULER = r"(tcp|tls|ucx|ws|wss|inproc)://[A-Za-z0-9._\-\[\]:]+:\d{1,5}"
 
 
@@ -233,7 +246,7 @@ def _add_export(sub):
                    help="coverage D shown as 100 on /coverage (default: the largest demand d*)")
     e.add_argument("--path-every", type=_integer(0), default=0, metavar="K",
                    help="publish each agent's growing Path every K states (default 0: once, at the end)")
-    e.add_argument("--epoch", default="0", metavar="SECONDS",
+    e.add_argument("--epoch", type=_epoch, default="0", metavar="SECONDS",
                    help="seconds since 1970 added to the run's time t for every stamp (default 0)")
     e.set_defaults(func=_cmd_export)
 

@@ -68,10 +68,11 @@ def test_scheduler_accepts_an_address_or_a_file(tmp_path):
 @pytest.mark.parametrize("option, value", [
     ("--coverage-every", "-1"), ("--path-every", "-3"), ("--coverage-scale", "0"),
     ("--coverage-scale", "nan"), ("--coverage-scale", "inf"), ("--coverage-scale", "1e300"),
+    ("--epoch", "-1"), ("--epoch", "1e9999999999999"), ("--epoch", "soon"), ("--epoch", "nan"),
 ])
 def test_export_options(tmp_path, capsys, option, value):
     err = refused(["export", tmp_path, "--out", tmp_path / "bag", f"{option}={value}"], capsys)
-    assert f"argument {option}" in err and "must be" in err
+    assert f"argument {option}" in err and ("must be" in err or "expected seconds" in err)
 
 
 @pytest.mark.parametrize("value", ["-5", "0", "x"])
