@@ -216,12 +216,30 @@ HOSTILE = textwrap.dedent('''
 ''')
 
 
+def _limited(tmp_path, *argv):
+    return subprocess.run([sys.executable, "-c", HOSTILE, *map(str, argv)], check=False, capture_output=True,
+                          text=True, timeout=300, cwd=tmp_path, env={**os.environ, "PYTHONPATH": str(ROOT)})
+
+
 @pytest.mark.parametrize("command", ["sweep", "validate"])
 def test_alias_bomb_under_a_memory_limit(tmp_path, command):
     """The sweep planner used to expand the aliases to 5.5 GB and a MemoryError."""
     p = write(tmp_path, "bomb.yaml", MAP_TEXT + laughs())
-    argv = [str(p)] + (["--out", str(tmp_path / "sw"), "--seeds", "0..3", "--quiet"] if command == "sweep" else [])
-    proc = subprocess.run([sys.executable, "-c", HOSTILE, command, *argv], check=False, capture_output=True,
-                          text=True, timeout=300, cwd=tmp_path, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    extra = ["--out", tmp_path / "sw", "--seeds", "0..3", "--quiet"] if command == "sweep" else []
+    proc = _limited(tmp_path, command, p, *extra)
     assert proc.returncode == 2, proc.stderr[-2000:]
     assert "bomb.yaml: expands to more than" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_deep_files_of_every_kind_under_a_memory_limit(tmp_path):
+    write(tmp_path, "ros.yaml", "image: m.pgm\nresolution: 0.1\norigin: " + deep_list(1_000_000))
+    write(tmp_path, "deep.geojson", '{"features": ' + deep_list(1_000_000) + "}")
+    agent = "agents:\n  - position: [1, 1]\n    descriptor: {type: gaussian, sigma: 1.0}\n"
+    maps = [write(tmp_path, "a.yaml", "version: 1\nobstacles:\n  - occupancy: ros.yaml\n" + agent),
+            write(tmp_path, "b.yaml", "version: 1\ndomain: {bounds: [[0, 0], [5, 5]], resolution: 0.5}\n"
+                  "obstacles:\n  - geojson: deep.geojson\n" + agent),
+            write(tmp_path, "c.yaml", MAP_TEXT + "x: " + deep_list(1_000_000))]
+    proc = _limited(tmp_path, "validate", *maps)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr[-2000:]
+    lines = proc.stderr.splitlines()
+    assert len(lines) == 3 and all("nested deeper than" in line for line in lines), lines
