@@ -32,10 +32,11 @@ MAX_DEPTH = 100
 MAX_NODES = 1_000_000
 
 
-def _step(path, index):
-    if isinstance(index, int):
-        return f"{path}[{index}]"
-    return f"{path}.{index}" if path else str(index)
+def _format(parts):
+    out = ""
+    for index in parts:
+        out = f"{out}[{index}]" if isinstance(index, int) else (f"{out}.{index}" if out else str(index))
+    return out
 
 
 class _BoundedLoader(yaml.SafeLoader):
@@ -44,7 +45,7 @@ class _BoundedLoader(yaml.SafeLoader):
     def __init__(self, stream, where):
         super().__init__(stream)
         self._where = where
-        self._path = [""]
+        self._parts = []  # key path of the node being composed (formatted only for a message)
 
     def _fail(self, path, rule, mark):
         line = f" (line {mark.line + 1})" if mark is not None else ""
@@ -54,18 +55,23 @@ class _BoundedLoader(yaml.SafeLoader):
         raise MapError(f"{self._where}: {shown}{rule}{line}")
 
     def compose_node(self, parent, index):
-        if isinstance(index, yaml.ScalarNode):
-            index = index.value
-        elif index is not None and not isinstance(index, int):
-            index = "<key>"
-        path = self._path[-1] if index is None else _step(self._path[-1], index)
-        if len(self._path) > MAX_DEPTH:
-            self._fail(path, f"nested deeper than {MAX_DEPTH} levels", self.peek_event().start_mark)
-        self._path.append(path)
+        parts = self._parts
+        if index is None:  # the document itself (parent None) or a mapping key
+            part = None if parent is None else "<key>"
+        elif isinstance(index, yaml.ScalarNode):
+            part = index.value
+        else:
+            part = index if isinstance(index, int) else "<key>"
+        if part is not None:
+            parts.append(part)
         try:
+            if len(parts) > MAX_DEPTH:
+                self._fail(_format(parts), f"nested deeper than {MAX_DEPTH} levels",
+                           self.peek_event().start_mark)
             return super().compose_node(parent, index)
         finally:
-            self._path.pop()
+            if part is not None:
+                parts.pop()
 
     def compose_mapping_node(self, anchor):
         node = super().compose_mapping_node(anchor)
@@ -75,7 +81,7 @@ class _BoundedLoader(yaml.SafeLoader):
                 continue
             ident = (key.tag, key.value)
             if ident in seen:
-                self._fail(_step(self._path[-1], key.value), "duplicate key", key.start_mark)
+                self._fail(_format([*self._parts, key.value]), "duplicate key", key.start_mark)
             seen.add(ident)
         return node
 

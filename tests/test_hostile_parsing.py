@@ -61,6 +61,8 @@ def cli(argv, capsys):
     ("a: " + deep_list(MAX_DEPTH + 5), f"nested deeper than {MAX_DEPTH} levels"),
     ("a: " + "{b: " * 5000 + "1" + "}" * 5000, f"nested deeper than {MAX_DEPTH} levels"),
     ("- " * 3000 + "x\n", f"nested deeper than {MAX_DEPTH} levels"),
+    ("{" * 3000 + "a: 1" + "}: 1" * 3000 + "\n", f"nested deeper than {MAX_DEPTH} levels"),
+    ("? " * 3000 + "x\n", f"nested deeper than {MAX_DEPTH} levels"),
 ])
 def test_bounded_loader_refuses(text, message):
     with pytest.raises(MapError) as info:
