@@ -289,8 +289,7 @@ def build_parser():
     p = argparse.ArgumentParser(prog="descswarm", description="Swarm coverage control with obstacle and "
                                 "collision avoidance on real geometry (descriptor functions).")
     from . import __version__
-    from .limits import MAX_SEED, MAX_STEPS
-    from .sweep.plan import MAX_RUNS
+    from .limits import MAX_RUNS, MAX_SEED, MAX_STEPS
 
     p.add_argument("--version", action="version", version=f"descswarm_geo {__version__}")
     sub = p.add_subparsers(dest="command", required=True)

@@ -13,6 +13,7 @@ __all__ = [
            "MAX_GAIN",
            "MAX_LENGTH",
            "MAX_REACH",
+    "MAX_RUNS",
            "MAX_SEED",
            "MAX_STEPS",
            "MAX_TIME",
@@ -42,3 +43,5 @@ MAX_STEPS = 10**9
 MAX_COUNT = 10**9
 #: Largest seed (seeds are stored as int64).
 MAX_SEED = 2**63 - 1
+#: Most runs one sweep may plan (grid values x seeds); a larger study is several sweeps.
+MAX_RUNS = 1_000_000

@@ -19,12 +19,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError, MapError
+from ..limits import MAX_RUNS, MAX_SEED
 from ..overrides import parse_assignment, parse_value
-
-#: Most runs one sweep may plan (grid values x seeds); a larger study is several sweeps.
-MAX_RUNS = 1_000_000
-#: Largest seed (seeds are stored as int64 in results.parquet).
-MAX_SEED = 2**63 - 1
 
 __all__ = ["MAX_RUNS", "MAX_SEED", "Run", "describe", "parse_grid", "parse_seeds", "parse_values", "plan", "run_id"]
 
