@@ -46,19 +46,6 @@ def _integer(lo, hi=None):
     return parse
 
 
-def _positive_float(text):
-    """An argparse type: a finite number > 0 and <= limits.MAX_GAIN."""
-    from .limits import MAX_GAIN
-
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not 0 < v <= MAX_GAIN:  # NaN fails too
-        raise argparse.ArgumentTypeError(f"must be a number in (0, {MAX_GAIN:g}], got {text}")
-    return v
-
-
 def _seeds(text):
     """An argparse type: a seed list for ``sweep --seeds`` (checked now, kept as text)."""
     from .errors import ConfigError
@@ -68,19 +55,6 @@ def _seeds(text):
         parse_seeds(text)
     except ConfigError as exc:
         raise argparse.ArgumentTypeError(str(exc).removeprefix(f"--seeds {text}: ")) from None
-    return text
-
-
-def _epoch(text):
-    """An argparse type: ``export --epoch`` seconds since 1970, in [0, 2^31 - 1] (kept as text)."""
-    from decimal import Decimal, InvalidOperation
-
-    try:
-        d = Decimal(text.strip())
-    except InvalidOperation:
-        d = None
-    if d is None or not d.is_finite() or not 0 <= d <= 2**31 - 1:
-        raise argparse.ArgumentTypeError(f"expected seconds since 1970 in [0, 2^31 - 1], got {text!r}")
     return text
 
 
@@ -240,13 +214,13 @@ def _add_export(sub):
     e.add_argument("--format", choices=("rosbag2",), default="rosbag2",
                    help="output format (default rosbag2: a ROS 2 bag with MCAP storage)")
     e.add_argument("--out", required=True, metavar="DIR", help="bag directory to create (must not exist)")
-    e.add_argument("--coverage-every", type=_integer(0), default=10, metavar="K",
+    e.add_argument("--coverage-every", type=int, default=10, metavar="K",
                    help="a /coverage frame every K recorded states and at the last (default 10; 0: none)")
-    e.add_argument("--coverage-scale", type=_positive_float, default=None, metavar="D",
+    e.add_argument("--coverage-scale", type=float, default=None, metavar="D",
                    help="coverage D shown as 100 on /coverage (default: the largest demand d*)")
-    e.add_argument("--path-every", type=_integer(0), default=0, metavar="K",
+    e.add_argument("--path-every", type=int, default=0, metavar="K",
                    help="publish each agent's growing Path every K states (default 0: once, at the end)")
-    e.add_argument("--epoch", type=_epoch, default="0", metavar="SECONDS",
+    e.add_argument("--epoch", default="0", metavar="SECONDS",
                    help="seconds since 1970 added to the run's time t for every stamp (default 0)")
     e.set_defaults(func=_cmd_export)
 

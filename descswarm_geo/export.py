@@ -209,7 +209,10 @@ def parse_epoch(value) -> int:
             f"epoch: expected seconds since 1970 (e.g. 1700000000), got {value!r}") from None
     if not d.is_finite() or d < 0:
         raise ConfigError(f"epoch: expected seconds >= 0, got {value!r}")
-    return int((d * 1_000_000_000).to_integral_value())
+    try:
+        return int((d * 1_000_000_000).to_integral_value())
+    except ArithmeticError:  # decimal.Overflow: beyond any stamp
+        raise ConfigError(f"epoch: expected seconds since 1970, got a number too large ({value!r})") from None
 
 
 def stamps_ns(t, epoch_ns: int) -> np.ndarray:

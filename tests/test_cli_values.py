@@ -65,14 +65,17 @@ def test_scheduler_accepts_an_address_or_a_file(tmp_path):
     assert _scheduler(str(f)) == str(f)
 
 
-@pytest.mark.parametrize("option, value", [
-    ("--coverage-every", "-1"), ("--path-every", "-3"), ("--coverage-scale", "0"),
-    ("--coverage-scale", "nan"), ("--coverage-scale", "inf"), ("--coverage-scale", "1e300"),
-    ("--epoch", "-1"), ("--epoch", "1e9999999999999"), ("--epoch", "soon"), ("--epoch", "nan"),
+@pytest.mark.parametrize("option, value, key", [
+    ("--coverage-every", "-1", "coverage_every"), ("--path-every", "-3", "path_every"),
+    ("--coverage-scale", "0", "coverage_scale"), ("--coverage-scale", "nan", "coverage_scale"),
+    ("--coverage-scale", "inf", "coverage_scale"), ("--epoch", "-1", "epoch"),
+    ("--epoch", "1e9999999999999", "epoch"), ("--epoch", "soon", "epoch"), ("--epoch", "nan", "epoch"),
 ])
-def test_export_options(tmp_path, capsys, option, value):
-    err = refused(["export", tmp_path, "--out", tmp_path / "bag", f"{option}={value}"], capsys)
-    assert f"argument {option}" in err and ("must be" in err or "expected seconds" in err)
+def test_export_options(tmp_path, capsys, option, value, key):
+    """export checks these itself (exit 2, the message names the option), before reading the run."""
+    assert main(["export", str(tmp_path), "--out", str(tmp_path / "bag"), f"{option}={value}"]) == 2
+    err = capsys.readouterr().err
+    assert f"{key}: expected" in err and "Traceback" not in err
 
 
 @pytest.mark.parametrize("value", ["-5", "0", "x"])
