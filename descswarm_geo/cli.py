@@ -46,18 +46,6 @@ def _integer(lo, hi=None):
     return parse
 
 
-def _seeds(text):
-    """An argparse type: a seed list for ``sweep --seeds`` (checked now, kept as text)."""
-    from .errors import ConfigError
-    from .sweep.plan import parse_seeds
-
-    try:
-        parse_seeds(text)
-    except ConfigError as exc:
-        raise argparse.ArgumentTypeError(str(exc).removeprefix(f"--seeds {text}: ")) from None
-    return text
-
-
 _SCHEDULER = r"(tcp|tls|ucx|ws|wss|inproc)://[A-Za-z0-9._\-\[\]:]+:\d{1,5}"
 
 
@@ -310,7 +298,7 @@ def build_parser():
     sw = sub.add_parser("sweep", help="parameter sweep / Monte Carlo study on Dask")
     sw.add_argument("map")
     sw.add_argument("--set", action="append", default=[], metavar="KEY.PATH=V1,V2|LO:HI:N")
-    sw.add_argument("--seeds", type=_seeds, default=None,
+    sw.add_argument("--seeds", default=None,
                     help=f"e.g. 0..99 or 1,2,3 (seeds in [0, 2^63 - 1], at most {MAX_RUNS:,} runs)")
     sw.add_argument("--out", required=True)
     sw.add_argument("--workers", type=_integer(1, 4096), default=None, help="local Dask workers, >= 1")

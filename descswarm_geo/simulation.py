@@ -376,20 +376,20 @@ class Simulation:
         """The velocity applied at the current state: cap, then guard."""
         terms = terms or self._terms
         u = self._cap(terms.u)
-        self._check_step(u)
+        self._check_step(u, reach=1e150)  # the guard's distance queries square these
         return self._guard(u)
 
-    def _check_step(self, u):
-        """DivergenceError unless ``state + dt u`` is finite and within MAX_REACH (before any library
+    def _check_step(self, u, reach=MAX_REACH):
+        """DivergenceError unless ``state + dt u`` is finite and within ``reach`` (before any library
         call sees it: an overflow inside cKDTree or a kernel is no message)."""
         m = self.m
         with np.errstate(over="ignore", invalid="ignore"):
             nxt = self.state[:, :m] + self.settings.dt * u[:, :m]
-            ok = np.isfinite(u).all() and np.isfinite(nxt).all() and not (np.abs(nxt) > MAX_REACH).any()
+            ok = np.isfinite(u).all() and np.isfinite(nxt).all() and not (np.abs(nxt) > reach).any()
         if not ok:
             raise DivergenceError(
                 f"step {self.k + 1}: the run diverged (the next positions would be non-finite or beyond "
-                f"{MAX_REACH:g} map units; dt = {self.settings.dt:g}); lower simulation.dt or the gains"
+                f"{reach:g} map units; dt = {self.settings.dt:g}); lower simulation.dt or the gains"
                 + ("" if self.settings.guard else ", or turn simulation.guard on"))
 
     # --------------------------------------------------------------- step

@@ -50,8 +50,14 @@ def test_run_options(map_file, tmp_path, capsys, option, value):
     ("--steps", "-1", "must be an integer"),
 ])
 def test_sweep_options(map_file, tmp_path, capsys, option, value, says):
-    err = refused(["sweep", map_file, "--out", tmp_path / "sw", f"{option}={value}"], capsys)
-    assert f"argument {option}" in err and says in err
+    argv = ["sweep", map_file, "--out", tmp_path / "sw", f"{option}={value}"]
+    if option == "--seeds":  # checked by the planner (sweep.plan.parse_seeds), before any run
+        assert main([str(a) for a in argv]) == 2
+        err = capsys.readouterr().err
+        assert "seeds" in err and says in err and "Traceback" not in err
+    else:
+        err = refused(argv, capsys)
+        assert f"argument {option}" in err and says in err
     assert not (tmp_path / "sw").exists()
 
 
