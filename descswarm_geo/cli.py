@@ -20,7 +20,7 @@ import time
 import warnings
 from pathlib import Path
 
-from .errors import DescswarmError, OutputError, ResourceError, WriteError
+from .errors import DescswarmError, DivergenceError, OutputError, ResourceError, WriteError
 
 __all__ = ["main"]
 
@@ -32,6 +32,38 @@ EXIT_WRITE = 1
 
 def _err(msg):
     print(f"descswarm: error: {msg}", file=sys.stderr)
+
+
+# ------------------------------------------------------- option values (argparse types)
+def _integer(lo, hi=None):
+    """An argparse type: an integer in [lo, hi] (the message names the option; exit 2)."""
+    def parse(text):
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        if v < lo or (hi is not None and v > hi):
+            rule = f">= {lo}" if hi is None else f"in [{lo}, {hi}]"
+            raise argparse.ArgumentTypeError(f"must be an integer {rule}, got {text}")
+        return v
+
+    return parse
+
+
+_SCHEDULER = r"(tcp|tls|ucx|ws|wss|inproc)://[A-Za-z0-9._\-\[\]:]+:\d{1,5}"
+
+
+def _scheduler(text):
+    """An argparse type: a Dask scheduler address ``tcp://host:port`` or a scheduler file."""
+    import re
+
+    m = re.fullmatch(_SCHEDULER, text)
+    if m and 0 < int(text.rsplit(":", 1)[1]) < 65536:
+        return text
+    if not m and "://" not in text and Path(text).is_file():
+        return text
+    raise argparse.ArgumentTypeError(
+        f"expected a scheduler address like tcp://host:8786 or an existing scheduler file, got {text!r}")
 
 
 def _compile_kernels(quiet):
@@ -91,7 +123,13 @@ def _run(args, stop):
     if stop():  # interrupted while loading: nothing was simulated
         _err(f"interrupted by {stop.name} before the run started; nothing written")
         return stop.exit_code
-    result = sim.run(progress=not args.quiet, stop=stop)
+    try:
+        result = sim.run(progress=not args.quiet, stop=stop)
+    except DivergenceError as exc:  # save what was simulated, then report it (exit 2)
+        if exc.result is not None:
+            save_run(exc.result, out, plots=False, overwrite=True)
+            exc.args = (f"{args.map}: {exc}; saved the {exc.result.steps} steps before it to {out}",)
+        raise
     files = save_run(result, out, plots=not args.no_plots, animate=args.animate, overwrite=True)
     m = result.metrics
     if not args.quiet:
@@ -124,9 +162,12 @@ def _cmd_validate(args):
                 warnings.simplefilter("ignore")
                 sc = load_map(path, check_memory=False)
             print(f"{path}: ok ({sc.n_agents} agents, {len(sc.obstacles)} obstacles, {sc.dim}-D)")
-        except DescswarmError as exc:
+        except (DescswarmError, FileNotFoundError) as exc:
             ok = False
             print(str(exc), file=sys.stderr)
+        except RecursionError:  # a safety net: the loaders bound nesting (descswarm_geo.safeyaml)
+            ok = False
+            print(f"{path}: nested too deeply to check", file=sys.stderr)
     return EXIT_OK if ok else EXIT_INPUT
 
 
@@ -243,6 +284,7 @@ def build_parser():
     p = argparse.ArgumentParser(prog="descswarm", description="Swarm coverage control with obstacle and "
                                 "collision avoidance on real geometry (descriptor functions).")
     from . import __version__
+    from .limits import MAX_RUNS, MAX_SEED, MAX_STEPS
 
     p.add_argument("--version", action="version", version=f"descswarm_geo {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
@@ -254,10 +296,11 @@ def build_parser():
     r.add_argument("--overwrite", action="store_true",
                    help="reuse an --out that holds a run: its files are removed before the new "
                    "ones are written (default: refuse, exit 2)")
-    r.add_argument("--steps", type=int, help="number of steps (overrides simulation.steps)")
+    r.add_argument("--steps", type=_integer(0, MAX_STEPS),
+                   help="number of steps (overrides simulation.steps)")
     r.add_argument("--set", action="append", default=[], metavar="KEY.PATH=VALUE",
                    help="override a map key, e.g. --set controller.beta=2 (repeatable)")
-    r.add_argument("--seed", type=int, help="re-draw random agent placements with this seed")
+    r.add_argument("--seed", type=_integer(0, MAX_SEED), help="re-draw random agent placements with this seed")
     r.add_argument("--no-plots", action="store_true", help="do not draw mission.png and cost.png")
     r.add_argument("--animate", action="store_true", help="also write mission.gif")
     r.add_argument("--quiet", action="store_true", help="no progress bar or file list")
@@ -285,7 +328,7 @@ def build_parser():
 
     b = sub.add_parser("bench", help="benchmark the fast path against the naive full-grid evaluation")
     b.add_argument("--scenarios", default="all", help="comma-separated names, or 'all'")
-    b.add_argument("--steps", type=int, default=None, help="steps per scenario")
+    b.add_argument("--steps", type=_integer(1, MAX_STEPS), default=None, help="steps per scenario")
     b.add_argument("--out", default="bench.json", help="JSON output file")
     b.add_argument("--quick", action="store_true", help="small sizes (for a smoke test)")
     b.add_argument("--realmap", default=None, metavar="PATH",
@@ -296,11 +339,13 @@ def build_parser():
     sw = sub.add_parser("sweep", help="parameter sweep / Monte Carlo study on Dask")
     sw.add_argument("map")
     sw.add_argument("--set", action="append", default=[], metavar="KEY.PATH=V1,V2|LO:HI:N")
-    sw.add_argument("--seeds", default=None, help="e.g. 0..99 or 1,2,3")
+    sw.add_argument("--seeds", default=None,
+                    help=f"e.g. 0..99 or 1,2,3 (seeds in [0, 2^63 - 1], at most {MAX_RUNS:,} runs)")
     sw.add_argument("--out", required=True)
-    sw.add_argument("--workers", type=int, default=None)
-    sw.add_argument("--scheduler", default=None, help="address of a running Dask scheduler")
-    sw.add_argument("--steps", type=int, default=None)
+    sw.add_argument("--workers", type=_integer(1, 4096), default=None, help="local Dask workers, >= 1")
+    sw.add_argument("--scheduler", type=_scheduler, default=None,
+                    help="address of a running Dask scheduler (tcp://host:port) or its scheduler file")
+    sw.add_argument("--steps", type=_integer(0, MAX_STEPS), default=None)
     sw.add_argument("--keep-trajectories", action="store_true")
     sw.add_argument("--quiet", action="store_true")
     sw.set_defaults(func=_cmd_sweep)
