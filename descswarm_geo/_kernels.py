@@ -174,8 +174,12 @@ def _grad(kind, par, st, q0, q1, q2, dim):
     dsa = -kt * sa * sam
     cr = -ds * sa
     ca = s * dsa
-    return (A * (cr * u0 + ca * da0), A * (cr * u1 + ca * da1), A * (cr * u2 + ca * da2),
-            A * s * dsa * dah)
+    return (
+        A * (cr * u0 + ca * da0),
+        A * (cr * u1 + ca * da1),
+        A * (cr * u2 + ca * da2),
+        A * s * dsa * dah,
+    )
 
 
 @nb.njit(**_SERIAL)
@@ -217,8 +221,14 @@ def _entry_rows(olo, ohi, nlo, nhi, s):
     ho = ohi[s, 0] > olo[s, 0] and ohi[s, 1] > olo[s, 1] and ohi[s, 2] > olo[s, 2]
     hn = nhi[s, 0] > nlo[s, 0] and nhi[s, 1] > nlo[s, 1] and nhi[s, 2] > nlo[s, 2]
     if ho and hn:
-        return (ho, hn, min(olo[s, 0], nlo[s, 0]), max(ohi[s, 0], nhi[s, 0]),
-                min(olo[s, 1], nlo[s, 1]), max(ohi[s, 1], nhi[s, 1]))
+        return (
+            ho,
+            hn,
+            min(olo[s, 0], nlo[s, 0]),
+            max(ohi[s, 0], nhi[s, 0]),
+            min(olo[s, 1], nlo[s, 1]),
+            max(ohi[s, 1], nhi[s, 1]),
+        )
     if ho:
         return ho, hn, olo[s, 0], ohi[s, 0], olo[s, 1], ohi[s, 1]
     if hn:
@@ -457,8 +467,8 @@ def _flush(U, ch, P, slot, used, nused, eag, nlo, nhi, noff, tab_new, dtab_new, 
         i = eag[s]
         o = noff[s, 2]
         w = nhi[s, 2] - nlo[s, 2]
-        t = tab_new[o:o + w]
-        d = dtab_new[o:o + w]
+        t = tab_new[o : o + w]
+        d = dtab_new[o : o + w]
         for a in range(ncomp - 1):
             x, _ = _dot2(P[k * ncomp + a][:w], t, d)
             U[ch, i, a] += x
@@ -477,7 +487,7 @@ def _add_values(bs, b0, sg, kd, pv, stv, q0, q1, lo2, step2, dim):
 
 @nb.njit(inline="always", **_SERIAL)
 def _in_rows(lo, hi, s, a0, a1):
-    return (hi[s, 2] > lo[s, 2] and lo[s, 0] <= a0 < hi[s, 0] and lo[s, 1] <= a1 < hi[s, 1])
+    return hi[s, 2] > lo[s, 2] and lo[s, 0] <= a0 < hi[s, 0] and lo[s, 1] <= a1 < hi[s, 1]
 
 
 # no fastmath here: the same arithmetic, rounded the same way, as grid._ball_mask, so that
@@ -528,20 +538,20 @@ def _gauss_move(buf, tab_old, oo, ob0, ob1, po, tab_new, no, nb0, nb1, pn):
     c0 = max(ob0, nb0)
     c1 = min(ob1, nb1)
     if ob1 > ob0 and nb1 > nb0 and c0 < c1:
-        _axpy2(buf[c0:c1], tab_new[no + c0:no + c1], pn, tab_old[oo + c0:oo + c1], po)
+        _axpy2(buf[c0:c1], tab_new[no + c0 : no + c1], pn, tab_old[oo + c0 : oo + c1], po)
         if ob0 < c0:
-            _axpy(buf[ob0:c0], tab_old[oo + ob0:oo + c0], -po)
+            _axpy(buf[ob0:c0], tab_old[oo + ob0 : oo + c0], -po)
         if nb0 < c0:
-            _axpy(buf[nb0:c0], tab_new[no + nb0:no + c0], pn)
+            _axpy(buf[nb0:c0], tab_new[no + nb0 : no + c0], pn)
         if ob1 > c1:
-            _axpy(buf[c1:ob1], tab_old[oo + c1:oo + ob1], -po)
+            _axpy(buf[c1:ob1], tab_old[oo + c1 : oo + ob1], -po)
         if nb1 > c1:
-            _axpy(buf[c1:nb1], tab_new[no + c1:no + nb1], pn)
+            _axpy(buf[c1:nb1], tab_new[no + c1 : no + nb1], pn)
     else:
         if ob1 > ob0:
-            _axpy(buf[ob0:ob1], tab_old[oo + ob0:oo + ob1], -po)
+            _axpy(buf[ob0:ob1], tab_old[oo + ob0 : oo + ob1], -po)
         if nb1 > nb0:
-            _axpy(buf[nb0:nb1], tab_new[no + nb0:no + nb1], pn)
+            _axpy(buf[nb0:nb1], tab_new[no + nb0 : no + nb1], pn)
 
 
 @nb.njit(**_PARALLEL)
@@ -579,7 +589,14 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
     eag = entry_agent
     # o*: old side, n*: new side (lo, hi boxes; off table offsets; st states; tab tables)
     olo, ohi, ooff, ost, tab_old = old.lo, old.hi, old.table_offset, old.state, old.table
-    nlo, nhi, noff, nst, tab_new, dtab_new = new.lo, new.hi, new.table_offset, new.state, new.table, new.dtable
+    nlo, nhi, noff, nst, tab_new, dtab_new = (
+        new.lo,
+        new.hi,
+        new.table_offset,
+        new.state,
+        new.table,
+        new.dtable,
+    )
     rad, kind, par = agents.radius, agents.kind, agents.params
     N = kind.shape[0]
     nrows = rows.shape[0]
@@ -614,11 +631,16 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
         slot = np.full(E, -1, np.int64)
         used = np.empty(E, np.int64)
         nused = 0
-        cap = max(1, min(_most_entries(ch, nchunk, mine, nrows, ptr, seg, slot), ACC_CELLS // (ncomp * w2)))
+        cap = max(
+            1,
+            min(_most_entries(ch, nchunk, mine, nrows, ptr, seg, slot), ACC_CELLS // (ncomp * w2)),
+        )
         P = np.empty((cap * ncomp, w2))
         for jj in range(mine * ROW_BLOCK):
             if jj % ROW_BLOCK == 0 and nused > 0:
-                nused = _flush(U, ch, P, slot, used, nused, eag, nlo, nhi, noff, tab_new, dtab_new, dim)
+                nused = _flush(
+                    U, ch, P, slot, used, nused, eag, nlo, nhi, noff, tab_new, dtab_new, dim
+                )
             j = (ch + (jj // ROW_BLOCK) * nchunk) * ROW_BLOCK + jj % ROW_BLOCK
             if j >= nrows:
                 continue
@@ -635,16 +657,18 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
                 s = seg[t]
                 u = t - p0
                 i = eag[s]
-                os0[u], os1[u], ns = _entry_span(olo, ohi, ost, s, rad[i], a0, a1, lo3, step3, dim,
-                                                 sp0, sp1, ns)
-                ns0[u], ns1[u], ns = _entry_span(nlo, nhi, nst, s, rad[i], a0, a1, lo3, step3, dim,
-                                                 sp0, sp1, ns)
+                os0[u], os1[u], ns = _entry_span(
+                    olo, ohi, ost, s, rad[i], a0, a1, lo3, step3, dim, sp0, sp1, ns
+                )
+                ns0[u], ns1[u], ns = _entry_span(
+                    nlo, nhi, nst, s, rad[i], a0, a1, lo3, step3, dim, sp0, sp1, ns
+                )
             ns = _sort_merge(sp0, sp1, ns)
             if ns > 0:
                 clo = min(clo, sp0[0])
                 chi = max(chi, sp1[ns - 1])
             for k in range(ns):
-                buf[sp0[k]:sp1[k]] = 0.0
+                buf[sp0[k] : sp1[k]] = 0.0
             # (1) coverage change
             for t in range(p0, ptr[j + 1]):
                 s = seg[t]
@@ -665,9 +689,17 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
                     po = 0.0
                     pn = 0.0
                     if ino:
-                        po = A * tab_old[ooff[s, 0] + a0 - olo[s, 0]] * tab_old[ooff[s, 1] + a1 - olo[s, 1]]
+                        po = (
+                            A
+                            * tab_old[ooff[s, 0] + a0 - olo[s, 0]]
+                            * tab_old[ooff[s, 1] + a1 - olo[s, 1]]
+                        )
                     if inn:
-                        pn = A * tab_new[noff[s, 0] + a0 - nlo[s, 0]] * tab_new[noff[s, 1] + a1 - nlo[s, 1]]
+                        pn = (
+                            A
+                            * tab_new[noff[s, 0] + a0 - nlo[s, 0]]
+                            * tab_new[noff[s, 1] + a1 - nlo[s, 1]]
+                        )
                     oo = ooff[s, 2] - olo[s, 2]  # old table index of cell c: oo + c
                     no = noff[s, 2] - nlo[s, 2]
                     _gauss_move(buf, tab_old, oo, ob0, ob1, po, tab_new, no, nb0, nb1, pn)
@@ -675,15 +707,25 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
                     kd = kind[i]
                     pv = par[i]
                     if ino:
-                        _add_values(buf[ob0:ob1], ob0, -1.0, kd, pv, ost[s], q0, q1, lo2, step2, dim)
+                        _add_values(
+                            buf[ob0:ob1], ob0, -1.0, kd, pv, ost[s], q0, q1, lo2, step2, dim
+                        )
                     if inn:
                         _add_values(buf[nb0:nb1], nb0, 1.0, kd, pv, nst[s], q0, q1, lo2, step2, dim)
             # (2) D, e, J and w on the union
             for k in range(ns):
                 c0 = base + sp0[k]
                 c1 = base + sp1[k]
-                _row_update(e[c0:c1], obst[c0:c1], imp[c0:c1] if has_imp else imp,
-                            has_imp, gfree, gobs, buf[sp0[k]:sp1[k]], jcol[sp0[k]:sp1[k]])
+                _row_update(
+                    e[c0:c1],
+                    obst[c0:c1],
+                    imp[c0:c1] if has_imp else imp,
+                    has_imp,
+                    gfree,
+                    gobs,
+                    buf[sp0[k] : sp1[k]],
+                    jcol[sp0[k] : sp1[k]],
+                )
             # (3) task term of the agents whose new window crosses the row
             for t in range(p0, ptr[j + 1]):
                 u = t - p0
@@ -700,13 +742,26 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
                     sl = slot[s]
                     if sl < 0:
                         if nused == cap:
-                            nused = _flush(U, ch, P, slot, used, nused, eag, nlo, nhi, noff, tab_new, dtab_new,
-                                           dim)
+                            nused = _flush(
+                                U,
+                                ch,
+                                P,
+                                slot,
+                                used,
+                                nused,
+                                eag,
+                                nlo,
+                                nhi,
+                                noff,
+                                tab_new,
+                                dtab_new,
+                                dim,
+                            )
                         sl = nused
                         slot[s] = sl
                         used[sl] = s
                         nused += 1
-                        P[sl * ncomp:(sl + 1) * ncomp, :nhi[s, 2] - nlo[s, 2]] = 0.0
+                        P[sl * ncomp : (sl + 1) * ncomp, : nhi[s, 2] - nlo[s, 2]] = 0.0
                     c0 = b0 - nlo[s, 2]
                     c1 = b1 - nlo[s, 2]
                     ws = buf[b0:b1]

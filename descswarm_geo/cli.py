@@ -63,7 +63,8 @@ def _scheduler(text):
     if not m and "://" not in text and Path(text).is_file():
         return text
     raise argparse.ArgumentTypeError(
-        f"expected a scheduler address like tcp://host:8786 or an existing scheduler file, got {text!r}")
+        f"expected a scheduler address like tcp://host:8786 or an existing scheduler file, got {text!r}"
+    )
 
 
 def _compile_kernels(quiet):
@@ -74,8 +75,11 @@ def _compile_kernels(quiet):
     if kernels_cached() is not False:
         return
     if not quiet:
-        print("descswarm: compiling the fast path's kernels, once per machine (about 30 s) ...",
-              file=sys.stderr, flush=True)
+        print(
+            "descswarm: compiling the fast path's kernels, once per machine (about 30 s) ...",
+            file=sys.stderr,
+            flush=True,
+        )
     t0 = time.perf_counter()
     warm_up()
     if not quiet:
@@ -118,8 +122,11 @@ def _run(args, stop):
     for w in caught:
         print(f"descswarm: warning: {w.message}", file=sys.stderr)
     if not args.quiet:
-        print(f"{sc.name}: {sc.n_agents} agents, {len(sc.obstacles)} obstacles, grid {sc.grid.shape}, "
-              f"{sc.simulation.steps} steps of dt = {sc.simulation.dt:g}", file=sys.stderr)
+        print(
+            f"{sc.name}: {sc.n_agents} agents, {len(sc.obstacles)} obstacles, grid {sc.grid.shape}, "
+            f"{sc.simulation.steps} steps of dt = {sc.simulation.dt:g}",
+            file=sys.stderr,
+        )
     if stop():  # interrupted while loading: nothing was simulated
         _err(f"interrupted by {stop.name} before the run started; nothing written")
         return stop.exit_code
@@ -128,26 +135,46 @@ def _run(args, stop):
     except DivergenceError as exc:  # save what was simulated, then report it (exit 2)
         if exc.result is not None:
             save_run(exc.result, out, plots=False, overwrite=True)
-            exc.args = (f"{args.map}: {exc}; saved the {exc.result.steps} steps before it to {out}",)
+            exc.args = (
+                f"{args.map}: {exc}; saved the {exc.result.steps} steps before it to {out}",
+            )
         raise
     files = save_run(result, out, plots=not args.no_plots, animate=args.animate, overwrite=True)
     m = result.metrics
     if not args.quiet:
         for f in files:
             print(f"  wrote {f}", file=sys.stderr)
-    summary = {k: m.get(k) for k in ("steps", "J_initial", "J_final", "min_obstacle_distance", "collisions",
-                                      "min_pair_distance", "guard_interventions",
-                                      "obstacle_term_switched_off_steps", "deadlock", "steps_per_s")}
+    summary = {
+        k: m.get(k)
+        for k in (
+            "steps",
+            "J_initial",
+            "J_final",
+            "min_obstacle_distance",
+            "collisions",
+            "min_pair_distance",
+            "guard_interventions",
+            "obstacle_term_switched_off_steps",
+            "deadlock",
+            "steps_per_s",
+        )
+    }
     print(json.dumps(summary))
     if m.get("obstacle_term_switched_off_steps"):
-        print(f"descswarm: note: at {m['obstacle_term_switched_off_steps']} of {m['steps'] + 1} recorded "
-              "states the clipped weight switched the obstacle term off for some agent within R "
-              "(f_e = 0 on every cell of that obstacle; the safety guard still holds agents off; "
-              "docs/theory.md, finding 2)", file=sys.stderr)
+        print(
+            f"descswarm: note: at {m['obstacle_term_switched_off_steps']} of {m['steps'] + 1} recorded "
+            "states the clipped weight switched the obstacle term off for some agent within R "
+            "(f_e = 0 on every cell of that obstacle; the safety guard still holds agents off; "
+            "docs/theory.md, finding 2)",
+            file=sys.stderr,
+        )
     if result.interrupted:
         why = f" by {stop.name}" if stop() else ""
-        print(f"descswarm: interrupted{why} after {m['steps']} steps; saved what was simulated to "
-              f"{out}", file=sys.stderr)
+        print(
+            f"descswarm: interrupted{why} after {m['steps']} steps; saved what was simulated to "
+            f"{out}",
+            file=sys.stderr,
+        )
         return stop.exit_code or EXIT_INTERRUPT
     return EXIT_OK
 
@@ -216,28 +243,61 @@ def _cmd_plot(args):
 def _cmd_export(args):
     from .export import export_rosbag2, parse_epoch
 
-    summary = export_rosbag2(args.run_dir, args.out, coverage_every=args.coverage_every,
-                             path_every=args.path_every, epoch_ns=parse_epoch(args.epoch),
-                             coverage_scale=args.coverage_scale)
+    summary = export_rosbag2(
+        args.run_dir,
+        args.out,
+        coverage_every=args.coverage_every,
+        path_every=args.path_every,
+        epoch_ns=parse_epoch(args.epoch),
+        coverage_scale=args.coverage_scale,
+    )
     print(json.dumps(summary))
     return EXIT_OK
 
 
 def _add_export(sub):
-    e = sub.add_parser("export", help="write a run as a ROS 2 bag (MCAP) for ros2 bag play, RViz "
-                       "and Foxglove (needs the 'ros' extra)")
+    e = sub.add_parser(
+        "export",
+        help="write a run as a ROS 2 bag (MCAP) for ros2 bag play, RViz "
+        "and Foxglove (needs the 'ros' extra)",
+    )
     e.add_argument("run_dir", metavar="RUN", help="run directory written by 'descswarm run'")
-    e.add_argument("--format", choices=("rosbag2",), default="rosbag2",
-                   help="output format (default rosbag2: a ROS 2 bag with MCAP storage)")
-    e.add_argument("--out", required=True, metavar="DIR", help="bag directory to create (must not exist)")
-    e.add_argument("--coverage-every", type=int, default=10, metavar="K",
-                   help="a /coverage frame every K recorded states and at the last (default 10; 0: none)")
-    e.add_argument("--coverage-scale", type=float, default=None, metavar="D",
-                   help="coverage D shown as 100 on /coverage (default: the largest demand d*)")
-    e.add_argument("--path-every", type=int, default=0, metavar="K",
-                   help="publish each agent's growing Path every K states (default 0: once, at the end)")
-    e.add_argument("--epoch", default="0", metavar="SECONDS",
-                   help="seconds since 1970 added to the run's time t for every stamp (default 0)")
+    e.add_argument(
+        "--format",
+        choices=("rosbag2",),
+        default="rosbag2",
+        help="output format (default rosbag2: a ROS 2 bag with MCAP storage)",
+    )
+    e.add_argument(
+        "--out", required=True, metavar="DIR", help="bag directory to create (must not exist)"
+    )
+    e.add_argument(
+        "--coverage-every",
+        type=int,
+        default=10,
+        metavar="K",
+        help="a /coverage frame every K recorded states and at the last (default 10; 0: none)",
+    )
+    e.add_argument(
+        "--coverage-scale",
+        type=float,
+        default=None,
+        metavar="D",
+        help="coverage D shown as 100 on /coverage (default: the largest demand d*)",
+    )
+    e.add_argument(
+        "--path-every",
+        type=int,
+        default=0,
+        metavar="K",
+        help="publish each agent's growing Path every K states (default 0: once, at the end)",
+    )
+    e.add_argument(
+        "--epoch",
+        default="0",
+        metavar="SECONDS",
+        help="seconds since 1970 added to the run's time t for every stamp (default 0)",
+    )
     e.set_defaults(func=_cmd_export)
 
 
@@ -281,8 +341,11 @@ def _cmd_sweep_report(args):
 
 
 def build_parser():
-    p = argparse.ArgumentParser(prog="descswarm", description="Swarm coverage control with obstacle and "
-                                "collision avoidance on real geometry (descriptor functions).")
+    p = argparse.ArgumentParser(
+        prog="descswarm",
+        description="Swarm coverage control with obstacle and "
+        "collision avoidance on real geometry (descriptor functions).",
+    )
     from . import __version__
     from .limits import MAX_RUNS, MAX_SEED, MAX_STEPS
 
@@ -291,16 +354,29 @@ def build_parser():
 
     r = sub.add_parser("run", help="run a mission and write trajectories, metrics and figures")
     r.add_argument("map", help="map file (YAML)")
-    r.add_argument("--out", help="output directory (default runs/<name>-<timestamp>); checked "
-                   "before the run starts")
-    r.add_argument("--overwrite", action="store_true",
-                   help="reuse an --out that holds a run: its files are removed before the new "
-                   "ones are written (default: refuse, exit 2)")
-    r.add_argument("--steps", type=_integer(0, MAX_STEPS),
-                   help="number of steps (overrides simulation.steps)")
-    r.add_argument("--set", action="append", default=[], metavar="KEY.PATH=VALUE",
-                   help="override a map key, e.g. --set controller.beta=2 (repeatable)")
-    r.add_argument("--seed", type=_integer(0, MAX_SEED), help="re-draw random agent placements with this seed")
+    r.add_argument(
+        "--out",
+        help="output directory (default runs/<name>-<timestamp>); checked before the run starts",
+    )
+    r.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="reuse an --out that holds a run: its files are removed before the new "
+        "ones are written (default: refuse, exit 2)",
+    )
+    r.add_argument(
+        "--steps", type=_integer(0, MAX_STEPS), help="number of steps (overrides simulation.steps)"
+    )
+    r.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY.PATH=VALUE",
+        help="override a map key, e.g. --set controller.beta=2 (repeatable)",
+    )
+    r.add_argument(
+        "--seed", type=_integer(0, MAX_SEED), help="re-draw random agent placements with this seed"
+    )
     r.add_argument("--no-plots", action="store_true", help="do not draw mission.png and cost.png")
     r.add_argument("--animate", action="store_true", help="also write mission.gif")
     r.add_argument("--quiet", action="store_true", help="no progress bar or file list")
@@ -322,29 +398,46 @@ def build_parser():
 
     _add_export(sub)
 
-    s = sub.add_parser("schema", help="print the JSON Schema of the map format (generated from the spec)")
+    s = sub.add_parser(
+        "schema", help="print the JSON Schema of the map format (generated from the spec)"
+    )
     s.add_argument("--out", help="write it to this file instead")
     s.set_defaults(func=_cmd_schema)
 
-    b = sub.add_parser("bench", help="benchmark the fast path against the naive full-grid evaluation")
+    b = sub.add_parser(
+        "bench", help="benchmark the fast path against the naive full-grid evaluation"
+    )
     b.add_argument("--scenarios", default="all", help="comma-separated names, or 'all'")
     b.add_argument("--steps", type=_integer(1, MAX_STEPS), default=None, help="steps per scenario")
     b.add_argument("--out", default="bench.json", help="JSON output file")
     b.add_argument("--quick", action="store_true", help="small sizes (for a smoke test)")
-    b.add_argument("--realmap", default=None, metavar="PATH",
-                   help="ROS map of the realmap scenario: a map_server .yaml, or a folder searched for "
-                        "the largest one (without it the scenario is skipped)")
+    b.add_argument(
+        "--realmap",
+        default=None,
+        metavar="PATH",
+        help="ROS map of the realmap scenario: a map_server .yaml, or a folder searched for "
+        "the largest one (without it the scenario is skipped)",
+    )
     b.set_defaults(func=_cmd_bench)
 
     sw = sub.add_parser("sweep", help="parameter sweep / Monte Carlo study on Dask")
     sw.add_argument("map")
     sw.add_argument("--set", action="append", default=[], metavar="KEY.PATH=V1,V2|LO:HI:N")
-    sw.add_argument("--seeds", default=None,
-                    help=f"e.g. 0..99 or 1,2,3 (seeds in [0, 2^63 - 1], at most {MAX_RUNS:,} runs)")
+    sw.add_argument(
+        "--seeds",
+        default=None,
+        help=f"e.g. 0..99 or 1,2,3 (seeds in [0, 2^63 - 1], at most {MAX_RUNS:,} runs)",
+    )
     sw.add_argument("--out", required=True)
-    sw.add_argument("--workers", type=_integer(1, 4096), default=None, help="local Dask workers, >= 1")
-    sw.add_argument("--scheduler", type=_scheduler, default=None,
-                    help="address of a running Dask scheduler (tcp://host:port) or its scheduler file")
+    sw.add_argument(
+        "--workers", type=_integer(1, 4096), default=None, help="local Dask workers, >= 1"
+    )
+    sw.add_argument(
+        "--scheduler",
+        type=_scheduler,
+        default=None,
+        help="address of a running Dask scheduler (tcp://host:port) or its scheduler file",
+    )
     sw.add_argument("--steps", type=_integer(0, MAX_STEPS), default=None)
     sw.add_argument("--keep-trajectories", action="store_true")
     sw.add_argument("--quiet", action="store_true")

@@ -200,8 +200,19 @@ def _latched():
     )
 
     zero = QosTime(0, 0)  # RMW_DURATION_UNSPECIFIED: the middleware default (infinite)
-    return [Qos(QosHistory.KEEP_LAST, 1, QosReliability.RELIABLE, QosDurability.TRANSIENT_LOCAL,
-                zero, zero, QosLiveliness.AUTOMATIC, zero, False)]
+    return [
+        Qos(
+            QosHistory.KEEP_LAST,
+            1,
+            QosReliability.RELIABLE,
+            QosDurability.TRANSIENT_LOCAL,
+            zero,
+            zero,
+            QosLiveliness.AUTOMATIC,
+            zero,
+            False,
+        )
+    ]
 
 
 class _Messages:
@@ -213,8 +224,9 @@ class _Messages:
 
     def time(self, ns):
         ns = int(ns)
-        return self.T["builtin_interfaces/msg/Time"](sec=ns // 1_000_000_000,
-                                                      nanosec=ns % 1_000_000_000)
+        return self.T["builtin_interfaces/msg/Time"](
+            sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000
+        )
 
     def header(self, ns, frame=MAP_FRAME):
         return self.T["std_msgs/msg/Header"](stamp=self.time(ns), frame_id=frame)
@@ -230,27 +242,34 @@ class _Messages:
         (x, y, z), (qx, qy, qz, qw) = self._xyz_q(state)
         return self.T["geometry_msgs/msg/Pose"](
             position=self.T["geometry_msgs/msg/Point"](x=x, y=y, z=z),
-            orientation=self.T["geometry_msgs/msg/Quaternion"](x=qx, y=qy, z=qz, w=qw))
+            orientation=self.T["geometry_msgs/msg/Quaternion"](x=qx, y=qy, z=qz, w=qw),
+        )
 
     def transform(self, ns, parent, child, state=None):
-        (x, y, z), (qx, qy, qz, qw) = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0)) if state is None \
-            else self._xyz_q(state)
+        (x, y, z), (qx, qy, qz, qw) = (
+            ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0)) if state is None else self._xyz_q(state)
+        )
         tf = self.T["geometry_msgs/msg/Transform"](
             translation=self.T["geometry_msgs/msg/Vector3"](x=x, y=y, z=z),
-            rotation=self.T["geometry_msgs/msg/Quaternion"](x=qx, y=qy, z=qz, w=qw))
+            rotation=self.T["geometry_msgs/msg/Quaternion"](x=qx, y=qy, z=qz, w=qw),
+        )
         return self.T["geometry_msgs/msg/TransformStamped"](
-            header=self.header(ns, parent), child_frame_id=child, transform=tf)
+            header=self.header(ns, parent), child_frame_id=child, transform=tf
+        )
 
     def tf(self, transforms):
         return self.T["tf2_msgs/msg/TFMessage"](transforms=transforms)
 
     def pose_array(self, ns, states):
-        return self.T["geometry_msgs/msg/PoseArray"](header=self.header(ns),
-                                                     poses=[self.pose(s) for s in states])
+        return self.T["geometry_msgs/msg/PoseArray"](
+            header=self.header(ns), poses=[self.pose(s) for s in states]
+        )
 
     def path(self, ns, stamps, states):
-        poses = [self.T["geometry_msgs/msg/PoseStamped"](header=self.header(s), pose=self.pose(q))
-                 for s, q in zip(stamps, states)]
+        poses = [
+            self.T["geometry_msgs/msg/PoseStamped"](header=self.header(s), pose=self.pose(q))
+            for s, q in zip(stamps, states)
+        ]
         return self.T["nav_msgs/msg/Path"](header=self.header(ns), poses=poses)
 
     def occupancy(self, ns, rows, grid):
@@ -264,8 +283,12 @@ class _Messages:
             orientation=self.T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
         )
         info = self.T["nav_msgs/msg/MapMetaData"](
-            map_load_time=self.time(ns), resolution=float(grid.step[0]), width=width, height=height,
-            origin=origin)
+            map_load_time=self.time(ns),
+            resolution=float(grid.step[0]),
+            width=width,
+            height=height,
+            origin=origin,
+        )
         return self.T["nav_msgs/msg/OccupancyGrid"](
             header=self.header(ns),
             info=info,
@@ -288,8 +311,15 @@ def _path_steps(T: int, every: int) -> list:
     return _coverage_steps(T, every) if every > 0 else [T - 1]
 
 
-def export_rosbag2(run, out, *, coverage_every: int = 10, path_every: int = 0, epoch_ns: int = 0,
-                   coverage_scale: float | None = None) -> dict:
+def export_rosbag2(
+    run,
+    out,
+    *,
+    coverage_every: int = 10,
+    path_every: int = 0,
+    epoch_ns: int = 0,
+    coverage_scale: float | None = None,
+) -> dict:
     """Write a run as a ROS 2 bag (MCAP storage) in the new directory ``out``.
 
     Parameters
@@ -337,8 +367,10 @@ def export_rosbag2(run, out, *, coverage_every: int = 10, path_every: int = 0, e
     p = np.asarray(arrays["p"], dtype=float)
     T, N, _ = p.shape
     if N != sc.n_agents or p.shape[2] != sc.dim + 1:
-        raise MapError(f"{run_dir / 'trajectory.npz'}: p: expected {sc.n_agents} agents with "
-                       f"{sc.dim + 1} state components (resolved.yaml), got shape {p.shape}")
+        raise MapError(
+            f"{run_dir / 'trajectory.npz'}: p: expected {sc.n_agents} agents with "
+            f"{sc.dim + 1} state components (resolved.yaml), got shape {p.shape}"
+        )
     ns = stamps_ns(arrays["t"], epoch_ns)
     grid = export_grid(sc.grid)
     if coverage_scale is None:
@@ -347,10 +379,12 @@ def export_rosbag2(run, out, *, coverage_every: int = 10, path_every: int = 0, e
 
     msg = _Messages(typestore, sc.dim)
     plan = []  # (topic, msgtype, latched)
-    plan += [("/map", "nav_msgs/msg/OccupancyGrid", True),
-             ("/tf_static", "tf2_msgs/msg/TFMessage", True),
-             ("/tf", "tf2_msgs/msg/TFMessage", False),
-             ("/agents/poses", "geometry_msgs/msg/PoseArray", False)]
+    plan += [
+        ("/map", "nav_msgs/msg/OccupancyGrid", True),
+        ("/tf_static", "tf2_msgs/msg/TFMessage", True),
+        ("/tf", "tf2_msgs/msg/TFMessage", False),
+        ("/agents/poses", "geometry_msgs/msg/PoseArray", False),
+    ]
     plan += [(f"/agents/agent_{i}/path", "nav_msgs/msg/Path", True) for i in range(N)]
     cov_steps = _coverage_steps(T, int(coverage_every))
     if cov_steps:
@@ -379,8 +413,9 @@ def export_rosbag2(run, out, *, coverage_every: int = 10, path_every: int = 0, e
             }
 
             def put(topic, stamp, message):
-                writer.write(conns[topic], int(stamp),
-                             typestore.serialize_cdr(message, message.__msgtype__))
+                writer.write(
+                    conns[topic], int(stamp), typestore.serialize_cdr(message, message.__msgtype__)
+                )
                 counts[topic] = counts.get(topic, 0) + 1
 
             put("/map", ns[0], msg.occupancy(ns[0], map_raster(sc, grid), grid))
@@ -392,8 +427,16 @@ def export_rosbag2(run, out, *, coverage_every: int = 10, path_every: int = 0, e
             path_at = set(_path_steps(T, int(path_every)))
             cov_at = set(cov_steps)
             for k in range(T):
-                put("/tf", ns[k], msg.tf([msg.transform(ns[k], MAP_FRAME, f"agent_{i}/base_link",
-                                                        p[k, i]) for i in range(N)]))
+                put(
+                    "/tf",
+                    ns[k],
+                    msg.tf(
+                        [
+                            msg.transform(ns[k], MAP_FRAME, f"agent_{i}/base_link", p[k, i])
+                            for i in range(N)
+                        ]
+                    ),
+                )
                 put("/agents/poses", ns[k], msg.pose_array(ns[k], p[k]))
                 if k in cov_at:
                     D = coverage(p[k])[0]
@@ -413,5 +456,9 @@ def export_rosbag2(run, out, *, coverage_every: int = 10, path_every: int = 0, e
     finally:
         with contextlib.suppress(FileNotFoundError):
             shutil.rmtree(tmp)
-    return {"bag": str(out), "topics": counts, "coverage_scale": float(coverage_scale),
-            "resolution": float(grid.step[0])}
+    return {
+        "bag": str(out),
+        "topics": counts,
+        "coverage_scale": float(coverage_scale),
+        "resolution": float(grid.step[0]),
+    }

@@ -82,9 +82,14 @@ def _read_raster(ctx, path, entry):
     from .formats.ros import read_ros_map
 
     if entry.kind == "occupancy":
-        return read_ros_map(entry.occupancy, where=f"{ctx.file}: {path}.occupancy ({entry.occupancy})")
-    return read_movingai(entry.movingai, cell_size=entry.cell_size,
-                         where=f"{ctx.file}: {path}.movingai ({entry.movingai})")
+        return read_ros_map(
+            entry.occupancy, where=f"{ctx.file}: {path}.occupancy ({entry.occupancy})"
+        )
+    return read_movingai(
+        entry.movingai,
+        cell_size=entry.cell_size,
+        where=f"{ctx.file}: {path}.movingai ({entry.movingai})",
+    )
 
 
 def _feature_filter(ctx, path, entry, properties):
@@ -117,7 +122,11 @@ def _obstacles(ctx, spec, dim):
                 p = Path(entry.geojson)
                 vm = read_geojson(p, where=f"{ctx.file}: {path}.geojson ({p})")
                 keep = _feature_filter(ctx, path, entry, vm.properties)
-                new = [(g, f"{name or p.stem}/{n}") for g, n, k in zip(vm.polygons, vm.names, keep) if k]
+                new = [
+                    (g, f"{name or p.stem}/{n}")
+                    for g, n, k in zip(vm.polygons, vm.names, keep)
+                    if k
+                ]
             else:
                 rm = _read_raster(ctx, path, entry)
                 new = [(g, f"{name or kind}_{j}") for j, g in enumerate(rm.polygons)]
@@ -125,14 +134,25 @@ def _obstacles(ctx, spec, dim):
             from .geometry import mesh as meshmod
 
             if kind == "box":
-                new = [(meshmod.box(np.array(entry.box.min), np.array(entry.box.max)), name or f"obstacle_{i}")]
+                new = [
+                    (
+                        meshmod.box(np.array(entry.box.min), np.array(entry.box.max)),
+                        name or f"obstacle_{i}",
+                    )
+                ]
             elif kind == "sphere":
-                new = [(meshmod.sphere(np.array(entry.sphere.center), entry.sphere.radius),
-                        name or f"obstacle_{i}")]
+                new = [
+                    (
+                        meshmod.sphere(np.array(entry.sphere.center), entry.sphere.radius),
+                        name or f"obstacle_{i}",
+                    )
+                ]
             else:
                 p = Path(entry.mesh)
                 try:
-                    mesh = meshmod.load_mesh(p, scale=entry.scale, translate=np.array(entry.translate))
+                    mesh = meshmod.load_mesh(
+                        p, scale=entry.scale, translate=np.array(entry.translate)
+                    )
                 except GeometryError as exc:
                     ctx.fail(f"{path}.mesh", str(exc))
                 new = [(mesh, name or p.stem)]
@@ -175,18 +195,35 @@ def _agents(ctx, spec, grid, obstacles, obstacle_r, collision_r):
             ss = np.random.SeedSequence([rnd.seed] if spec.seed is None else [rnd.seed, spec.seed])
             rng = np.random.default_rng(ss)
             inside, bbox = _region_geom(rnd.region, dim)
-            placed = _place(ctx, f"{path}.random", rng, rnd.count, inside, bbox, grid, obstacles,
-                            obstacle_r, collision_r, np.array([s[:dim] for s in states]).reshape(-1, dim))
+            placed = _place(
+                ctx,
+                f"{path}.random",
+                rng,
+                rnd.count,
+                inside,
+                bbox,
+                grid,
+                obstacles,
+                obstacle_r,
+                collision_r,
+                np.array([s[:dim] for s in states]).reshape(-1, dim),
+            )
             for pos in placed:
-                h = math.radians(entry.heading_deg) if entry.heading_deg is not None \
+                h = (
+                    math.radians(entry.heading_deg)
+                    if entry.heading_deg is not None
                     else float(rng.uniform(-math.pi, math.pi))
+                )
                 descs.append(desc)
                 states.append(np.concatenate([pos, [h]]))
                 origin.append(path)
         else:
             pos = np.array(entry.position)
             if not (np.all(pos >= grid.lo) and np.all(pos <= grid.hi)):
-                ctx.fail(f"{path}.position", f"outside the domain {grid.bounds.tolist()}, got {pos.tolist()}")
+                ctx.fail(
+                    f"{path}.position",
+                    f"outside the domain {grid.bounds.tolist()}, got {pos.tolist()}",
+                )
             descs.append(desc)
             states.append(np.concatenate([pos, [math.radians(entry.heading_deg)]]))
             origin.append(path)
@@ -204,8 +241,11 @@ def _agents(ctx, spec, grid, obstacles, obstacle_r, collision_r):
         for a, b in pairs:
             dist = float(np.linalg.norm(pos[a] - pos[b]))
             if dist < collision_r:
-                ctx.fail(origin[b], f"agents {a} and {b} start {dist:.4g} apart, within the collision "
-                         f"term's r = {collision_r:g}")
+                ctx.fail(
+                    origin[b],
+                    f"agents {a} and {b} start {dist:.4g} apart, within the collision "
+                    f"term's r = {collision_r:g}",
+                )
     return descs, states
 
 
@@ -219,8 +259,11 @@ def _place(ctx, path, rng, count, inside, bbox, grid, obstacles, obstacle_r, col
     while len(placed) < count:
         tries += 1
         if tries > 200:
-            ctx.fail(path, f"could place only {len(placed)} of {count} agents outside obstacles and "
-                     f"apart from each other; enlarge the region or lower the count")
+            ctx.fail(
+                path,
+                f"could place only {len(placed)} of {count} agents outside obstacles and "
+                f"apart from each other; enlarge the region or lower the count",
+            )
         cand = rng.uniform(lo, hi, size=(max(64, 4 * count), lo.shape[0]))
         cand = cand[inside(cand)]
         if obstacles is not None and len(obstacles) and cand.shape[0]:
@@ -380,18 +423,36 @@ def load_map(path, overrides=None, *, seed=None, check_memory=True):
         task = spec.task.build(_demand(spec.task.demand, grid))
         settings = spec.simulation.build()
         descs, states = _agents(
-            ctx, spec, grid, obstacles,
+            ctx,
+            spec,
+            grid,
+            obstacles,
             obstacle_term.r if obstacle_term is not None else 0.0,
             collision_term.r if collision_term is not None else 0.0,
         )
         if check_memory:
-            _check_memory(file, grid, memory_estimate(grid, len(descs), settings.steps, dim + 1),
-                          f" with {len(descs)} agents over {settings.steps} steps")
+            _check_memory(
+                file,
+                grid,
+                memory_estimate(grid, len(descs), settings.steps, dim + 1),
+                f" with {len(descs)} agents over {settings.steps} steps",
+            )
         return Scenario(
-            grid=grid, obstacles=obstacles, descriptors=descs, initial_states=states, task=task,
-            beta=con.beta, weight=con.weight.build(), obstacle_term=obstacle_term,
-            collision_term=collision_term, importance=dom.importance, sensing=sensing, known=known,
-            simulation=settings, name=spec.name, source=str(path),
+            grid=grid,
+            obstacles=obstacles,
+            descriptors=descs,
+            initial_states=states,
+            task=task,
+            beta=con.beta,
+            weight=con.weight.build(),
+            obstacle_term=obstacle_term,
+            collision_term=collision_term,
+            importance=dom.importance,
+            sensing=sensing,
+            known=known,
+            simulation=settings,
+            name=spec.name,
+            source=str(path),
             resolved=_resolved(spec, lo, hi, res),
         )
     except (MapError, ResourceError):

@@ -35,7 +35,11 @@ MAX_NODES = 1_000_000
 def _format(parts):
     out = ""
     for index in parts:
-        out = f"{out}[{index}]" if isinstance(index, int) else (f"{out}.{index}" if out else str(index))
+        out = (
+            f"{out}[{index}]"
+            if isinstance(index, int)
+            else (f"{out}.{index}" if out else str(index))
+        )
     return out
 
 
@@ -66,8 +70,11 @@ class _BoundedLoader(yaml.SafeLoader):
             parts.append(part)
         try:
             if len(parts) > MAX_DEPTH:
-                self._fail(_format(parts), f"nested deeper than {MAX_DEPTH} levels",
-                           self.peek_event().start_mark)
+                self._fail(
+                    _format(parts),
+                    f"nested deeper than {MAX_DEPTH} levels",
+                    self.peek_event().start_mark,
+                )
             return super().compose_node(parent, index)
         finally:
             if part is not None:
@@ -106,12 +113,21 @@ def _check_expansion(root, fail):
             on_stack.discard(key)
             kids = _children(node)
             size[key] = 1 + sum(size[id(k)] for k in kids)
-            height[key] = 0 if isinstance(node, yaml.ScalarNode) else \
-                1 + max((height[id(k)] for k in kids), default=0)
+            height[key] = (
+                0
+                if isinstance(node, yaml.ScalarNode)
+                else 1 + max((height[id(k)] for k in kids), default=0)
+            )
             if size[key] > MAX_NODES:
-                fail("", f"expands to more than {MAX_NODES:,} nodes (through aliases)", node.start_mark)
+                fail(
+                    "",
+                    f"expands to more than {MAX_NODES:,} nodes (through aliases)",
+                    node.start_mark,
+                )
             if height[key] > MAX_DEPTH:
-                fail("", f"nested deeper than {MAX_DEPTH} levels (through aliases)", node.start_mark)
+                fail(
+                    "", f"nested deeper than {MAX_DEPTH} levels (through aliases)", node.start_mark
+                )
             continue
         if key in size:
             continue

@@ -66,7 +66,9 @@ class Progress:
         width = 24
         filled = round(width * frac)
         bar = "#" * filled + "-" * (width - filled)
-        self.stream.write(f"\r{self.label} [{bar}] {k}/{self.total}  {rate:7.1f} steps/s  J={J:.6g}  ")
+        self.stream.write(
+            f"\r{self.label} [{bar}] {k}/{self.total}  {rate:7.1f} steps/s  J={J:.6g}  "
+        )
         self.stream.flush()
 
     def close(self, k, J):
@@ -314,8 +316,9 @@ class Simulation:
         if sc.collision_term is None or N < 2:
             return none
         r = sc.collision_term.r
-        pairs = cKDTree(base).query_pairs(r + 2.0 * float(reach.max()) + 1e-9 * (1.0 + r),
-                                          output_type="ndarray")
+        pairs = cKDTree(base).query_pairs(
+            r + 2.0 * float(reach.max()) + 1e-9 * (1.0 + r), output_type="ndarray"
+        )
         if not pairs.shape[0]:
             return none
         diff = base[pairs[:, 0]] - base[pairs[:, 1]]
@@ -331,7 +334,7 @@ class Simulation:
         if pairs.shape[0]:
             diff = pos[pairs[:, 0]] - pos[pairs[:, 1]]
             d2 = np.einsum("ij,ij->i", diff, diff)
-            close = (d2 < self.scenario.collision_term.r ** 2) & (d2 < base_d2)
+            close = (d2 < self.scenario.collision_term.r**2) & (d2 < base_d2)
             bad[pairs[close].reshape(-1)] = True
         return bad
 
@@ -430,7 +433,8 @@ class Simulation:
             raise DivergenceError(
                 f"step {self.k + 1}: the run diverged (the next positions would be non-finite or beyond "
                 f"{reach:g} map units; dt = {self.settings.dt:g}); lower simulation.dt or the gains"
-                + ("" if self.settings.guard else ", or turn simulation.guard on"))
+                + ("" if self.settings.guard else ", or turn simulation.guard on")
+            )
 
     # --------------------------------------------------------------- step
     def step(self, u=None):
@@ -448,7 +452,9 @@ class Simulation:
         self.t += dt
         self.k += 1
         if self.sensor is not None and self.sensor.update(self.state):
-            self.controller.set_obstacles(self.sensor.known_obstacles(), masks=self.sensor.known_masks())
+            self.controller.set_obstacles(
+                self.sensor.known_obstacles(), masks=self.sensor.known_masks()
+            )
         self._terms = self._evaluate(changed)
         return self._terms
 
@@ -504,7 +510,11 @@ class Simulation:
                 self._max_speed_seen = max(self._max_speed_seen, speed)
                 still_tol = self.settings.deadlock_speed
                 if still_tol is None:
-                    still_tol = stop.speed_below if stop.speed_below is not None else 1e-3 * self._max_speed_seen
+                    still_tol = (
+                        stop.speed_below
+                        if stop.speed_below is not None
+                        else 1e-3 * self._max_speed_seen
+                    )
                 self._still_steps = self._still_steps + 1 if speed <= still_tol else 0
                 cost_tol = stop.cost_below if stop.cost_below is not None else 1e-3 * costs["J"][0]
                 if (
@@ -581,4 +591,3 @@ class Simulation:
             diverged.result = result
             raise diverged
         return result
-

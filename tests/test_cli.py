@@ -48,19 +48,27 @@ def test_run_says_when_it_compiles_the_kernels_first(quick_map, tmp_path, capsys
     calls = []
     monkeypatch.setattr(fast, "kernels_cached", lambda: False)
     monkeypatch.setattr(bench, "warm_up", lambda: calls.append("warm_up"))
-    assert main(["run", str(quick_map), "--out", str(tmp_path / "a"), "--no-plots", "--steps", "2"]) == 0
+    assert (
+        main(["run", str(quick_map), "--out", str(tmp_path / "a"), "--no-plots", "--steps", "2"])
+        == 0
+    )
     err = capsys.readouterr().err
     assert calls == ["warm_up"] and "compiling the fast path's kernels, once per machine" in err
     assert err.index("compiling") < err.index("compiled in") < err.index("steps of dt")
     monkeypatch.setattr(fast, "kernels_cached", lambda: True)
-    assert main(["run", str(quick_map), "--out", str(tmp_path / "b"), "--no-plots", "--steps", "2"]) == 0
+    assert (
+        main(["run", str(quick_map), "--out", str(tmp_path / "b"), "--no-plots", "--steps", "2"])
+        == 0
+    )
     assert calls == ["warm_up"] and "compiling" not in capsys.readouterr().err
 
 
 def test_kernels_cached_sees_an_empty_cache(tmp_path):
     code = "from descswarm_geo.fast import kernels_cached; print(kernels_cached())"
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "empty")}
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env)
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env
+    )
     assert out.stdout.strip() == "False"
 
 
@@ -107,16 +115,24 @@ def test_schema_accepts_every_shipped_map_and_rejects_a_typo(capsys):
 
 def test_import_is_light():
     """``import descswarm_geo`` loads none of the heavy dependencies."""
-    code = ("import sys, descswarm_geo, descswarm_geo.controller; "
-            "heavy = [m for m in ('matplotlib', 'shapely', 'trimesh', 'fcl', 'dask', 'numba') if m in sys.modules]; "
-            "print(heavy)")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    code = (
+        "import sys, descswarm_geo, descswarm_geo.controller; "
+        "heavy = [m for m in ('matplotlib', 'shapely', 'trimesh', 'fcl', 'dask', 'numba') if m in sys.modules]; "
+        "print(heavy)"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    ).stdout
     assert out.strip() == "[]"
 
 
 def test_console_script_help():
-    out = subprocess.run([sys.executable, "-m", "descswarm_geo.cli", "--help"], capture_output=True, text=True,
-                         check=False)
+    out = subprocess.run(
+        [sys.executable, "-m", "descswarm_geo.cli", "--help"],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
     assert out.returncode == 0 and "validate" in out.stdout
 
 

@@ -71,12 +71,20 @@ def test_scheduler_accepts_an_address_or_a_file(tmp_path):
     assert _scheduler(str(f)) == str(f)
 
 
-@pytest.mark.parametrize("option, value, key", [
-    ("--coverage-every", "-1", "coverage_every"), ("--path-every", "-3", "path_every"),
-    ("--coverage-scale", "0", "coverage_scale"), ("--coverage-scale", "nan", "coverage_scale"),
-    ("--coverage-scale", "inf", "coverage_scale"), ("--epoch", "-1", "epoch"),
-    ("--epoch", "1e9999999999999", "epoch"), ("--epoch", "soon", "epoch"), ("--epoch", "nan", "epoch"),
-])
+@pytest.mark.parametrize(
+    "option, value, key",
+    [
+        ("--coverage-every", "-1", "coverage_every"),
+        ("--path-every", "-3", "path_every"),
+        ("--coverage-scale", "0", "coverage_scale"),
+        ("--coverage-scale", "nan", "coverage_scale"),
+        ("--coverage-scale", "inf", "coverage_scale"),
+        ("--epoch", "-1", "epoch"),
+        ("--epoch", "1e9999999999999", "epoch"),
+        ("--epoch", "soon", "epoch"),
+        ("--epoch", "nan", "epoch"),
+    ],
+)
 def test_export_options(tmp_path, capsys, option, value, key):
     """export checks these itself (exit 2, the message names the option), before reading the run."""
     assert main(["export", str(tmp_path), "--out", str(tmp_path / "bag"), f"{option}={value}"]) == 2

@@ -174,8 +174,12 @@ def test_ros_yaml_deep_and_duplicate(tmp_path):
 
 def test_ros_yaml_deep_through_a_map_names_both_files(tmp_path, capsys):
     write(tmp_path, "ros.yaml", "image: m.pgm\nresolution: 0.1\norigin: " + deep_list(20_000))
-    m = write(tmp_path, "m.yaml", "version: 1\nobstacles:\n  - occupancy: ros.yaml\n"
-              "agents:\n  - position: [1, 1]\n    descriptor: {type: gaussian, sigma: 1.0}\n")
+    m = write(
+        tmp_path,
+        "m.yaml",
+        "version: 1\nobstacles:\n  - occupancy: ros.yaml\n"
+        "agents:\n  - position: [1, 1]\n    descriptor: {type: gaussian, sigma: 1.0}\n",
+    )
     code, err = cli(["validate", m], capsys)
     assert code == 2 and "m.yaml: obstacles[0].occupancy" in err and "ros.yaml" in err
     assert "nested deeper than" in err
@@ -183,8 +187,11 @@ def test_ros_yaml_deep_through_a_map_names_both_files(tmp_path, capsys):
 
 # ------------------------------------------------------------------- GeoJSON
 def test_geojson_deep_arrays_and_objects(tmp_path):
-    deep = write(tmp_path, "deep.geojson",
-                 '{"type": "FeatureCollection", "features": ' + deep_list(200_000) + "}")
+    deep = write(
+        tmp_path,
+        "deep.geojson",
+        '{"type": "FeatureCollection", "features": ' + deep_list(200_000) + "}",
+    )
     with pytest.raises(MapError, match=f"deep.geojson: JSON nested deeper than {MAX_JSON_DEPTH}"):
         read_geojson(deep)
     objs = write(tmp_path, "objs.geojson", '{"a": ' * 100_000 + "1" + "}" * 100_000)
@@ -193,34 +200,57 @@ def test_geojson_deep_arrays_and_objects(tmp_path):
 
 
 def test_geojson_brackets_inside_strings_do_not_count(tmp_path):
-    doc = {"type": "FeatureCollection", "name": "[" * 5000 + '\\"{' * 100, "features": [
-        {"type": "Feature", "properties": {"note": "]]]" * 1000},
-         "geometry": {"type": "Polygon", "coordinates": [[[0, 0], [1, 0], [1, 1], [0, 0]]]}}]}
+    doc = {
+        "type": "FeatureCollection",
+        "name": "[" * 5000 + '\\"{' * 100,
+        "features": [
+            {
+                "type": "Feature",
+                "properties": {"note": "]]]" * 1000},
+                "geometry": {"type": "Polygon", "coordinates": [[[0, 0], [1, 0], [1, 1], [0, 0]]]},
+            }
+        ],
+    }
     p = write(tmp_path, "ok.geojson", json.dumps(doc))
     assert len(read_geojson(p, coordinates="metres").polygons) == 1
 
 
 def test_geojson_deep_through_a_map(tmp_path, capsys):
-    write(tmp_path, "deep.geojson", '{"type": "FeatureCollection", "features": ' + deep_list(50_000) + "}")
-    m = write(tmp_path, "m.yaml", "version: 1\ndomain: {bounds: [[0, 0], [5, 5]], resolution: 0.5}\n"
-              "obstacles:\n  - geojson: deep.geojson\n"
-              "agents:\n  - position: [1, 1]\n    descriptor: {type: gaussian, sigma: 1.0}\n")
+    write(
+        tmp_path,
+        "deep.geojson",
+        '{"type": "FeatureCollection", "features": ' + deep_list(50_000) + "}",
+    )
+    m = write(
+        tmp_path,
+        "m.yaml",
+        "version: 1\ndomain: {bounds: [[0, 0], [5, 5]], resolution: 0.5}\n"
+        "obstacles:\n  - geojson: deep.geojson\n"
+        "agents:\n  - position: [1, 1]\n    descriptor: {type: gaussian, sigma: 1.0}\n",
+    )
     code, err = cli(["validate", m], capsys)
     assert code == 2 and "m.yaml: obstacles[0].geojson" in err and "nested deeper than" in err
 
 
 # ------------------------------------------------------------- under a memory limit
-HOSTILE = textwrap.dedent('''
+HOSTILE = textwrap.dedent("""
     import resource, sys
     resource.setrlimit(resource.RLIMIT_AS, (1 << 31, 1 << 31))  # 2 GiB of address space
     from descswarm_geo.cli import main
     sys.exit(main(sys.argv[1:]))
-''')
+""")
 
 
 def _limited(tmp_path, *argv):
-    return subprocess.run([sys.executable, "-c", HOSTILE, *map(str, argv)], check=False, capture_output=True,
-                          text=True, timeout=300, cwd=tmp_path, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    return subprocess.run(
+        [sys.executable, "-c", HOSTILE, *map(str, argv)],
+        check=False,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=tmp_path,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+    )
 
 
 @pytest.mark.parametrize("command", ["sweep", "validate"])
@@ -237,10 +267,16 @@ def test_deep_files_of_every_kind_under_a_memory_limit(tmp_path):
     write(tmp_path, "ros.yaml", "image: m.pgm\nresolution: 0.1\norigin: " + deep_list(1_000_000))
     write(tmp_path, "deep.geojson", '{"features": ' + deep_list(1_000_000) + "}")
     agent = "agents:\n  - position: [1, 1]\n    descriptor: {type: gaussian, sigma: 1.0}\n"
-    maps = [write(tmp_path, "a.yaml", "version: 1\nobstacles:\n  - occupancy: ros.yaml\n" + agent),
-            write(tmp_path, "b.yaml", "version: 1\ndomain: {bounds: [[0, 0], [5, 5]], resolution: 0.5}\n"
-                  "obstacles:\n  - geojson: deep.geojson\n" + agent),
-            write(tmp_path, "c.yaml", MAP_TEXT + "x: " + deep_list(1_000_000))]
+    maps = [
+        write(tmp_path, "a.yaml", "version: 1\nobstacles:\n  - occupancy: ros.yaml\n" + agent),
+        write(
+            tmp_path,
+            "b.yaml",
+            "version: 1\ndomain: {bounds: [[0, 0], [5, 5]], resolution: 0.5}\n"
+            "obstacles:\n  - geojson: deep.geojson\n" + agent,
+        ),
+        write(tmp_path, "c.yaml", MAP_TEXT + "x: " + deep_list(1_000_000)),
+    ]
     proc = _limited(tmp_path, "validate", *maps)
     assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr[-2000:]
     lines = proc.stderr.splitlines()

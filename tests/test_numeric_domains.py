@@ -105,9 +105,18 @@ def test_movingai_cell_size_range_names_the_key(tmp_path):
 
 
 def _diverging(tmp_path, guard):
-    raw = apply_overrides(BASE, {"simulation.guard": guard, "simulation.dt": 1e9, "controller.beta": 1e12,
-                                 "simulation.steps": 5, "controller.obstacle": None,
-                                 "controller.collision": None, "sensing.detection": False})
+    raw = apply_overrides(
+        BASE,
+        {
+            "simulation.guard": guard,
+            "simulation.dt": 1e9,
+            "controller.beta": 1e12,
+            "simulation.steps": 5,
+            "controller.obstacle": None,
+            "controller.collision": None,
+            "sensing.detection": False,
+        },
+    )
     p = tmp_path / "div.yaml"
     p.write_text(yaml.safe_dump(raw))
     return p

@@ -92,8 +92,9 @@ def number(value, where: str, *, positive: bool = False, unit: tuple | None = No
     try:
         value = float(value)
     except OverflowError:  # an integer beyond the float range
-        raise MapError(f"{where}: expected a finite number, got an integer of {len(str(value))} digits") \
-            from None
+        raise MapError(
+            f"{where}: expected a finite number, got an integer of {len(str(value))} digits"
+        ) from None
     if not math.isfinite(value):
         raise MapError(f"{where}: expected a finite number, got {value}")
     if positive and not value > 0:

@@ -303,14 +303,17 @@ def _check_depth(raw, prefix):
         return
     bare = _JSON_STRING.sub(b'""', data)  # valid JSON strings hold no raw newline: lines are kept
     codes = np.frombuffer(bare, dtype=np.uint8)
-    step = ((codes == ord("[")) | (codes == ord("{"))).astype(np.int64) \
-        - ((codes == ord("]")) | (codes == ord("}")))
+    step = ((codes == ord("[")) | (codes == ord("{"))).astype(np.int64) - (
+        (codes == ord("]")) | (codes == ord("}"))
+    )
     depth = np.cumsum(step)
     if depth.size and depth.max() > MAX_JSON_DEPTH:
         at = int(np.argmax(depth > MAX_JSON_DEPTH))
         line = bare.count(b"\n", 0, at) + 1
-        raise MapError(f"{prefix}: JSON nested deeper than {MAX_JSON_DEPTH} levels "
-                       f"(arrays and objects, at line {line})")
+        raise MapError(
+            f"{prefix}: JSON nested deeper than {MAX_JSON_DEPTH} levels "
+            f"(arrays and objects, at line {line})"
+        )
 
 
 def _units(doc, prefix, found, coordinates):

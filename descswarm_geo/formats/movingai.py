@@ -83,7 +83,9 @@ def read_movingai(path, *, cell_size=1.0, where=None, simplify=True) -> RasterMa
     """
     path = Path(path)
     prefix = head(path, where)
-    cell_size = number(cell_size, f"{prefix}: cell_size", positive=True, unit=(MIN_LENGTH, MAX_LENGTH))
+    cell_size = number(
+        cell_size, f"{prefix}: cell_size", positive=True, unit=(MIN_LENGTH, MAX_LENGTH)
+    )
     text = read_bytes(path, prefix).decode("latin-1")
     lines = text.split("\n")
     lines = [line.removesuffix("\r") for line in lines]
@@ -111,9 +113,7 @@ def read_movingai(path, *, cell_size=1.0, where=None, simplify=True) -> RasterMa
             except ValueError:
                 value = 0
             if value <= 0:
-                raise MapError(
-                    f"{prefix}: line {k + 1}: {key}: expected a positive integer"
-                )
+                raise MapError(f"{prefix}: line {k + 1}: {key}: expected a positive integer")
             header[key] = value
         else:
             header[key] = words[1]

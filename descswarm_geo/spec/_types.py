@@ -330,6 +330,7 @@ def by_key(**members):
 
 def by_type(**members):
     """The member named by the mapping's ``type``."""
+
     def tag(v):
         if isinstance(v, BaseModel):
             return v.type

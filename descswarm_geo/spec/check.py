@@ -62,7 +62,9 @@ def _locate(loc):
     parts, parent, field, tp = [], None, None, MapSpec
     for item in loc:
         tp, meta = _unwrap(tp)
-        if get_origin(tp) in (Union, types.UnionType) and any(isinstance(m, Discriminator) for m in meta):
+        if get_origin(tp) in (Union, types.UnionType) and any(
+            isinstance(m, Discriminator) for m in meta
+        ):
             tp = _member(tp, item)
             continue
         field = None
@@ -110,7 +112,11 @@ def _rule(err, parent, meta):
 def _message(err, file):
     parts, parent, field, meta = _locate(err["loc"])
     extra, rule = _rule(err, parent, meta)
-    eq = (field.json_schema_extra or {}).get("x-equation") if field is not None and not extra else None
+    eq = (
+        (field.json_schema_extra or {}).get("x-equation")
+        if field is not None and not extra
+        else None
+    )
     if eq and "eq." not in rule and rule.startswith(("must", "missing")):
         rule = f"{rule} ({eq})"
     path = format_path([*parts, *extra])
@@ -154,7 +160,9 @@ def validate(raw, *, file="<map>", base=None) -> MapSpec:
     file = str(file)
     base = Path(file).parent if base is None else Path(base)
     try:
-        return MapSpec.model_validate(raw, context={"base": base.absolute(), "stem": Path(file).stem})
+        return MapSpec.model_validate(
+            raw, context={"base": base.absolute(), "stem": Path(file).stem}
+        )
     except ValidationError as exc:
         errors = exc.errors(include_url=False)
         lines = list(dict.fromkeys(_message(e, file) for e in errors[:20]))
@@ -168,5 +176,8 @@ def json_schema() -> dict:
     (``r < R``), referenced files, agents in free space.
     """
     schema = MapSpec.model_json_schema()
-    return {"$schema": "https://json-schema.org/draft/2020-12/schema",
-            "$id": f"https://descswarm-geo.invalid/map-format/v{VERSION}", **schema}
+    return {
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "$id": f"https://descswarm-geo.invalid/map-format/v{VERSION}",
+        **schema,
+    }

@@ -147,17 +147,23 @@ def _demand_tag(v):
     return None
 
 
-DemandRegions = Annotated[list[by_key(polygon=DemandPolygon, circle=DemandCircle, box=DemandBox,
-                                      sphere=DemandSphere)], at.MinLen(1)]
-Demand = Annotated[Union[Annotated[NonNegGain, Tag("number")], Annotated[DemandRegions, Tag("regions")]],  # noqa: UP007
-                   Discriminator(_demand_tag), Either("a number >= 0 or a list of regions with values")]
+DemandRegions = Annotated[
+    list[by_key(polygon=DemandPolygon, circle=DemandCircle, box=DemandBox, sphere=DemandSphere)],
+    at.MinLen(1),
+]
+Demand = Annotated[
+    Union[Annotated[NonNegGain, Tag("number")], Annotated[DemandRegions, Tag("regions")]],  # noqa: UP007
+    Discriminator(_demand_tag),
+    Either("a number >= 0 or a list of regions with values"),
+]
 
 
 # ------------------------------------------------------------- obstacles
 class _Obstacle(Spec):
     name: Text | None = key(None, "name of the obstacle (default: obstacle_<i>, or from the file)")
     known: Bool | None = key(
-        None, "known at the start (default: unknown when sensing.detection is on, known otherwise)")
+        None, "known at the start (default: unknown when sensing.detection is on, known otherwise)"
+    )
 
 
 class PolygonObstacle(_Obstacle, PolygonShape):
@@ -178,7 +184,9 @@ class SphereObstacle(_Obstacle, SphereShape):
 
 class _Geojson(Spec):
     kind: ClassVar[str] = "geojson"
-    geojson: DataPath = key(..., "GeoJSON file; each Polygon / MultiPolygon feature is an obstacle (2-D)")
+    geojson: DataPath = key(
+        ..., "GeoJSON file; each Polygon / MultiPolygon feature is an obstacle (2-D)"
+    )
     select: Filter | None = key(None, "keep only features whose property has one of the values")
     exclude: Filter | None = key(None, "drop features whose property has one of the values")
 
@@ -217,9 +225,16 @@ class MeshObstacle(_Obstacle, _Mesh):
     pass
 
 
-Obstacle = by_key(polygon=PolygonObstacle, circle=CircleObstacle, box=BoxObstacle, sphere=SphereObstacle,
-                  geojson=GeojsonObstacle, occupancy=OccupancyObstacle, movingai=MovingaiObstacle,
-                  mesh=MeshObstacle)
+Obstacle = by_key(
+    polygon=PolygonObstacle,
+    circle=CircleObstacle,
+    box=BoxObstacle,
+    sphere=SphereObstacle,
+    geojson=GeojsonObstacle,
+    occupancy=OccupancyObstacle,
+    movingai=MovingaiObstacle,
+    mesh=MeshObstacle,
+)
 
 
 # ----------------------------------------------------------- descriptors
@@ -251,8 +266,13 @@ class SigmoidFOVSpec(Spec):
     angular_steepness: Gain = key(..., "angular steepness k_t, > 0")
 
     def build(self):
-        return _desc.SigmoidFOV(peak=self.peak, range=self.range, steepness=self.steepness,
-                                fov=math.radians(self.fov_deg), angular_steepness=self.angular_steepness)
+        return _desc.SigmoidFOV(
+            peak=self.peak,
+            range=self.range,
+            steepness=self.steepness,
+            fov=math.radians(self.fov_deg),
+            angular_steepness=self.angular_steepness,
+        )
 
 
 Descriptor = by_type(gaussian=GaussianSpec, sigmoid=SigmoidSpec, sigmoid_fov=SigmoidFOVSpec)
@@ -283,8 +303,10 @@ def _agent_tag(v):
     return "random" if isinstance(v, dict) and "random" in v else "position"
 
 
-Agent = Annotated[Union[Annotated[FixedAgent, Tag("position")], Annotated[RandomGroup, Tag("random")]],  # noqa: UP007
-                  Discriminator(_agent_tag)]
+Agent = Annotated[
+    Union[Annotated[FixedAgent, Tag("position")], Annotated[RandomGroup, Tag("random")]],  # noqa: UP007
+    Discriminator(_agent_tag),
+]
 
 
 # -------------------------------------------------------------- sections
@@ -296,10 +318,14 @@ def _check_bounds(v):
 
 class DomainSpec(Spec):
     bounds: Annotated[list[Point], BeforeValidator(_check_bounds), at.Len(2, 2)] | None = key(
-        None, "[[min...], [max...]], 2 or 3 numbers each; fixes the dimension "
-        "(default: the extent of the first occupancy or movingai obstacle)")
+        None,
+        "[[min...], [max...]], 2 or 3 numbers each; fixes the dimension "
+        "(default: the extent of the first occupancy or movingai obstacle)",
+    )
     resolution: Length | None = key(
-        None, "cell width h > 0; round((hi - lo) / h) cells per axis (default: the raster's resolution)")
+        None,
+        "cell width h > 0; round((hi - lo) / h) cells per axis (default: the raster's resolution)",
+    )
     importance: Gain = key(1.0, "importance sigma(q) of every cell, > 0", eq="eqs. 5-6")
 
     @model_validator(mode="after")
@@ -307,8 +333,10 @@ class DomainSpec(Spec):
         if self.bounds is not None:
             lo, hi = self.bounds
             if len(hi) != len(lo):
-                raise fail(f"expected {len(lo)} coordinates (the domain is {len(lo)}-D), got {len(hi)}",
-                            ("bounds", 1))
+                raise fail(
+                    f"expected {len(lo)} coordinates (the domain is {len(lo)}-D), got {len(hi)}",
+                    ("bounds", 1),
+                )
             if not all(h > low for low, h in zip(lo, hi)):
                 raise fail(f"need min < max on every axis, got {lo}, {hi}", ("bounds",))
         return self
@@ -316,11 +344,17 @@ class DomainSpec(Spec):
 
 class TaskSpec(Spec):
     type: choice("static", "effective", "dynamic") = key(
-        "static", "static; effective (eq. 7); dynamic (coverage decays)")
-    demand: Demand = key(default_of(_tasks.StaticTask, "demand"), "a number >= 0, or a list of regions "
-                         "{polygon|circle|box|sphere: ..., value: v}", eq="eq. 1")
+        "static", "static; effective (eq. 7); dynamic (coverage decays)"
+    )
+    demand: Demand = key(
+        default_of(_tasks.StaticTask, "demand"),
+        "a number >= 0, or a list of regions {polygon|circle|box|sphere: ..., value: v}",
+        eq="eq. 1",
+    )
     decay: NonNegGain | None = key(
-        None, f"decay lambda >= 0 of a dynamic task (default {default_of(_tasks.DynamicTask, 'decay')})")
+        None,
+        f"decay lambda >= 0 of a dynamic task (default {default_of(_tasks.DynamicTask, 'decay')})",
+    )
 
     @model_validator(mode="after")
     def _decay(self):
@@ -346,9 +380,14 @@ class TaskSpec(Spec):
 
 class WeightSpec(Spec):
     kind: choice("quadratic", "positive", "clipped") = key(
-        default_of(Weight, "kind"), "error weight f(e): quadratic (eq. 12), positive (eq. 13), clipped (eq. 15)")
-    floor: NonNegGain = key(default_of(Weight, "floor"), "depth -g on known obstacle cells (clipped only), >= 0",
-                        eq="eq. 15")
+        default_of(Weight, "kind"),
+        "error weight f(e): quadratic (eq. 12), positive (eq. 13), clipped (eq. 15)",
+    )
+    floor: NonNegGain = key(
+        default_of(Weight, "floor"),
+        "depth -g on known obstacle cells (clipped only), >= 0",
+        eq="eq. 15",
+    )
 
     def build(self):
         return Weight(self.kind, self.floor)
@@ -365,8 +404,9 @@ class ObstacleTermSpec(Spec):
     r: NonNegLength = key(..., "safety distance r >= 0: h = M within it", eq="eq. 9")
     R: Length = key(..., "influence distance R > r: h = 0 beyond it", eq="eq. 9")
     M: Gain = key(default_of(ObstacleTerm, "M"), "value of h within r, > 0", eq="eq. 9")
-    barrier: choice(*BARRIERS) = key(default_of(ObstacleTerm, "barrier"),
-                                     "the scalar law: paper (eq. 9) or capped")
+    barrier: choice(*BARRIERS) = key(
+        default_of(ObstacleTerm, "barrier"), "the scalar law: paper (eq. 9) or capped"
+    )
 
     @model_validator(mode="after")
     def _rule(self):
@@ -388,8 +428,7 @@ class CollisionTermSpec(Spec):
     D: Length = key(_c("D"), "start of the attractive band (D, d)", eq="eq. 20")
     d: Length = key(_c("d"), "largest distance between agents; 0 <= r < R <= D < d", eq="eq. 20")
     M: Gain = key(_c("M"), "value of f_ca outside (r, d), > 0", eq="eq. 20")
-    alpha: Gain | None = key(_c("alpha"), "gain alpha of u_ca (null: omega * beta)",
-                                    eq="eq. 21")
+    alpha: Gain | None = key(_c("alpha"), "gain alpha of u_ca (null: omega * beta)", eq="eq. 21")
     barrier: choice(*BARRIERS) = key(_c("barrier"), "the scalar law: paper (eq. 20) or capped")
 
     @model_validator(mode="after")
@@ -398,38 +437,63 @@ class CollisionTermSpec(Spec):
         return self
 
     def build(self):
-        return _term(CollisionTerm, omega=self.omega, r=self.r, R=self.R, D=self.D, d=self.d,
-                     M=self.M, alpha=self.alpha, barrier=self.barrier)
+        return _term(
+            CollisionTerm,
+            omega=self.omega,
+            r=self.r,
+            R=self.R,
+            D=self.D,
+            d=self.d,
+            M=self.M,
+            alpha=self.alpha,
+            barrier=self.barrier,
+        )
 
 
 class ControllerSpec(Spec):
-    beta: Gain = key(default_of(_scn.Scenario, "beta"), "gain of the task and obstacle terms, > 0",
-                         eq="eq. 2")
+    beta: Gain = key(
+        default_of(_scn.Scenario, "beta"), "gain of the task and obstacle terms, > 0", eq="eq. 2"
+    )
     weight: section(WeightSpec) = key(WeightSpec, "the error weight f(e)")
     obstacle: ObstacleTermSpec | None = key(
-        None, "the obstacle term u_obs {r, R, M} (null: off)", eq="eqs. 8-10")
+        None, "the obstacle term u_obs {r, R, M} (null: off)", eq="eqs. 8-10"
+    )
     collision: CollisionTermSpec | None = key(
-        None, "the collision term u_ca {omega, r, R, D, d, M, alpha} (null: off)", eq="eqs. 16-21")
+        None, "the collision term u_ca {omega, r, R, D, d, M, alpha} (null: off)", eq="eqs. 16-21"
+    )
 
 
 class SensingSpec(Spec):
-    detection: Bool = key(default_of(_scn.Sensing, "detection"),
-                          "obstacles start unknown and become known when seen (Section II-E)")
-    threshold: Gain = key(default_of(_scn.Sensing, "threshold"),
-                              "tau > 0: the sensed region is {q : d_i(p_i, q) >= tau}")
-    occlusion: Bool = key(default_of(_scn.Sensing, "occlusion"), "what is hidden behind an obstacle is not sensed")
+    detection: Bool = key(
+        default_of(_scn.Sensing, "detection"),
+        "obstacles start unknown and become known when seen (Section II-E)",
+    )
+    threshold: Gain = key(
+        default_of(_scn.Sensing, "threshold"),
+        "tau > 0: the sensed region is {q : d_i(p_i, q) >= tau}",
+    )
+    occlusion: Bool = key(
+        default_of(_scn.Sensing, "occlusion"), "what is hidden behind an obstacle is not sensed"
+    )
 
 
 class StopWhenSpec(Spec):
-    cost_below: Number | None = key(default_of(_scn.StopWhen, "cost_below"),
-                                       "stop once J is below this (null: never)")
-    speed_below: Length | None = key(default_of(_scn.StopWhen, "speed_below"),
-                                          "stop once every agent is slower than this for patience steps")
-    patience: BoundedCount = key(default_of(_scn.StopWhen, "patience"),
-                          "steps of stillness for speed_below and for deadlock detection, an integer > 0")
+    cost_below: Number | None = key(
+        default_of(_scn.StopWhen, "cost_below"), "stop once J is below this (null: never)"
+    )
+    speed_below: Length | None = key(
+        default_of(_scn.StopWhen, "speed_below"),
+        "stop once every agent is slower than this for patience steps",
+    )
+    patience: BoundedCount = key(
+        default_of(_scn.StopWhen, "patience"),
+        "steps of stillness for speed_below and for deadlock detection, an integer > 0",
+    )
 
     def build(self):
-        return _scn.StopWhen(cost_below=self.cost_below, speed_below=self.speed_below, patience=self.patience)
+        return _scn.StopWhen(
+            cost_below=self.cost_below, speed_below=self.speed_below, patience=self.patience
+        )
 
 
 def _s(name):
@@ -439,14 +503,20 @@ def _s(name):
 class SimulationSpec(Spec):
     dt: Duration = key(_s("dt"), "explicit Euler step, > 0")
     steps: Steps = key(_s("steps"), "number of steps, an integer >= 0 (steps + 1 recorded states)")
-    max_speed: Length | None = key(_s("max_speed"),
-                                        "cap on the norm of each agent's position velocity (null: none)")
+    max_speed: Length | None = key(
+        _s("max_speed"), "cap on the norm of each agent's position velocity (null: none)"
+    )
     guard: Bool = key(_s("guard"), "the safety guard (docs/outputs.md)")
     stop_when: section(StopWhenSpec) = key(StopWhenSpec, "early-stop rules")
 
     def build(self):
-        return _scn.SimulationSettings(dt=self.dt, steps=self.steps, max_speed=self.max_speed,
-                                       guard=self.guard, stop_when=self.stop_when.build())
+        return _scn.SimulationSettings(
+            dt=self.dt,
+            steps=self.steps,
+            max_speed=self.max_speed,
+            guard=self.guard,
+            stop_when=self.stop_when.build(),
+        )
 
 
 def _check_version(v):
@@ -460,16 +530,24 @@ class MapSpec(Spec):
 
     model_config = ConfigDict(extra="forbid", title=f"descswarm_geo map file, version {VERSION}")
 
-    version: Annotated[Literal[1], BeforeValidator(_check_version)] = key(VERSION, "format version; only 1")
-    name: Name | None = key(None, "mission name, used for the run directory (default: the file's stem)")
+    version: Annotated[Literal[1], BeforeValidator(_check_version)] = key(
+        VERSION, "format version; only 1"
+    )
+    name: Name | None = key(
+        None, "mission name, used for the run directory (default: the file's stem)"
+    )
     seed: Seed | None = key(
-        None, "seed combined with each random group's own (descswarm run --seed; null: none)")
+        None, "seed combined with each random group's own (descswarm run --seed; null: none)"
+    )
     domain: section(DomainSpec) = key(DomainSpec, "the grid")
-    obstacles: Annotated[Annotated[list[Obstacle], list_of("obstacles")] | None,
-                         AfterValidator(lambda v: [] if v is None else v)] = key([], "the true obstacles")
+    obstacles: Annotated[
+        Annotated[list[Obstacle], list_of("obstacles")] | None,
+        AfterValidator(lambda v: [] if v is None else v),
+    ] = key([], "the true obstacles")
     task: section(TaskSpec) = key(TaskSpec, "the task descriptor function d*")
     agents: Annotated[list[Agent], list_of("agents", nonempty=True), at.MinLen(1)] = key(
-        ..., "agents and random groups of agents")
+        ..., "agents and random groups of agents"
+    )
     controller: section(ControllerSpec) = key(ControllerSpec, "gains and terms of the control law")
     sensing: section(SensingSpec) = key(SensingSpec, "obstacle detection (Section II-E)")
     simulation: section(SimulationSpec) = key(SimulationSpec, "integration settings")
@@ -490,8 +568,11 @@ def dimension_rules(m):
     """The rules that depend on the domain's dimension (and on a domain being given at all)."""
     raster = any(o.kind in ("occupancy", "movingai") for o in m.obstacles)
     if m.domain.bounds is None and not raster:
-        raise fail("missing required key (only maps with an occupancy or movingai obstacle take the "
-                    "domain from the map's extent)", ("domain", "bounds"))
+        raise fail(
+            "missing required key (only maps with an occupancy or movingai obstacle take the "
+            "domain from the map's extent)",
+            ("domain", "bounds"),
+        )
     if m.domain.resolution is None and not raster:
         raise fail("missing required key", ("domain", "resolution"))
     dim = m.dim
@@ -501,21 +582,28 @@ def dimension_rules(m):
         for k in ("min", "max"):
             n = len(getattr(b, k))
             if n != dim:
-                raise fail(f"expected {dim} coordinates (the domain is {dim}-D), got {n}", (*where, "box", k))
+                raise fail(
+                    f"expected {dim} coordinates (the domain is {dim}-D), got {n}",
+                    (*where, "box", k),
+                )
 
     allowed = OBSTACLES_2D if dim == 2 else OBSTACLES_3D
     for i, o in enumerate(m.obstacles):
         if o.kind not in allowed:
-            raise fail(f"a {o.kind} obstacle needs a {other}-D domain; in {dim}-D use one of {list(allowed)}",
-                        ("obstacles", i, o.kind))
+            raise fail(
+                f"a {o.kind} obstacle needs a {other}-D domain; in {dim}-D use one of {list(allowed)}",
+                ("obstacles", i, o.kind),
+            )
         if o.kind == "box":
             box(o.box, ("obstacles", i))
     regions = REGIONS_2D if dim == 2 else REGIONS_3D
 
     def region(r, where):
         if r.kind not in regions:
-            raise fail(f"a {r.kind} region needs a {other}-D domain; in {dim}-D use one of {list(regions)}",
-                        (*where, r.kind))
+            raise fail(
+                f"a {r.kind} region needs a {other}-D domain; in {dim}-D use one of {list(regions)}",
+                (*where, r.kind),
+            )
         if r.kind == "box":
             box(r.box, where)
 
@@ -526,5 +614,7 @@ def dimension_rules(m):
         if isinstance(a, RandomGroup):
             region(a.random.region, ("agents", i, "random", "region"))
         elif len(a.position) != dim:
-            raise fail(f"expected {dim} coordinates (the domain is {dim}-D), got {len(a.position)}",
-                        ("agents", i, "position"))
+            raise fail(
+                f"expected {dim} coordinates (the domain is {dim}-D), got {len(a.position)}",
+                ("agents", i, "position"),
+            )

@@ -176,17 +176,32 @@ def _open_client(client, workers, progress):
         dashboard = ":8787"
     except ImportError:
         dashboard = None
-    cluster = distributed.LocalCluster(n_workers=int(n), threads_per_worker=1, processes=True,
-                                       dashboard_address=dashboard or ":0")
+    cluster = distributed.LocalCluster(
+        n_workers=int(n), threads_per_worker=1, processes=True, dashboard_address=dashboard or ":0"
+    )
     c = distributed.Client(cluster)
     where = f", dashboard {c.dashboard_link}" if dashboard else ""
-    _say(progress, f"sweep: started a local Dask cluster of {int(n)} worker "
-                   f"process{'es' if n != 1 else ''}{where}")
+    _say(
+        progress,
+        f"sweep: started a local Dask cluster of {int(n)} worker "
+        f"process{'es' if n != 1 else ''}{where}",
+    )
     return c, [c, cluster]
 
 
-def sweep(map_path, grid=None, seeds=None, *, client=None, workers=None, out=None, steps=None,
-          keep_trajectories=False, progress=True, flush_every=2.0):
+def sweep(
+    map_path,
+    grid=None,
+    seeds=None,
+    *,
+    client=None,
+    workers=None,
+    out=None,
+    steps=None,
+    keep_trajectories=False,
+    progress=True,
+    flush_every=2.0,
+):
     """Run a parameter sweep / Monte Carlo study of a map on Dask.
 
     Parameters
@@ -259,13 +274,33 @@ def sweep(map_path, grid=None, seeds=None, *, client=None, workers=None, out=Non
         raise ConfigError(f"flush_every: must be a number of seconds >= 0, got {flush_every!r}")
     lock = contextlib.nullcontext() if out is None else sweep_lock(out)
     with lock:  # one sweep at a time reads and rewrites results.parquet
-        return _sweep(runs, grid, seed_list, out=out, map_path=map_path, client=client,
-                      workers=workers, keep_trajectories=keep_trajectories, progress=progress,
-                      flush_every=flush_every)
+        return _sweep(
+            runs,
+            grid,
+            seed_list,
+            out=out,
+            map_path=map_path,
+            client=client,
+            workers=workers,
+            keep_trajectories=keep_trajectories,
+            progress=progress,
+            flush_every=flush_every,
+        )
 
 
-def _sweep(runs, grid, seed_list, *, out, map_path, client, workers, keep_trajectories,
-           progress, flush_every):
+def _sweep(
+    runs,
+    grid,
+    seed_list,
+    *,
+    out,
+    map_path,
+    client,
+    workers,
+    keep_trajectories,
+    progress,
+    flush_every,
+):
     """:func:`sweep` once the run list is made and the directory locked."""
     parameters = list(grid)
     ids = [r.id for r in runs]
@@ -310,8 +345,13 @@ def _sweep(runs, grid, seed_list, *, out, map_path, client, workers, keep_trajec
         try:
             # keys unique to this sweep: re-submitting a key that was just cancelled races
             token = os.urandom(4).hex()
-            fs = c.map(run_task, todo, key=[f"descswarm-run-{r.id}-{token}" for r in todo],
-                       keep_trajectories=keep_trajectories, pure=False)
+            fs = c.map(
+                run_task,
+                todo,
+                key=[f"descswarm-run-{r.id}-{token}" for r in todo],
+                keep_trajectories=keep_trajectories,
+                pure=False,
+            )
             futures = {f.key: (f, r) for f, r in zip(fs, todo)}
             del fs
             last_flush = -math.inf  # the first row is written at once, then every ``gap`` s
@@ -351,8 +391,11 @@ def _sweep(runs, grid, seed_list, *, out, map_path, client, workers, keep_trajec
                     with contextlib.suppress(Exception):
                         thing.close()
                 if interrupted and path is not None:
-                    _say(True, f"sweep: interrupted; {stats['ran']} new runs saved to {path}; "
-                               f"run the same sweep again to resume")
+                    _say(
+                        True,
+                        f"sweep: interrupted; {stats['ran']} new runs saved to {path}; "
+                        f"run the same sweep again to resume",
+                    )
     pd = require("pandas")
     if table is None:
         df = pd.DataFrame(columns=list(LEAD_COLUMNS) + parameters)
@@ -363,13 +406,22 @@ def _sweep(runs, grid, seed_list, *, out, map_path, client, workers, keep_trajec
         df = df[keep].iloc[np.argsort(rank[keep].to_numpy(), kind="stable")].reset_index(drop=True)
     df.attrs["sweep"] = stats
     return df
+
+
 # --------------------------------------------------------------------- CLI
 def cli_sweep(args) -> int:
     """``descswarm sweep``: see :func:`sweep`; prints a JSON summary on stdout."""
-    df = sweep(args.map, parse_grid(args.set), args.seeds, client=args.scheduler,
-               workers=args.workers, out=args.out, steps=args.steps,
-               keep_trajectories=args.keep_trajectories,
-               progress=not args.quiet)
+    df = sweep(
+        args.map,
+        parse_grid(args.set),
+        args.seeds,
+        client=args.scheduler,
+        workers=args.workers,
+        out=args.out,
+        steps=args.steps,
+        keep_trajectories=args.keep_trajectories,
+        progress=not args.quiet,
+    )
     stats = dict(df.attrs.get("sweep", {}))
     stats["ok"] = int((df["status"] == "ok").sum()) if len(df) else 0
     stats["results"] = str(Path(args.out) / RESULTS_FILE)

@@ -22,7 +22,17 @@ from ..errors import ConfigError, MapError
 from ..limits import MAX_RUNS, MAX_SEED
 from ..overrides import parse_assignment, parse_value
 
-__all__ = ["MAX_RUNS", "MAX_SEED", "Run", "describe", "parse_grid", "parse_seeds", "parse_values", "plan", "run_id"]
+__all__ = [
+    "MAX_RUNS",
+    "MAX_SEED",
+    "Run",
+    "describe",
+    "parse_grid",
+    "parse_seeds",
+    "parse_values",
+    "plan",
+    "run_id",
+]
 
 
 # ------------------------------------------------------------------ parsing
@@ -106,11 +116,15 @@ def parse_values(text, *, key="value"):
                 m = None
         if m:
             if not isinstance(n, int) or n < 1:
-                raise ConfigError(f"--set {key}={text}: range {piece}: N must be an integer >= 1, "
-                                  f"got {m.group(3)}")
+                raise ConfigError(
+                    f"--set {key}={text}: range {piece}: N must be an integer >= 1, "
+                    f"got {m.group(3)}"
+                )
             if n + len(out) > MAX_RUNS:
-                raise ConfigError(f"--set {key}={text}: range {piece}: N is more than the "
-                                  f"{MAX_RUNS:,} runs a sweep may have")
+                raise ConfigError(
+                    f"--set {key}={text}: range {piece}: N is more than the "
+                    f"{MAX_RUNS:,} runs a sweep may have"
+                )
             if not (math.isfinite(lo) and math.isfinite(hi)):
                 raise ConfigError(f"--set {key}={text}: range {piece}: LO and HI must be finite")
             if n == 1:
@@ -169,8 +183,9 @@ def parse_grid(items) -> dict:
     if isinstance(items, str):
         items = [items]
     for item in items:
-        key, text = parse_assignment(item, form="KEY.PATH=V1,V2,... or KEY.PATH=LO:HI:N",
-                                     error=ConfigError)
+        key, text = parse_assignment(
+            item, form="KEY.PATH=V1,V2,... or KEY.PATH=LO:HI:N", error=ConfigError
+        )
         if key in grid:
             raise ConfigError(f"--set {item}: {key} is set twice; give all its values in one --set")
         grid[key] = parse_values(text, key=key)
@@ -209,17 +224,21 @@ def parse_seeds(seeds) -> list:
             if m:
                 a, b = int(m.group(1)), int(m.group(2))
                 if b < a:
-                    raise ConfigError(f"--seeds {seeds}: range {piece} runs backwards "
-                                      f"(A..B needs A <= B)")
+                    raise ConfigError(
+                        f"--seeds {seeds}: range {piece} runs backwards (A..B needs A <= B)"
+                    )
                 if b - a + 1 + len(out) > MAX_RUNS:
-                    raise ConfigError(f"--seeds {seeds}: range {piece} has {b - a + 1:,} seeds, more "
-                                      f"than the {MAX_RUNS:,} runs a sweep may have")
+                    raise ConfigError(
+                        f"--seeds {seeds}: range {piece} has {b - a + 1:,} seeds, more "
+                        f"than the {MAX_RUNS:,} runs a sweep may have"
+                    )
                 out.extend(range(a, b + 1))
             elif re.fullmatch(r"-?\d+", piece):
                 out.append(int(piece))
             else:
-                raise ConfigError(f"--seeds {seeds}: expected A..B or a list 1,2,3 of integers, "
-                                  f"got {piece!r}")
+                raise ConfigError(
+                    f"--seeds {seeds}: expected A..B or a list 1,2,3 of integers, got {piece!r}"
+                )
     elif isinstance(seeds, (int, np.integer)) and not isinstance(seeds, bool):
         out = [int(seeds)]
     else:
@@ -247,7 +266,7 @@ def _canon(x):
     if isinstance(x, int):
         return int(x)
     if isinstance(x, float):
-        return int(x) if x.is_integer() and abs(x) < 2 ** 53 else x
+        return int(x) if x.is_integer() and abs(x) < 2**53 else x
     if isinstance(x, dict):
         return {str(k): _canon(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
@@ -383,8 +402,10 @@ def plan(map_path, grid=None, seeds=None, *, steps=None) -> list:
             raise ConfigError("steps: given and also swept as simulation.steps; use one of them")
     n_runs = len(seed_list) * math.prod(len(v) for v in grid.values())
     if n_runs > MAX_RUNS:
-        raise ConfigError(f"sweep: {n_runs:,} runs (values x seeds), more than the limit of "
-                          f"{MAX_RUNS:,}; split it into several sweeps")
+        raise ConfigError(
+            f"sweep: {n_runs:,} runs (values x seeds), more than the limit of "
+            f"{MAX_RUNS:,}; split it into several sweeps"
+        )
     keys = list(grid)
     shown = {k: dict(zip(map(_canonical_json, grid[k]), _column_values(grid[k]))) for k in keys}
     runs, seen = [], set()
