@@ -8,6 +8,15 @@ from collections import namedtuple
 
 __all__ = ["NCHUNK", "Agents", "Cells", "Demand", "Layout", "Masks", "RowLists", "Windows"]
 
+# No fast-math flags: IEEE arithmetic, evaluated in the order written, so that a kernel gives
+# the same bits however numba built it (docs/outputs.md, "Reproducibility").  numba links a
+# kernel's callees (a prange loop's body among them) into the kernel's module and optimises it
+# again: the process that compiled them runs the callee optimised once, a process that loads
+# the kernel from the cache runs the copy optimised twice.  With "reassoc"/"contract" LLVM
+# regrouped sums and fused multiply-adds differently in the two (fig3: J 41.1213 vs 41.1462).
+_SERIAL = {"cache": True, "error_model": "numpy", "nogil": True}
+_PARALLEL = dict(_SERIAL, parallel=True)
+
 #: work chunks of the parallel kernels (fixed, so results do not depend on the thread count)
 NCHUNK = 16
 
