@@ -7,7 +7,8 @@ without extra message packages.  Topics, frames, stamps and the coverage scale
 are described in ``docs/outputs.md`` ("ROS 2 bag"); in short:
 
 * ``/map`` (``nav_msgs/msg/OccupancyGrid``): the true obstacles rasterised on
-  the grid, map_server's convention, once at the first stamp;
+  the grid, map_server's convention, once at the first stamp; -1 (unknown)
+  outside the coverage area (``domain.area``);
 * ``/coverage`` (``nav_msgs/msg/OccupancyGrid``): the coverage D every K steps,
   ``round(100 * min(D / scale, 1))``;
 * ``/agents/poses`` (``geometry_msgs/msg/PoseArray``): every recorded state;
@@ -48,7 +49,7 @@ FORMATS = ("rosbag2",)
 #: frame names (REP 105: ``map`` is the world-fixed frame the run's coordinates are in)
 WORLD_FRAME, MAP_FRAME = "world", "map"
 #: occupancy values of nav_msgs/OccupancyGrid
-OCCUPIED, FREE = 100, 0
+OCCUPIED, FREE, UNKNOWN = 100, 0, -1
 _INT32_MAX = 2**31 - 1
 
 
@@ -129,15 +130,21 @@ def map_raster(scenario, grid=None) -> np.ndarray:
     -------
     ndarray of shape (ny, nx), int8
         100 where the cell centre lies in an obstacle (the obstacle masks; in
-        3-D, any cell of the column), 0 elsewhere; ``[row, col]`` is the cell
-        with y index ``row`` and x index ``col``.
+        3-D, any cell of the column), else -1 (unknown) where it lies outside
+        the scenario's coverage area (in 3-D, no cell of the column in it), 0
+        elsewhere; ``[row, col]`` is the cell with y index ``row`` and x index
+        ``col``.
     """
     g = export_grid(scenario.grid) if grid is None else grid
     occupied = np.zeros(g.size, dtype=bool)
     obstacles = scenario.obstacles
     if obstacles is not None and len(obstacles):
         occupied[obstacles.masks(g).indices] = True
-    return np.where(_rows(occupied, g), OCCUPIED, FREE).astype(np.int8)
+    rows = np.where(_rows(occupied, g), OCCUPIED, FREE).astype(np.int8)
+    if scenario.area is not None:
+        outside = ~_rows(scenario.area.contains(g.centres()), g)
+        rows[outside & (rows != OCCUPIED)] = UNKNOWN
+    return rows
 
 
 def coverage_raster(coverage, grid, scale: float) -> np.ndarray:

@@ -107,8 +107,11 @@ def _feature_filter(ctx, path, entry, properties):
     return keep
 
 
-def _obstacles(ctx, spec, dim):
-    """Build the true obstacle set; returns (ObstacleSet, known flag or None per obstacle)."""
+def _obstacles(ctx, spec, dim, rasters=None):
+    """Build the true obstacle set; returns (ObstacleSet, known flag or None per obstacle).
+
+    The raster maps read on the way are appended to ``rasters`` (if given).
+    """
     geoms, names, entry_of, known = [], [], [], []
     for i, entry in enumerate(spec.obstacles):
         path = f"obstacles[{i}]"
@@ -129,6 +132,8 @@ def _obstacles(ctx, spec, dim):
                 ]
             else:
                 rm = _read_raster(ctx, path, entry)
+                if rasters is not None:
+                    rasters.append(rm)
                 new = [(g, f"{name or kind}_{j}") for j, g in enumerate(rm.polygons)]
         else:
             from .geometry import mesh as meshmod
@@ -181,8 +186,12 @@ def _obstacles(ctx, spec, dim):
 
 
 # -------------------------------------------------------------------- agents
-def _agents(ctx, spec, grid, obstacles, obstacle_r, collision_r):
-    """Descriptors and initial states ``(N, dim + 1)`` of the checked agents, random groups drawn."""
+def _agents(ctx, spec, grid, obstacles, obstacle_r, collision_r, area=None):
+    """Descriptors and initial states ``(N, dim + 1)`` of the checked agents, random groups drawn.
+
+    With a coverage ``area``, random agents are drawn inside it and a fixed one outside is an
+    error.
+    """
     from .spec import RandomGroup
 
     dim = grid.dim
@@ -195,6 +204,8 @@ def _agents(ctx, spec, grid, obstacles, obstacle_r, collision_r):
             ss = np.random.SeedSequence([rnd.seed] if spec.seed is None else [rnd.seed, spec.seed])
             rng = np.random.default_rng(ss)
             inside, bbox = _region_geom(rnd.region, dim)
+            if area is not None:
+                inside = _within_area(inside, area)
             placed = _place(
                 ctx,
                 f"{path}.random",
@@ -224,6 +235,12 @@ def _agents(ctx, spec, grid, obstacles, obstacle_r, collision_r):
                     f"{path}.position",
                     f"outside the domain {grid.bounds.tolist()}, got {pos.tolist()}",
                 )
+            if area is not None and not area.contains(pos[None])[0]:
+                ctx.fail(
+                    f"{path}.position",
+                    f"outside the coverage area ({area.what}; domain.area: all takes the whole "
+                    f"domain), got {pos.tolist()}",
+                )
             descs.append(desc)
             states.append(np.concatenate([pos, [math.radians(entry.heading_deg)]]))
             origin.append(path)
@@ -247,6 +264,15 @@ def _agents(ctx, spec, grid, obstacles, obstacle_r, collision_r):
                     f"term's r = {collision_r:g}",
                 )
     return descs, states
+
+
+def _within_area(inside, area):
+    """The region predicate ``inside`` restricted to the coverage ``area``."""
+
+    def within(pts):
+        return inside(pts) & area.contains(pts)
+
+    return within
 
 
 def _place(ctx, path, rng, count, inside, bbox, grid, obstacles, obstacle_r, collision_r, others):
@@ -282,6 +308,37 @@ def _place(ctx, path, rng, count, inside, bbox, grid, obstacles, obstacle_r, col
 
 
 # ----------------------------------------------------------------- the rest
+def _area(ctx, spec, grid, rasters):
+    """The :class:`~descswarm_geo.area.CoverageArea` of ``domain.area``, None for ``all``."""
+    from .area import CoverageArea, RasterLayer
+
+    area = spec.domain.area
+    if area == "all":
+        return None
+    if area == "free":
+        layers = tuple(
+            RasterLayer(~rm.unknown, float(rm.resolution), tuple(rm.origin)) for rm in rasters
+        )
+        out = CoverageArea(grid.dim, rasters=layers, what="the known cells of the map")
+    elif grid.dim == 2:
+        import shapely
+
+        shape = shapely.union_all([_shape_2d(r) for r in area])
+        out = CoverageArea(2, shape=shape, what="the regions of domain.area")
+    else:
+        boxes = [[r.box.min, r.box.max] for r in area if r.kind == "box"]
+        balls = [[*r.sphere.center, r.sphere.radius] for r in area if r.kind == "sphere"]
+        out = CoverageArea(
+            3,
+            boxes=np.array(boxes, float).reshape(-1, 2, 3),
+            balls=np.array(balls, float).reshape(-1, 4),
+            what="the regions of domain.area",
+        )
+    if not out.mask(grid).any():
+        ctx.fail("domain.area", f"no cell centre of the grid lies in {out.what}")
+    return out
+
+
 def _demand(demand, grid):
     """The demand of a checked task: a number, or the field ``(G,)`` of its regions summed."""
     if not isinstance(demand, list):
@@ -414,7 +471,9 @@ def load_map(path, overrides=None, *, seed=None, check_memory=True):
         collision_term = None if con.collision is None else con.collision.build()
 
         # ------------------------------------------------ obstacles, sensing
-        obstacles, known_flags = _obstacles(ctx, spec, dim)
+        rasters = []
+        obstacles, known_flags = _obstacles(ctx, spec, dim, rasters)
+        area = _area(ctx, spec, grid, rasters)
         sen = spec.sensing
         sensing = Sensing(sen.detection, sen.threshold, sen.occlusion)
         known = np.array([(not sen.detection) if k is None else k for k in known_flags], dtype=bool)
@@ -429,6 +488,7 @@ def load_map(path, overrides=None, *, seed=None, check_memory=True):
             obstacles,
             obstacle_term.r if obstacle_term is not None else 0.0,
             collision_term.r if collision_term is not None else 0.0,
+            area,
         )
         if check_memory:
             _check_memory(
@@ -454,6 +514,7 @@ def load_map(path, overrides=None, *, seed=None, check_memory=True):
             name=spec.name,
             source=str(path),
             resolved=_resolved(spec, lo, hi, res),
+            area=area,
         )
     except (MapError, ResourceError):
         raise

@@ -154,7 +154,9 @@ def compute_metrics(
     }
     if result.task_state is not None:
         demand = sc.task.demand_field(sc.grid)
-        free = np.ones(sc.grid.size, dtype=bool)
+        # the cells that count: in the coverage area (all without one) and outside obstacles
+        area = sc.area_mask
+        free = np.ones(sc.grid.size, dtype=bool) if area is None else area.copy()
         if obstacles is not None and len(obstacles):
             free[obstacles.masks(sc.grid).indices] = False
         ok = (result.task_state >= demand) & free

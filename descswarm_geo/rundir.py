@@ -542,6 +542,7 @@ def mission_view(scenario, arrays, *, known=None) -> MissionView:
         coverage_final=arrays.get("final_coverage"),
         name=sc.name,
         detected=arrays.get("detected"),
+        area=sc.area_mask,
     )
 
 

@@ -9,6 +9,7 @@ The scenario holds objects, not file text; ``resolved`` keeps the checked map
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -98,6 +99,12 @@ class Scenario:
         The map file it came from.
     resolved : dict
         The map with every default filled in.
+    area : CoverageArea or None
+        Where coverage is wanted (an object with ``contains(points) -> (P,) bool``,
+        :class:`~descswarm_geo.area.CoverageArea`); None: the whole domain.  The
+        task's demand is set to 0 on the cells outside it, so d* is 0 there.
+    area_mask : ndarray of shape (G,), bool, or None
+        The cells whose centre lies in ``area`` (set from it; None without one).
     """
 
     grid: object
@@ -116,6 +123,8 @@ class Scenario:
     name: str = "mission"
     source: str | None = None
     resolved: dict = field(default_factory=dict)
+    area: object = None
+    area_mask: np.ndarray | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self):
         self.initial_states = np.asarray(self.initial_states, dtype=float)
@@ -132,6 +141,14 @@ class Scenario:
         self.known = np.asarray(self.known, dtype=bool)
         if self.known.shape != (K,):
             raise ConfigError(f"known: expected {K} flags, got {self.known.shape}")
+        if self.area is not None:
+            mask = np.asarray(self.area.contains(self.grid.centres()), dtype=bool)
+            if mask.shape != (self.grid.size,):
+                raise ConfigError(f"area: expected {self.grid.size} flags, got {mask.shape}")
+            self.area_mask = mask
+            if not mask.all():  # d* = 0 outside the area, for every kind of task
+                demand = np.where(mask, self.task.demand_field(self.grid), 0.0)
+                self.task = dataclasses.replace(self.task, demand=demand)
 
     @property
     def dim(self) -> int:

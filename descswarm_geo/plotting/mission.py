@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from ._common import (
     _add_polygons,
     _agent_colors,
@@ -17,7 +19,14 @@ from ._common import (
     _proxy,
 )
 from .three_d import _draw_3d
-from .view import _AGENT_COLORS, DETECTED_COLOR, OBSTACLE_COLOR, UNDETECTED_COLOR
+from .view import (
+    _AGENT_COLORS,
+    AREA_HATCH_COLOR,
+    AREA_OUTSIDE_COLOR,
+    DETECTED_COLOR,
+    OBSTACLE_COLOR,
+    UNDETECTED_COLOR,
+)
 
 __all__ = ["draw_mission", "mission_figure", "plot_mission"]
 
@@ -42,6 +51,10 @@ def draw_mission(ax, view, *, background="auto"):
 
     Notes
     -----
+    Cells outside the coverage area (``view.area``: the unknown space of an
+    occupancy map) are drawn light grey and hatched over the background, under
+    the obstacles; the artist's gid is ``"outside_area"``.
+
     Artists carry labels (obstacles, agents, start, end, footprint) so that
     ``ax.legend()`` describes the figure; :func:`mission_figure` adds the
     legend, the colorbar and the title.
@@ -64,6 +77,8 @@ def draw_mission(ax, view, *, background="auto"):
             zorder=0,
             label=field_label,
         )
+    if view.area is not None and not view.area.all():
+        _draw_outside_area(ax, view)
     geoms = _planar_geoms(view.obstacles)
     if len(geoms):
         if view.known is None:
@@ -81,6 +96,39 @@ def draw_mission(ax, view, *, background="auto"):
     ax.set_xlabel(f"x [{view.units}]")
     ax.set_ylabel(f"y [{view.units}]")
     return image
+
+
+def _draw_outside_area(ax, view):
+    """The cells outside the coverage area: light grey, exactly the cells, hatched on top."""
+    from matplotlib.colors import ListedColormap
+
+    g = view.grid
+    outside = (~view.area).reshape(g.shape).T  # axis 0 = x -> columns
+    image = ax.imshow(
+        np.ma.masked_where(~outside, np.ones(outside.shape)),
+        origin="lower",
+        extent=(g.lo[0], g.hi[0], g.lo[1], g.hi[1]),
+        cmap=ListedColormap([AREA_OUTSIDE_COLOR]),
+        vmin=0.0,
+        vmax=1.0,
+        interpolation="nearest",
+        zorder=0.5,
+    )
+    image.set_gid("outside_area")
+    x, y = g.axis_centres(0), g.axis_centres(1)
+    if x.size > 1 and y.size > 1:  # the hatching follows the cell centres' contour
+        with _hatch_color(AREA_HATCH_COLOR):
+            ax.contourf(x, y, outside.astype(float), levels=[0.5, 1.5], colors="none",
+                        hatches=["///"], zorder=0.6)
+    ax.fill([], [], facecolor=AREA_OUTSIDE_COLOR, edgecolor=AREA_HATCH_COLOR, hatch="///",
+            label="unknown / outside the area")
+    return image
+
+
+def _hatch_color(color):
+    import matplotlib
+
+    return matplotlib.rc_context({"hatch.color": color, "hatch.linewidth": 0.5})
 
 
 def _draw_agents_2d(ax, view):

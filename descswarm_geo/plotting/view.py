@@ -15,7 +15,15 @@ import numpy as np
 from ..errors import ConfigError
 from ..grid import Grid
 
-__all__ = ["DETECTED_COLOR", "MAX_MESH_FACES", "OBSTACLE_COLOR", "UNDETECTED_COLOR", "MissionView"]
+__all__ = [
+    "AREA_HATCH_COLOR",
+    "AREA_OUTSIDE_COLOR",
+    "DETECTED_COLOR",
+    "MAX_MESH_FACES",
+    "OBSTACLE_COLOR",
+    "UNDETECTED_COLOR",
+    "MissionView",
+]
 
 #: fill of obstacles when detection is off
 OBSTACLE_COLOR = "#8c8c8c"
@@ -23,6 +31,10 @@ OBSTACLE_COLOR = "#8c8c8c"
 UNDETECTED_COLOR = "#d62728"
 #: fill of the detected (known) parts of obstacles (Fig. 6: green)
 DETECTED_COLOR = "#2ca02c"
+#: fill of the cells outside the coverage area (unknown space of an occupancy map), hatched
+AREA_OUTSIDE_COLOR = "#e3e3e3"
+#: hatching over them, lighter than the obstacles' outline
+AREA_HATCH_COLOR = "#a8a8a8"
 #: 3-D meshes with more triangles than this are decimated before drawing
 MAX_MESH_FACES = 5000
 
@@ -76,6 +88,9 @@ class MissionView:
         Detected fraction of each obstacle at each step (detection on).
     units : str, optional
         Length unit of the map, for axis labels (default ``"m"``).
+    area : ndarray of shape (G,), bool, optional
+        The cells in the coverage area (``Scenario.area_mask``); the others are
+        drawn as unknown space in 2-D.  None: the whole domain.
 
     Raises
     ------
@@ -99,6 +114,7 @@ class MissionView:
     name: str = ""
     detected: np.ndarray | None = None
     units: str = "m"
+    area: np.ndarray | None = None
 
     def __post_init__(self):
         set_ = object.__setattr__
@@ -162,6 +178,14 @@ class MissionView:
                 set_(self, key, _array(key, getattr(self, key), 1, (self.grid.size,)))
         if self.detected is not None:
             set_(self, "detected", _array("detected", self.detected, 2, (T, K)))
+        if self.area is not None:
+            area = np.asarray(self.area)
+            if area.dtype != bool or area.shape != (self.grid.size,):
+                raise ConfigError(
+                    f"MissionView.area: expected ({self.grid.size},) bool, got {area.shape} "
+                    f"{area.dtype}"
+                )
+            set_(self, "area", area)
         if not isinstance(self.name, str):
             raise ConfigError(
                 f"MissionView.name: expected a string, got {type(self.name).__name__}"

@@ -310,6 +310,27 @@ Agent = Annotated[
 
 
 # -------------------------------------------------------------- sections
+AREA_WORDS = ("free", "all")
+
+
+def _area_tag(v):
+    if isinstance(v, str):
+        return "word"
+    if isinstance(v, list) and v:
+        return "regions"
+    return None
+
+
+Area = Annotated[
+    Union[  # noqa: UP007
+        Annotated[choice(*AREA_WORDS), Tag("word")],
+        Annotated[list[Region], at.MinLen(1), Tag("regions")],
+    ],
+    Discriminator(_area_tag),
+    Either("free, all or a non-empty list of regions {polygon|circle|box|sphere: ...}"),
+]
+
+
 def _check_bounds(v):
     if not isinstance(v, (list, tuple)) or len(v) != 2:
         raise fail(f"expected [[min...], [max...]], got {show(v)}")
@@ -327,6 +348,12 @@ class DomainSpec(Spec):
         "cell width h > 0; round((hi - lo) / h) cells per axis (default: the raster's resolution)",
     )
     importance: Gain = key(1.0, "importance sigma(q) of every cell, > 0", eq="eqs. 5-6")
+    area: Area | None = key(
+        None,
+        "where coverage is wanted (d* = 0 and no random agent outside): free (the known cells "
+        "of the occupancy / movingai maps), all (the whole domain) or a list of regions "
+        "(default: free with such a map, all otherwise)",
+    )
 
     @model_validator(mode="after")
     def _box(self):
@@ -575,6 +602,14 @@ def dimension_rules(m):
         )
     if m.domain.resolution is None and not raster:
         raise fail("missing required key", ("domain", "resolution"))
+    if m.domain.area is None:
+        m.domain.area = "free" if raster else "all"
+    elif m.domain.area == "free" and not raster:
+        raise fail(
+            "free needs an occupancy or movingai obstacle (its known cells are the area); "
+            "use all or a list of regions",
+            ("domain", "area"),
+        )
     dim = m.dim
     other = 3 if dim == 2 else 2
 
@@ -607,6 +642,9 @@ def dimension_rules(m):
         if r.kind == "box":
             box(r.box, where)
 
+    if isinstance(m.domain.area, list):
+        for i, r in enumerate(m.domain.area):
+            region(r, ("domain", "area", i))
     if isinstance(m.task.demand, list):
         for i, r in enumerate(m.task.demand):
             region(r, ("task", "demand", i))
