@@ -179,15 +179,42 @@ def test_ros_map_cells_are_the_obstacle_masks(ros_run, tmp_path):
     assert (msg.info.origin.position.x, msg.info.origin.position.y) == (-10.0, -6.5)
     assert (msg.info.width, msg.info.height) == (134, 87)  # covers [-10, 10.1] x [-6.5, 6.55]
     rows, centres = _cells(msg)
-    assert set(np.unique(rows).tolist()) == {0, 100}
+    # -1: the map's unknown space (domain.area defaults to free: outside the coverage area)
+    assert set(np.unique(rows).tolist()) == {-1, 0, 100}
     # map_server convention, checked from the message alone: data[row * width + col] is the
     # cell whose lower-left corner is origin + (col, row) * resolution, 100 where it is an obstacle
     inside = sc.obstacles.contains(centres).reshape(rows.shape)
     np.testing.assert_array_equal(rows == 100, inside)
+    known = sc.area.contains(centres).reshape(rows.shape)
+    np.testing.assert_array_equal(rows == -1, ~known & ~inside)
     assert 0.01 < inside.mean() < 0.5  # the walls (3 % of the cells), not an empty or full raster
     masks = np.zeros(export_grid(g).size, dtype=bool)
     masks[sc.obstacles.masks(export_grid(g)).indices] = True
     np.testing.assert_array_equal(rows == 100, masks.reshape(134, 87).T)
+
+
+def test_unknown_space_is_minus_one_in_the_map(tmp_path_factory, tmp_path):
+    """A map_server map with unknown cells: /map has -1 exactly on them (outside domain.area)."""
+    from test_area import house_map, unknown_cells
+
+    folder = tmp_path_factory.mktemp("unknown")
+    run = folder / "run"
+    args = ["--out", str(run), "--steps", "2", "--no-plots", "--quiet"]
+    assert main(["run", str(house_map(folder)), *args]) == 0
+    _, topics = _export(run, tmp_path, "--coverage-every", "0")
+    ((_, _, msg),) = topics["/map"]
+    sc = load_map(run / "resolved.yaml", check_memory=False)
+    g = sc.grid
+    assert export_grid(g) is g and (msg.info.width, msg.info.height) == g.shape
+    rows = np.asarray(msg.data, dtype=np.int8).reshape(g.shape[1], g.shape[0])
+    unknown = unknown_cells().reshape(g.shape).T
+    masks = np.zeros(g.size, dtype=bool)
+    masks[sc.obstacles.masks(g).indices] = True
+    occupied = masks.reshape(g.shape).T
+    assert unknown.any() and occupied.any() and not (unknown & occupied).any()
+    np.testing.assert_array_equal(rows == -1, unknown)
+    np.testing.assert_array_equal(rows == 100, occupied)
+    np.testing.assert_array_equal(rows == 0, ~unknown & ~occupied)
 
 
 def test_square_grid_map_is_the_runs_masks_and_coverage_its_D(fig3_run, tmp_path, capsys):
