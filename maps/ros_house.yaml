@@ -6,7 +6,9 @@
 # Finding 2) and only the guard stops an agent at r; and since the house's outer
 # wall is one connected region, hence one obstacle whose h (eq. 8) is spread over
 # the whole wall, a large M also makes the term stiff for dt = 0.02.
-# Five agents in the rooms do effective coverage of the house.
+# Five agents in the rooms do effective coverage of the house.  domain.area is left at its
+# default, free: the map's unknown cells (outside the walls and inside furniture, 35 % of the
+# grid) get d* = 0 and do not count in coverage_fraction.
 version: 1
 name: ros-small-house
 domain:
