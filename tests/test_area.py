@@ -143,10 +143,11 @@ def test_random_group_wholly_in_unknown_space_cannot_be_placed(tmp_path):
 
 def test_mission_picture_draws_the_unknown_layer(tmp_path):
     from descswarm_geo.plotting import mission_figure
-    from descswarm_geo.rundir import mission_view, trajectory_arrays
+    from descswarm_geo.rundir import mission_view
 
     def layer(sc):
-        fig = mission_figure(mission_view(sc, trajectory_arrays(run(sc, 1))))
+        arrays = {"t": np.zeros(1), "p": sc.initial_states[None]}  # no run needed for the map
+        fig = mission_figure(mission_view(sc, arrays), dpi=40)
         ax = fig.axes[0]
         images = [im for im in ax.get_images() if im.get_gid() == "outside_area"]
         labels = ax.get_legend_handles_labels()[1]
