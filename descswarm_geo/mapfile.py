@@ -109,7 +109,7 @@ def _feature_filter(ctx, path, entry, properties):
 
 def _obstacles(ctx, spec, dim):
     """Build the true obstacle set; returns (ObstacleSet, known flag or None per obstacle)."""
-    geoms, names, entry_of, known = [], [], [], []
+    geoms, names, entry_of, known, solid = [], [], [], [], []
     for i, entry in enumerate(spec.obstacles):
         path = f"obstacles[{i}]"
         kind, name = entry.kind, entry.name
@@ -161,6 +161,7 @@ def _obstacles(ctx, spec, dim):
             names.append(n)
             entry_of.append(i)
             known.append(entry.known)
+            solid.append(getattr(entry, "solid", True))
     try:
         if dim == 2:
             from .geometry.planar import PolygonObstacles
@@ -169,13 +170,15 @@ def _obstacles(ctx, spec, dim):
         else:
             from .geometry.mesh import MeshObstacles
 
-            obs = MeshObstacles(geoms, names)
+            obs = MeshObstacles(geoms, names, solid=solid)
     except GeometryError as exc:
         msg = str(exc)
         where = "obstacles"
-        found = re.match(r"obstacle (\d+) \(", msg)
-        if found and int(found.group(1)) < len(entry_of):
-            where = f"obstacles[{entry_of[int(found.group(1))]}]"
+        # "obstacle 3 ('name')" (planar) or "obstacle 'name' (index 3)" (mesh)
+        found = re.match(r"obstacle (?:(\d+) \(|.*? \(index (\d+)\))", msg)
+        index = int(found.group(1) or found.group(2)) if found else len(entry_of)
+        if index < len(entry_of):
+            where = f"obstacles[{entry_of[index]}]"
         ctx.fail(where, msg)
     return obs, known
 

@@ -27,7 +27,7 @@ class KnownSurfaces(ObstacleSet):
     Parameters
     ----------
     surfaces : sequence of MeshObstacles, length J
-        One surface-only (``require_watertight=False``) set of one mesh per
+        One surface-only (``solid=False``) set of one mesh per
         known obstacle: its known sub-faces.
     names : sequence of str, length J
     cells : sequence of ndarray of int, length J
@@ -47,7 +47,7 @@ class KnownSurfaces(ObstacleSet):
     >>> from descswarm_geo import Grid
     >>> from descswarm_geo.geometry.mesh import MeshObstacles, box
     >>> grid = Grid.from_bounds([[-2, -2, -2], [2, 2, 2]], 0.5)
-    >>> seen = MeshObstacles([box([0, 0, 0], [1, 1, 1])], ["crate"], require_watertight=False)
+    >>> seen = MeshObstacles([box([0, 0, 0], [1, 1, 1])], ["crate"], solid=False)
     >>> cell = grid.flat_index(grid.cell_index(np.array([[0.25, 0.25, 0.25]])))
     >>> known = KnownSurfaces([seen], ["crate"], [cell], grid)
     >>> known.signed_distance(np.array([[3.0, 0.5, 0.5]])).tolist()

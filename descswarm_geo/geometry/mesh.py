@@ -1,9 +1,11 @@
-"""3-D obstacles from closed triangle meshes (trimesh + python-fcl).
+"""3-D obstacles from triangle meshes (trimesh + python-fcl).
 
 Each obstacle is a :class:`trimesh.Trimesh` whose vertices have been merged by
-position.  For inside/outside queries it must be *watertight* and
-consistently wound (a closed, orientable surface); inverted meshes are turned
-outward on construction.
+position.  A *solid* obstacle (the default) must be watertight and
+consistently wound (a closed, orientable surface; inverted meshes are turned
+outward on construction; checks in :mod:`._mesh_check`).  A *surface*
+obstacle (``solid=False``: walls, a room open at the top) may be any triangle
+soup: it has unsigned distances and nearest points, and no interior.
 
 Every query runs in the obstacle's **local frame** (:func:`._triangles.local_frame`:
 coordinates of order 1 whatever the mesh's size and distance from the world
@@ -64,6 +66,7 @@ import numpy as np
 import trimesh
 
 from ..errors import ConfigError, GeometryError
+from ._mesh_check import merge, prepare, volume
 from ._triangles import Crossings, NearestFaces, chunks, expand, local_frame, winding_number
 from .base import NearestPoints, ObstacleSet, empty_nearest, subset_indices
 
@@ -77,19 +80,6 @@ _ULP_TOL = 4.0 * np.finfo(float).eps
 _FCL_RECHECK = 1e-6
 #: an FCL nearest point is trusted only if | |p - c| - d | is below this (local units)
 _FCL_CONSISTENT = 1e-10
-#: vertices that agree to this many decimals are merged (trimesh's tol.merge = 1e-8 m);
-#: :func:`_merge` adds one per factor of 10 that a mesh is smaller than 1 m
-_MERGE_DIGITS = 8
-#: coordinates times 10**digits must stay well inside int64 (trimesh rounds them to integers)
-_MERGE_COORD_LIMIT = 1e17
-
-_REPAIR_HINT = (
-    "repair it first, e.g. trimesh.repair.fill_holes(mesh), trimesh.repair.fix_winding(mesh), "
-    "trimesh.repair.fix_normals(mesh), or use mesh.convex_hull; or build with "
-    "require_watertight=False for surface-only use (unsigned distances, no masks)"
-)
-
-
 # --------------------------------------------------------------------- helpers
 def _as_points(points, name: str = "points") -> np.ndarray:
     """Validate query points as a float ``(N, 3)`` array (empty input allowed)."""
@@ -142,75 +132,6 @@ def _mesh_point(result, mesh_geometry):
     if result.o2 is mesh_geometry:
         return result.nearest_points[1]
     return None
-
-
-def _volume(mesh: trimesh.Trimesh, origin: np.ndarray, unit: float) -> float:
-    """Signed volume of a closed mesh, computed in its local frame (exact to rounding of its
-    size)."""
-    local = trimesh.Trimesh((np.asarray(mesh.vertices) - origin) / unit, mesh.faces, process=False)
-    return float(local.volume) * unit**3
-
-
-def _merge(mesh: trimesh.Trimesh) -> None:
-    """Merge vertices by position (ignoring normals and uv), in place.
-
-    trimesh's default compares 8 decimals (1e-8 m); a mesh smaller than 1 m
-    gets one decimal more per factor of 10 (coincidence then means 1e-8 of its
-    size or closer), and coordinates so large that ``x * 10**digits`` would
-    leave int64 get fewer (their ulp is coarser than the decimals dropped).
-    """
-    v = np.asarray(mesh.vertices)
-    digits = _MERGE_DIGITS
-    if len(v):
-        size = float(np.ptp(v, axis=0).max())
-        if 0 < size < 1:
-            digits += math.floor(-math.log10(size))
-        magnitude = float(np.abs(v).max())
-        if magnitude > 0:
-            digits = min(digits, math.floor(math.log10(_MERGE_COORD_LIMIT / magnitude)))
-    mesh.merge_vertices(merge_tex=True, merge_norm=True, digits_vertex=digits)
-    mesh.remove_unreferenced_vertices()
-
-
-def _open_edges(mesh: trimesh.Trimesh) -> int:
-    return len(trimesh.grouping.group_rows(mesh.edges_sorted, require_count=1))
-
-
-def _prepare(mesh, label: str, require_watertight: bool) -> trimesh.Trimesh:
-    """Positions-only copy with merged vertices, checked (and turned outward)."""
-    if not isinstance(mesh, trimesh.Trimesh):
-        raise GeometryError(f"{label}: expected a trimesh.Trimesh, got {type(mesh).__name__}")
-    vertices = np.asarray(mesh.vertices, dtype=float)
-    faces = np.asarray(mesh.faces, dtype=np.int64)
-    if len(faces) == 0:
-        raise GeometryError(f"{label}: mesh has no triangles")
-    if not np.all(np.isfinite(vertices)):
-        raise GeometryError(f"{label}: vertex coordinates must be finite")
-    # positions only: normals and uv would keep coincident vertices apart
-    m = trimesh.Trimesh(vertices=vertices.copy(), faces=faces.copy(), process=False)
-    _merge(m)
-    if not require_watertight:
-        return m
-    if not m.is_watertight:
-        raise GeometryError(
-            f"{label}: mesh is not watertight after merging vertices by position "
-            f"({_open_edges(m)} open edges, {len(m.faces)} faces), so inside/outside is "
-            f"undefined; {_REPAIR_HINT}"
-        )
-    if not m.is_winding_consistent:
-        raise GeometryError(
-            f"{label}: mesh is watertight but its faces are not consistently wound, so "
-            f"inside/outside is undefined; {_REPAIR_HINT}"
-        )
-    volume = _volume(m, *local_frame(*m.bounds))
-    if volume < 0:
-        m.invert()
-        volume = -volume
-    if not volume > 0:
-        raise GeometryError(
-            f"{label}: closed mesh encloses no volume (got {volume}); {_REPAIR_HINT}"
-        )
-    return m
 
 
 # --------------------------------------------------------------- constructors
@@ -328,9 +249,27 @@ def load_mesh(path, *, scale: float = 1.0, translate=(0.0, 0.0, 0.0)) -> trimesh
     if not np.all(np.isfinite(vertices)):
         raise GeometryError(f"{name}: vertex coordinates must be finite")
     mesh = trimesh.Trimesh(vertices=vertices * s + t, faces=faces.copy(), process=False)
-    _merge(mesh)
+    merge(mesh)
     mesh.metadata["file_name"] = os.path.basename(name)
     return mesh
+
+
+def _solid_flags(solid, require_watertight, K: int) -> np.ndarray:
+    """``(K,)`` bool from ``solid`` (one flag or one per mesh) or its older name."""
+    if require_watertight is not None:
+        if solid is not True:
+            raise ConfigError("solid, require_watertight: give at most one of them")
+        solid = require_watertight
+    flags = np.asarray(solid)
+    if flags.size == 0:
+        flags = flags.astype(bool)
+    if flags.ndim == 0:
+        flags = np.full(K, bool(flags))
+    if flags.shape != (K,) or flags.dtype != bool:
+        raise ConfigError(
+            f"solid: expected a bool or {K} bools, one per mesh, got {np.asarray(solid).tolist()!r}"
+        )
+    return flags.copy()
 
 
 # ---------------------------------------------------------------- the backend
@@ -345,19 +284,24 @@ class MeshObstacles(ObstacleSet):
     names : sequence of str, optional
         One name per mesh (default ``mesh0``, ``mesh1``, ...), used in error
         messages.
+    solid : bool or sequence of bool, optional
+        One flag for all meshes, or one per mesh (default True).  A solid mesh
+        must be watertight and consistently wound after merging, or
+        :class:`GeometryError` is raised naming it, saying what is wrong (an
+        open boundary, non-manifold edges, inconsistent winding) and how to
+        accept or repair it.  A mesh with ``solid=False`` is a *surface*
+        (open or closed): :meth:`nearest` and :meth:`signed_distance` give
+        its unsigned distance (>= 0) and it has no interior: :meth:`contains`
+        is False, :meth:`masks` has no cells and :meth:`measures` is 0 for it.
     require_watertight : bool, optional
-        If True (default) every mesh must be watertight and consistently
-        wound after merging, or :class:`GeometryError` is raised naming it and
-        suggesting repairs.  If False the meshes are used as *surfaces*:
-        :meth:`nearest` and :meth:`signed_distance` return unsigned distances
-        (>= 0, also for watertight meshes) and :meth:`contains`,
-        :meth:`masks` and :meth:`measures` raise :class:`GeometryError`.
+        The older name of ``solid`` (one flag for all meshes); give at most
+        one of the two.
 
     Notes
     -----
     A point within ``1e-12 * size + 4 eps * max |coordinate|`` of a surface
     (``size`` the largest side of the mesh's box, ``eps`` the float64 machine
-    epsilon, coordinates of the box) lies on it: distance 0, contained.  All
+    epsilon, coordinates of the box) lies on it: distance 0, contained if solid.  All
     queries run in the mesh's local frame, so results are accurate to rounding
     relative to the mesh's size wherever it lies.  See the module docstring
     for the frame and how FCL's conventions are converted.
@@ -376,11 +320,20 @@ class MeshObstacles(ObstacleSet):
     ([0, 1], [1.0, -0.25], [0.5, 0.5, 1.0])
     >>> obs.contains(np.array([[0.5, 0.5, 1.0], [2.0, 0.0, 0.0]])).tolist()
     [True, False]
+
+    A room open at the top (its walls and floor) is a surface:
+
+    >>> room = box([0, 0, 0], [4, 4, 3])
+    >>> walls = trimesh.Trimesh(room.vertices, room.faces[room.face_normals[:, 2] < 0.5])
+    >>> inside = np.array([[2.0, 1.0, 1.5]])
+    >>> walls_only = MeshObstacles([walls], ["room"], solid=False)
+    >>> walls_only.signed_distance(inside).tolist(), walls_only.contains(inside).tolist()
+    ([1.0], [False])
     """
 
     dim = 3
 
-    def __init__(self, meshes, names=None, *, require_watertight: bool = True):
+    def __init__(self, meshes, names=None, *, solid=True, require_watertight=None):
         if isinstance(meshes, trimesh.Trimesh):
             raise GeometryError(
                 "meshes: expected a sequence of trimesh.Trimesh, got one Trimesh; wrap it in a list"
@@ -398,9 +351,9 @@ class MeshObstacles(ObstacleSet):
                 if not isinstance(n, str):
                     raise ConfigError(f"names[{k}]: expected a str, got {type(n).__name__}")
         self._names = tuple(names)
-        self._solid = bool(require_watertight)
+        self._solid = _solid_flags(solid, require_watertight, len(meshes))
         self._meshes = tuple(
-            _prepare(m, f"obstacle {n!r} (index {k})", self._solid)
+            prepare(m, f"obstacle {n!r} (index {k})", bool(self._solid[k]))
             for k, (m, n) in enumerate(zip(meshes, names))
         )
         K = len(self._meshes)
@@ -436,8 +389,13 @@ class MeshObstacles(ObstacleSet):
 
     @property
     def solid(self) -> bool:
-        """True if inside/outside is defined (built with ``require_watertight=True``)."""
-        return self._solid
+        """True if every obstacle is solid (inside/outside defined for all)."""
+        return bool(self._solid.all())
+
+    @property
+    def solid_flags(self) -> np.ndarray:
+        """``(K,)`` bool: which obstacles are solid (the others are surfaces)."""
+        return self._solid.copy()
 
     @property
     def meshes(self) -> tuple:
@@ -445,7 +403,7 @@ class MeshObstacles(ObstacleSet):
         return tuple(m.copy() for m in self._meshes)
 
     def __repr__(self) -> str:
-        kind = "solid" if self._solid else "surface-only"
+        kind = "solid" if self.solid else "surface-only" if not self._solid.any() else "mixed"
         return f"MeshObstacles({len(self)} {kind} meshes: {', '.join(self._names)})"
 
     # ------------------------------------------------------------ FCL layer
@@ -529,7 +487,7 @@ class MeshObstacles(ObstacleSet):
             ck, dk = self._closest(k, q)
             on = dk <= self._tol_local[k]
             dk[on] = 0.0
-            if self._solid:
+            if self._solid[k]:
                 test = self._in_box(k, pk) & ~on  # outside the box means outside
                 if test.any():
                     idx = np.flatnonzero(test)
@@ -582,15 +540,6 @@ class MeshObstacles(ObstacleSet):
                 out[rest] = np.abs(winding_number(self._triangles[k], p[rest])) > 0.5
         return out
 
-    def _require_solid(self, what: str):
-        if not self._solid:
-            raise GeometryError(
-                f"{what}: needs inside/outside, but these obstacles were built with "
-                f"require_watertight=False (surfaces only); repair the meshes (e.g. "
-                f"trimesh.repair.fill_holes, fix_winding, fix_normals, mesh.convex_hull) and "
-                f"build with require_watertight=True"
-            )
-
     # --------------------------------------------------------- the interface
     def nearest(self, points, *, within: float) -> NearestPoints:
         """Nearest surface points c_i^k and signed distances of pairs within ``within``.
@@ -608,7 +557,7 @@ class MeshObstacles(ObstacleSet):
         NearestPoints
             ``point`` is the closest point of obstacle k's surface (also for
             agents inside it); ``distance`` is > 0 outside, 0 on the surface,
-            < 0 inside (unsigned if built with ``require_watertight=False``).
+            < 0 inside (unsigned for a surface, ``solid=False``).
             Pairs are sorted by (agent, obstacle).
 
         Examples
@@ -636,8 +585,8 @@ class MeshObstacles(ObstacleSet):
         """Signed distance ``(N,)`` from each point to the nearest obstacle.
 
         Minimum over obstacles of the per-obstacle signed distance (> 0
-        outside all, 0 on a surface, < 0 inside one); unsigned when built with
-        ``require_watertight=False``; ``+inf`` when the set is empty.
+        outside all, 0 on a surface, < 0 inside one; a surface obstacle's is its
+        unsigned distance); ``+inf`` when the set is empty.
 
         Examples
         --------
@@ -661,12 +610,12 @@ class MeshObstacles(ObstacleSet):
     def contains(self, points) -> np.ndarray:
         """``(N,)`` bool: the point lies in the closed region of some obstacle.
 
-        Points within the surface tolerance count as contained.
+        Points within the surface tolerance count as contained.  Surface
+        obstacles (``solid=False``) contain nothing.
         """
-        self._require_solid("contains")
         p = _as_points(points)
         out = np.zeros(len(p), dtype=bool)
-        for k in range(len(self)):
+        for k in np.flatnonzero(self._solid):
             idx = np.flatnonzero(self._in_box(k, p) & ~out)
             if len(idx):
                 out[idx] = self._inside(k, self._to_local(k, p[idx]))
@@ -685,7 +634,8 @@ class MeshObstacles(ObstacleSet):
         scipy.sparse.csr_array of shape (K, G), float64
             Entry (k, c) is 1 iff the centre of cell c lies in the closed
             region of obstacle k (it agrees with :meth:`contains` at the cell
-            centres).  Overlapping obstacles share cells.
+            centres); the row of a surface obstacle is empty.  Overlapping
+            obstacles share cells.
 
         Examples
         --------
@@ -697,19 +647,18 @@ class MeshObstacles(ObstacleSet):
         """
         from scipy import sparse
 
-        self._require_solid("masks")
         if getattr(grid, "dim", None) != 3:
             raise GeometryError(
                 "masks: mesh obstacles need a 3-D grid, "
                 f"got {getattr(grid, 'dim', type(grid).__name__)}-D"
             )
         rows, cols = [], []
-        for k in range(len(self)):
-            cells = self._mask_cells(k, grid)
+        for k in np.flatnonzero(self._solid):
+            cells = self._mask_cells(int(k), grid)
             rows.append(np.full(len(cells), k, dtype=np.int64))
             cols.append(cells)
         K, G = len(self), grid.size
-        if K:
+        if rows:
             rows = np.concatenate(rows)
             cols = np.concatenate(cols)
         else:
@@ -720,10 +669,12 @@ class MeshObstacles(ObstacleSet):
         return M
 
     def measures(self) -> np.ndarray:
-        """Volume of each obstacle ``(K,)`` in cubic metres."""
-        self._require_solid("measures")
+        """Volume of each obstacle ``(K,)`` in cubic metres (0 for a surface)."""
         return np.array(
-            [_volume(m, o, u) for m, o, u in zip(self._meshes, self._origin, self._unit)],
+            [
+                volume(m, o, u) if s else 0.0
+                for m, o, u, s in zip(self._meshes, self._origin, self._unit, self._solid)
+            ],
             dtype=float,
         )
 
@@ -735,7 +686,7 @@ class MeshObstacles(ObstacleSet):
         """The obstacles at ``indices`` (ints or a (K,) bool mask), in that order, as a new set."""
         idx = subset_indices(indices, len(self))
         return MeshObstacles([self._meshes[i] for i in idx], [self._names[i] for i in idx],
-                             require_watertight=self._solid)
+                             solid=self._solid[idx])
 
     # --------------------------------------------------------------- masks
     def _mask_cells(self, k: int, grid) -> np.ndarray:

@@ -25,7 +25,7 @@ class MeshSensor(Sensor):
     Parameters
     ----------
     obstacles : MeshObstacles
-        The true (watertight) obstacles.
+        The true obstacles (solid ones, and surfaces: known by their faces only).
     grid : Grid
         The 3-D grid (the voxels are the cells of the obstacles' masks).
     descriptors : sequence of Descriptor, length N
@@ -144,6 +144,9 @@ class MeshSensor(Sensor):
         if self.occlusion and K:
             combined = trimesh.util.concatenate(list(meshes))
             self._ray_normals = np.asarray(combined.face_normals, dtype=float)
+            # a surface obstacle (solid=False) has no inside to leave: any face of it blocks
+            solid = getattr(obstacles, "solid_flags", np.ones(K, dtype=bool))
+            self._ray_blocks = np.repeat(~solid, [len(m.faces) for m in meshes])
             # trimesh's own float64 ray-triangle code, explicitly: ``combined.ray`` would be
             # embree's float32 intersector wherever the optional embreex package is installed
             from trimesh.ray.ray_triangle import RayMeshIntersector
@@ -174,6 +177,7 @@ class MeshSensor(Sensor):
             return out
         t = np.einsum("ij,ij->i", loc - origins[idx][ray], dirs[ray])
         leaving = np.einsum("ij,ij->i", dirs[ray], self._ray_normals[tri]) > 0
+        leaving |= self._ray_blocks[tri]
         tol = 1e-4 * dist[idx][ray] + 1e-6 * self._scene_scale
         hidden = leaving & (t < dist[idx][ray] - tol)
         blocked = np.zeros(idx.size, dtype=bool)
@@ -311,7 +315,7 @@ class MeshSensor(Sensor):
             faces = self._sub_f[k][self._face_known[f0:f1]]
             mesh = trimesh.Trimesh(vertices=self._sub_v[k], faces=faces, process=False)
             self._surfaces[k] = MeshObstacles(
-                [mesh], [self.obstacles.names[k]], require_watertight=False
+                [mesh], [self.obstacles.names[k]], solid=False
             )
         return self._surfaces[k]
 

@@ -207,6 +207,11 @@ class _Mesh(Spec):
     mesh: DataPath = key(..., "STL / OBJ / PLY file read with trimesh (3-D)")
     scale: Length = key(1.0, "scale factor applied first, > 0")
     translate: Point3 = key([0.0, 0.0, 0.0], "then translated by [x, y, z]")
+    solid: Bool = key(
+        True,
+        "closed mesh with an inside (true), or a surface such as walls open at the top (false):"
+        " unsigned distances, no interior cells",
+    )
 
 
 class GeojsonObstacle(_Obstacle, _Geojson):
