@@ -29,6 +29,7 @@ import math
 import numpy as np
 import pytest
 import shapely
+import trimesh
 from hypothesis import event, given, settings
 from hypothesis import strategies as st
 from strategies import (
@@ -551,6 +552,26 @@ def test_S8_3d_occlusion_hides_a_ball_behind_a_wall_and_a_cone_looks_ahead():
         obs, GRID3, [cone], threshold=0.5, states=np.array([[0.0, 0.0, 0.5, math.pi]])
     )
     assert np.all(back.fractions() == 0.0)
+
+
+def test_S8_a_surface_wall_hides_what_is_behind_it_from_either_side():
+    """A zero-thickness wall (``solid=False``: no inside, no voxels) blocks every ray through
+    it, also one that enters it against its normal (no solid would be entered there)."""
+    quad = np.array([[2, -3, -1.5], [2, 3, -1.5], [2, 3, 2.5], [2, -3, 2.5]], float)
+    ball = meshmod.sphere([3.4, 0, 0.5], 0.6, subdivisions=2)
+    start = np.array([[0.0, 0.0, 0.5, 0.0]])
+    for faces in ([[0, 2, 1], [0, 3, 2]], [[0, 1, 2], [0, 2, 3]]):  # normal -x (facing us), +x
+        wall = trimesh.Trimesh(quad, faces, process=False)
+        obs = MeshObstacles([wall, ball], ["wall", "ball"], solid=[False, True])
+        seen = {}
+        for occ in (False, True):
+            s = MeshSensor(
+                obs, GRID3, [Sigmoid(range=4.0)], threshold=0.5, occlusion=occ, states=start
+            )
+            seen[occ] = s.fractions()
+            assert s.known_cells(0).size == 0  # a surface has no voxels
+        assert seen[False][1] > 0.5 and seen[True][1] == 0.0
+        assert seen[True][0] > 0  # the wall itself is seen, by area
 
 
 def test_S8_mesh_room_detect_map_runs_and_keeps_r_from_known_surfaces():

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import trimesh
 
 from descswarm_geo.mapfile import load_map
 from descswarm_geo.simulation import Simulation
@@ -132,6 +133,33 @@ def test_real_map_mission_is_safe_and_makes_progress(name):
     assert run["J_final"] < run["J_initial"]
     assert run["obstacles"] > 0
     assert all(run["checks"].values())
+
+
+def test_walls_room_guard_keeps_r_from_a_surface_and_no_step_goes_through_it():
+    """maps/mesh_walls.yaml (an open room mesh, ``solid: false``), coarsened and with long steps
+    so that the walls are reached within 40 steps: the guard alone keeps every agent r from
+    them; without it agents pass through (the check can fail)."""
+    walls = _example("walls_room")
+    coarse = {"simulation.dt": 0.2, "domain.resolution": 0.5}
+    runs = {}
+    for guard in (True, False):
+        sc = load_map(ROOT / "maps" / "mesh_walls.yaml", {**coarse, "simulation.guard": guard})
+        res = Simulation(sc).run(steps=40, progress=False)
+        runs[guard] = (res.metrics, walls.crossing_steps(sc.obstacles.meshes[0], res.p[:, :, :3]))
+    assert not sc.obstacles.solid and sc.obstacles.masks(sc.grid).nnz == 0
+    (m, crossed), (m_off, crossed_off) = runs[True], runs[False]
+    assert m["guard_interventions"] > 0
+    assert m["collisions"] == 0 and crossed == 0
+    assert m["min_obstacle_distance"] >= sc.obstacle_term.r
+    assert crossed_off > 0 and m_off["min_obstacle_distance"] < sc.obstacle_term.r
+
+
+def test_walls_room_mesh_file_is_the_generated_one():
+    walls = _example("walls_room")
+    shipped = trimesh.load_mesh(walls.MESH, process=False)
+    made = walls.walls_room_mesh()
+    assert np.array_equal(shipped.vertices, made.vertices)
+    assert np.array_equal(shipped.faces, made.faces)
 
 
 # ------------------------------------------------- 3. data files and README

@@ -58,7 +58,6 @@ are not thread safe.
 
 from __future__ import annotations
 
-import math
 import os
 
 import fcl

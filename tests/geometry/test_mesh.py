@@ -435,13 +435,15 @@ def test_open_meshes_are_rejected_with_repair_advice(name):
     msg = str(err.value)
     assert repr(name) in msg and "index 1" in msg and "not watertight" in msg
     assert "trimesh.repair.fill_holes" in msg and "fix_winding" in msg and "convex_hull" in msg
-    assert "require_watertight=False" in msg
+    # what is wrong, and how to accept it as a surface, in the API and in a map file
+    assert "open boundary" in msg and "boundary edges" in msg
+    assert "solid=False" in msg and "`solid: false`" in msg and "require_watertight" not in msg
 
 
 @pytest.mark.parametrize("name", ["teapot.stl", "soup.stl"])
 def test_open_meshes_as_surfaces_give_unsigned_distances(name):
     mesh = load_mesh(MODELS / name)
-    obs = MeshObstacles([mesh], [name], require_watertight=False)
+    obs = MeshObstacles([mesh], [name], solid=False)
     assert not obs.solid
     rng = np.random.default_rng(11)
     lo, hi = mesh.bounds
@@ -452,14 +454,15 @@ def test_open_meshes_as_surfaces_give_unsigned_distances(name):
     assert np.abs(res.distance - d_ref).max() <= TOL * max(1, np.abs(hi).max())
     assert np.all(res.distance >= 0)
     assert np.abs(obs.signed_distance(pts) - d_ref).max() <= 1e-8
-    for call in (lambda: obs.contains(pts), lambda: obs.masks(Grid(lo, hi, (hi - lo).max() / 4)),
-                 obs.measures):
-        with pytest.raises(GeometryError, match="require_watertight=False"):
-            call()
+    # a surface has no inside: nothing contained, no mask cells, no volume
+    assert not obs.contains(pts).any()
+    M = obs.masks(Grid(lo, hi, (hi - lo).max() / 4))
+    assert M.shape == (1, Grid(lo, hi, (hi - lo).max() / 4).size) and M.nnz == 0
+    assert obs.measures().tolist() == [0.0]
 
 
 def test_surface_mode_is_unsigned_even_for_closed_meshes():
-    obs = MeshObstacles([unit_box()], require_watertight=False)
+    obs = MeshObstacles([unit_box()], solid=False)
     assert obs.signed_distance(np.array([[0.5, 0.5, 0.5]])).tolist() == [0.5]
 
 

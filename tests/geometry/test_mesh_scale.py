@@ -218,7 +218,7 @@ def test_nearest_is_exact_at_any_scale_and_offset(name, scale, shift):
     force."""
     base, solid = _mesh(name)
     mesh = place(base, scale, shift)
-    obs = MeshObstacles([mesh], [name], require_watertight=solid)
+    obs = MeshObstacles([mesh], [name], solid=solid)
     rng = np.random.default_rng(zlib.crc32(repr((name, scale, shift)).encode()))
     check_exact(obs, obs.meshes[0], probe_points(obs.meshes[0], rng), solid=solid)
 
@@ -288,7 +288,7 @@ def test_degenerate_faces_of_a_surface_are_their_edges():
     V = np.array([[0, 0, 0], [1, 0, 0], [3, 0, 0], [0, 2, 0], [0, 3, 1], [5, 5, 5]], float) + 1e3
     F = np.array([[0, 1, 2], [0, 3, 4], [5, 5, 5]])  # collinear, a real triangle, a point
     mesh = trimesh.Trimesh(V, F, process=False)
-    obs = MeshObstacles([mesh], require_watertight=False)
+    obs = MeshObstacles([mesh], solid=False)
     pts = 1e3 + np.array(
         [[2.5, 1e-7, 0], [2.0, 0, -3e-5], [3.0 + 1e-6, 0, 0], [5, 5, 5 + 1e-6], [-1e-8, 2.5, 0.5]]
     )
