@@ -79,6 +79,8 @@ _ULP_TOL = 4.0 * np.finfo(float).eps
 _FCL_RECHECK = 1e-6
 #: an FCL nearest point is trusted only if | |p - c| - d | is below this (local units)
 _FCL_CONSISTENT = 1e-10
+
+
 # --------------------------------------------------------------------- helpers
 def _as_points(points, name: str = "points") -> np.ndarray:
     """Validate query points as a float ``(N, 3)`` array (empty input allowed)."""
