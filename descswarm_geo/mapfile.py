@@ -112,7 +112,7 @@ def _obstacles(ctx, spec, dim, rasters=None):
 
     The raster maps read on the way are appended to ``rasters`` (if given).
     """
-    geoms, names, entry_of, known = [], [], [], []
+    geoms, names, entry_of, known, solid = [], [], [], [], []
     for i, entry in enumerate(spec.obstacles):
         path = f"obstacles[{i}]"
         kind, name = entry.kind, entry.name
@@ -166,6 +166,7 @@ def _obstacles(ctx, spec, dim, rasters=None):
             names.append(n)
             entry_of.append(i)
             known.append(entry.known)
+            solid.append(getattr(entry, "solid", True))
     try:
         if dim == 2:
             from .geometry.planar import PolygonObstacles
@@ -174,13 +175,15 @@ def _obstacles(ctx, spec, dim, rasters=None):
         else:
             from .geometry.mesh import MeshObstacles
 
-            obs = MeshObstacles(geoms, names)
+            obs = MeshObstacles(geoms, names, solid=solid)
     except GeometryError as exc:
         msg = str(exc)
         where = "obstacles"
-        found = re.match(r"obstacle (\d+) \(", msg)
-        if found and int(found.group(1)) < len(entry_of):
-            where = f"obstacles[{entry_of[int(found.group(1))]}]"
+        # "obstacle 3 ('name')" (planar) or "obstacle 'name' (index 3)" (mesh)
+        found = re.match(r"obstacle (?:(\d+) \(|.*? \(index (\d+)\))", msg)
+        index = int(found.group(1) or found.group(2)) if found else len(entry_of)
+        if index < len(entry_of):
+            where = f"obstacles[{entry_of[index]}]"
         ctx.fail(where, msg)
     return obs, known
 
