@@ -17,6 +17,7 @@ __all__ = [
     "OutputError",
     "ParameterWarning",
     "ResourceError",
+    "SizeWarning",
     "WriteError",
 ]
 
@@ -60,6 +61,10 @@ class DependencyError(DescswarmError, ImportError):
 
 class ResourceError(DescswarmError, MemoryError):
     """A request would need more memory than the machine has."""
+
+
+class SizeWarning(UserWarning):
+    """A mission that fits in memory but whose work per step is very large (``budget``)."""
 
 
 class DivergenceError(DescswarmError, ArithmeticError):

@@ -117,12 +117,16 @@ class Grid:
             )
         if not (np.isfinite(h) and h > 0):
             raise ConfigError(f"resolution: must be > 0, got {self.resolution}")
-        n = np.maximum(1, np.round((hi - lo) / h)).astype(np.int64)
+        ratio = (hi - lo) / h
+        if not np.all(np.isfinite(ratio)):
+            raise ConfigError(f"resolution: {h:g} is too fine for the bounds (infinite cells)")
+        # Python ints: a cell count never wraps around int64 (the memory check refuses it)
+        shape = tuple(max(1, round(float(v))) for v in ratio)
         object.__setattr__(self, "lo", lo)
         object.__setattr__(self, "hi", hi)
         object.__setattr__(self, "resolution", h)
-        object.__setattr__(self, "shape", tuple(int(v) for v in n))
-        object.__setattr__(self, "step", (hi - lo) / n)
+        object.__setattr__(self, "shape", shape)
+        object.__setattr__(self, "step", (hi - lo) / np.array(shape, dtype=float))
 
     @classmethod
     def from_bounds(cls, bounds, resolution) -> Grid:
@@ -140,8 +144,8 @@ class Grid:
 
     @property
     def size(self) -> int:
-        """Number of cells G."""
-        return int(np.prod(self.shape))
+        """Number of cells G (exact, a Python int)."""
+        return math.prod(self.shape)
 
     @property
     def dV(self) -> float:

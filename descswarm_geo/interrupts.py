@@ -18,7 +18,7 @@ import contextlib
 import signal
 import threading
 
-__all__ = ["EXIT_CODES", "Aborted", "StopFlag", "stop_on_signals"]
+__all__ = ["EXIT_CODES", "Aborted", "Interrupted", "StopFlag", "raise_on_signals", "stop_on_signals"]
 
 #: exit code of a run stopped by each signal (128 + signal number, the shell's convention)
 EXIT_CODES = {signal.SIGINT: 130, signal.SIGTERM: 143}
@@ -29,6 +29,16 @@ class Aborted(KeyboardInterrupt):
 
     def __init__(self, signum):
         super().__init__(f"aborted by a second {signal.Signals(signum).name}")
+        self.signum = signum
+        self.exit_code = EXIT_CODES.get(signum, 128 + int(signum))
+
+
+class Interrupted(KeyboardInterrupt):
+    """The first signal where stopping means leaving the current wait at once (a sweep's loop
+    over finished runs): raised like Ctrl-C, with the signal's ``exit_code``."""
+
+    def __init__(self, signum):
+        super().__init__(f"interrupted by {signal.Signals(signum).name}")
         self.signum = signum
         self.exit_code = EXIT_CODES.get(signum, 128 + int(signum))
 
@@ -81,6 +91,42 @@ def stop_on_signals(signals=(signal.SIGINT, signal.SIGTERM)):
     previous = {s: signal.signal(s, handler) for s in signals}
     try:
         yield flag
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
+
+
+@contextlib.contextmanager
+def raise_on_signals(signals=(signal.SIGINT, signal.SIGTERM)):
+    """Within the block the first of ``signals`` raises :class:`Interrupted` (a
+    ``KeyboardInterrupt``), a later one :class:`Aborted`; handlers are restored on exit.
+
+    For code that waits in Python (a sweep waiting for its runs), not inside a numba kernel:
+    SIGTERM then unwinds like Ctrl-C, through the ``finally`` blocks that write whole files,
+    instead of killing the process.  Outside the main thread nothing is installed.
+
+    Examples
+    --------
+    >>> import os, signal
+    >>> try:
+    ...     with raise_on_signals():
+    ...         os.kill(os.getpid(), signal.SIGTERM)
+    ... except Interrupted as exc:
+    ...     exc.exit_code
+    143
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    seen = []
+
+    def handler(signum, frame):
+        seen.append(signum)
+        raise Interrupted(signum) if len(seen) == 1 else Aborted(signum)
+
+    previous = {s: signal.signal(s, handler) for s in signals}
+    try:
+        yield
     finally:
         for s, h in previous.items():
             signal.signal(s, h)

@@ -17,7 +17,6 @@ radians.  ``docs/map-format.md`` documents every key.
 from __future__ import annotations
 
 import math
-import os
 import re
 from pathlib import Path
 
@@ -32,6 +31,7 @@ __all__ = ["apply_overrides", "load_map", "memory_estimate", "parse_overrides"]
 class _Ctx:
     def __init__(self, file):
         self.file = file
+        self.rasters = {}  # obstacle path -> RasterMap
 
     def fail(self, path, msg):
         raise MapError(f"{self.file}: {path}: {msg}" if path else f"{self.file}: {msg}")
@@ -78,18 +78,24 @@ def _raster_extent(ctx, spec):
 
 
 def _read_raster(ctx, path, entry):
+    """The raster of an obstacle entry, read once per load (the domain may need it first)."""
     from .formats.movingai import read_movingai
     from .formats.ros import read_ros_map
 
+    if path in ctx.rasters:
+        return ctx.rasters[path]
     if entry.kind == "occupancy":
-        return read_ros_map(
+        raster = read_ros_map(
             entry.occupancy, where=f"{ctx.file}: {path}.occupancy ({entry.occupancy})"
         )
-    return read_movingai(
-        entry.movingai,
-        cell_size=entry.cell_size,
-        where=f"{ctx.file}: {path}.movingai ({entry.movingai})",
-    )
+    else:
+        raster = read_movingai(
+            entry.movingai,
+            cell_size=entry.cell_size,
+            where=f"{ctx.file}: {path}.movingai ({entry.movingai})",
+        )
+    ctx.rasters[path] = raster
+    return raster
 
 
 def _feature_filter(ctx, path, entry, properties):
@@ -161,6 +167,8 @@ def _obstacles(ctx, spec, dim):
             names.append(n)
             entry_of.append(i)
             known.append(entry.known)
+    if dim == 2:
+        _check_geometry(ctx, geoms)
     try:
         if dim == 2:
             from .geometry.planar import PolygonObstacles
@@ -180,13 +188,30 @@ def _obstacles(ctx, spec, dim):
     return obs, known
 
 
+def _check_geometry(ctx, polygons):
+    """The caps of :mod:`.budget` on the polygons all obstacle entries give together."""
+    import shapely
+
+    from .budget import MAX_OBSTACLE_POLYGONS, MAX_OBSTACLE_VERTICES
+
+    n = len(polygons)
+    vertices = int(shapely.get_num_coordinates(np.array(polygons, dtype=object)).sum()) if n else 0
+    if n > MAX_OBSTACLE_POLYGONS or vertices > MAX_OBSTACLE_VERTICES:
+        ctx.fail(
+            "obstacles",
+            f"{n:,} polygons with {vertices:,} vertices, more than the "
+            f"{MAX_OBSTACLE_POLYGONS:,} polygons and {MAX_OBSTACLE_VERTICES:,} vertices a map "
+            "may have; merge or simplify the obstacles",
+        )
+
+
 # -------------------------------------------------------------------- agents
 def _agents(ctx, spec, grid, obstacles, obstacle_r, collision_r):
     """Descriptors and initial states ``(N, dim + 1)`` of the checked agents, random groups drawn."""
     from .spec import RandomGroup
 
     dim = grid.dim
-    descs, states, origin = [], [], []
+    descs, blocks, origin = [], [], []  # blocks: (k, dim + 1) state rows per entry
     for i, entry in enumerate(spec.agents):
         path = f"agents[{i}]"
         desc = entry.descriptor.build()
@@ -195,28 +220,16 @@ def _agents(ctx, spec, grid, obstacles, obstacle_r, collision_r):
             ss = np.random.SeedSequence([rnd.seed] if spec.seed is None else [rnd.seed, spec.seed])
             rng = np.random.default_rng(ss)
             inside, bbox = _region_geom(rnd.region, dim)
-            placed = _place(
-                ctx,
-                f"{path}.random",
-                rng,
-                rnd.count,
-                inside,
-                bbox,
-                grid,
-                obstacles,
-                obstacle_r,
-                collision_r,
-                np.array([s[:dim] for s in states]).reshape(-1, dim),
-            )
-            for pos in placed:
-                h = (
-                    math.radians(entry.heading_deg)
-                    if entry.heading_deg is not None
-                    else float(rng.uniform(-math.pi, math.pi))
-                )
-                descs.append(desc)
-                states.append(np.concatenate([pos, [h]]))
-                origin.append(path)
+            others = np.concatenate([b[:, :dim] for b in blocks]) if blocks else None
+            pos = _place(ctx, f"{path}.random", rng, rnd.count, inside, bbox, grid, obstacles,
+                         obstacle_r, collision_r, others)
+            if entry.heading_deg is not None:
+                heading = np.full(rnd.count, math.radians(entry.heading_deg))
+            else:  # one draw per agent, in order (the same stream as scalar draws)
+                heading = rng.uniform(-math.pi, math.pi, size=rnd.count)
+            blocks.append(np.column_stack([pos, heading]))
+            descs.extend([desc] * rnd.count)
+            origin.extend([path] * rnd.count)
         else:
             pos = np.array(entry.position)
             if not (np.all(pos >= grid.lo) and np.all(pos <= grid.hi)):
@@ -225,9 +238,9 @@ def _agents(ctx, spec, grid, obstacles, obstacle_r, collision_r):
                     f"outside the domain {grid.bounds.tolist()}, got {pos.tolist()}",
                 )
             descs.append(desc)
-            states.append(np.concatenate([pos, [math.radians(entry.heading_deg)]]))
+            blocks.append(np.concatenate([pos, [math.radians(entry.heading_deg)]])[None, :])
             origin.append(path)
-    states = np.array(states)
+    states = np.concatenate(blocks)
     pos = states[:, :dim]
     if obstacles is not None and len(obstacles):
         sd = obstacles.signed_distance(pos)
@@ -250,35 +263,44 @@ def _agents(ctx, spec, grid, obstacles, obstacle_r, collision_r):
 
 
 def _place(ctx, path, rng, count, inside, bbox, grid, obstacles, obstacle_r, collision_r, others):
+    """``(count, dim)`` positions of a random group (:func:`descswarm_geo.placement.place_random`).
+
+    Candidates lie in the region and the domain, 1.05 r clear of the obstacles and, with a
+    collision term, 1.05 r apart from each other and from the agents placed before.
+    """
+    from .placement import PlacementError, capacity, place_random
+
     lo = np.maximum(bbox[0], grid.lo)
     hi = np.minimum(bbox[1], grid.hi)
     if not np.all(hi > lo):
         ctx.fail(path, "the region lies outside the domain")
-    placed = []
-    tries = 0
-    while len(placed) < count:
-        tries += 1
-        if tries > 200:
-            ctx.fail(
-                path,
-                f"could place only {len(placed)} of {count} agents outside obstacles and "
-                f"apart from each other; enlarge the region or lower the count",
-            )
-        cand = rng.uniform(lo, hi, size=(max(64, 4 * count), lo.shape[0]))
-        cand = cand[inside(cand)]
-        if obstacles is not None and len(obstacles) and cand.shape[0]:
-            cand = cand[obstacles.signed_distance(cand) >= max(obstacle_r, 0.0) * 1.05]
-        for c in cand:
-            if len(placed) >= count:
-                break
-            sep = collision_r * 1.05
-            if sep > 0:
-                if others.shape[0] and np.min(np.linalg.norm(others - c, axis=1)) < sep:
-                    continue
-                if placed and np.min(np.linalg.norm(np.array(placed) - c, axis=1)) < sep:
-                    continue
-            placed.append(c)
-    return placed
+    sep = collision_r * 1.05
+    room = capacity(hi - lo, sep)
+    if count > room:
+        ctx.fail(
+            path,
+            f"{count:,} agents {sep:g} apart (1.05 times the collision term's r) do not fit in "
+            f"the region's box of {' x '.join(f'{e:g}' for e in hi - lo)}, which holds at most "
+            f"about {int(room):,}; enlarge the region or lower the count",
+        )
+    clear = max(obstacle_r, 0.0) * 1.05
+    has_obstacles = obstacles is not None and len(obstacles)
+
+    def accept(cand):
+        keep = np.asarray(inside(cand), dtype=bool)
+        if has_obstacles and keep.any():
+            idx = np.flatnonzero(keep)
+            keep[idx] = obstacles.signed_distance(cand[idx]) >= clear
+        return keep
+
+    try:
+        return place_random(rng, count, lo, hi, accept=accept, separation=sep, others=others)
+    except PlacementError as exc:
+        ctx.fail(
+            path,
+            f"could place only {exc.placed} of {count} agents outside obstacles and "
+            f"apart from each other; enlarge the region or lower the count",
+        )
 
 
 # ----------------------------------------------------------------- the rest
@@ -295,24 +317,17 @@ def _demand(demand, grid):
 
 
 def memory_estimate(grid, n_agents, steps, n_state) -> int:
-    """Bytes a mission needs: about 16 float fields per cell plus the records."""
-    fields = 16 * 8 * grid.size
-    records = (5 * n_agents * n_state + 3) * 8 * (steps + 1)
-    return int(fields + records)
+    """Bytes a mission needs: the grid's fields plus the recorded arrays (:mod:`.budget`)."""
+    from .budget import grid_bytes, record_bytes
+
+    return grid_bytes(grid.size) + record_bytes(n_agents, n_state, steps)
 
 
 def available_memory() -> int:
-    try:
-        with open("/proc/meminfo") as fh:
-            for line in fh:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except OSError:
-        pass
-    try:
-        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
-    except (ValueError, OSError, AttributeError):
-        return 1 << 62
+    """Bytes this process may still allocate (:func:`descswarm_geo.budget.available_memory`)."""
+    from .budget import available_memory
+
+    return available_memory()
 
 
 def read_raw(path) -> dict:
@@ -340,14 +355,32 @@ def read_raw(path) -> dict:
     return raw
 
 
-def _check_memory(file, grid, need, what=""):
-    have = available_memory()
-    if need > have:
-        raise ResourceError(
-            f"{file}: domain: the grid of {' x '.join(map(str, grid.shape))} cells{what} needs about "
-            f"{need / 2**30:.1f} GiB, more than the {have / 2**30:.1f} GiB available; coarsen "
-            "domain.resolution or shorten the run"
+def _check_sizes(file, spec, grid, settings, *, records, n_detected=0):
+    """Refuse, before anything is allocated, a mission that cannot fit (:mod:`.budget`).
+
+    The grid's fields and the random placement are always checked (they are allocated while
+    loading); the recorded arrays only with ``records`` (``check_memory``).
+    """
+    from . import budget
+    from .spec import RandomGroup
+
+    cells = grid.size
+    n_random = sum(e.random.count for e in spec.agents if isinstance(e, RandomGroup))
+    n_agents = n_random + sum(not isinstance(e, RandomGroup) for e in spec.agents)
+    parts = {
+        f"grid fields of {' x '.join(map(str, grid.shape))} = {cells:,} cells":
+            budget.grid_bytes(cells),
+        f"random placement of {n_random:,} agents": budget.placement_bytes(n_random, grid.dim),
+    }
+    if records:
+        parts[f"recorded arrays of {n_agents:,} agents x {settings.steps + 1:,} states"] = (
+            budget.record_bytes(n_agents, grid.dim + 1, settings.steps, n_detected)
         )
+    budget.check(
+        file, parts,
+        advice="coarsen domain.resolution, lower random.count or shorten the run",
+    )
+    return n_agents
 
 
 def load_map(path, overrides=None, *, seed=None, check_memory=True):
@@ -364,9 +397,11 @@ def load_map(path, overrides=None, *, seed=None, check_memory=True):
         The map's ``seed`` (overrides the file's): re-draws every ``random``
         agent placement, combined with each group's own seed.
     check_memory : bool
-        Refuse a mission whose fields and records would not fit in the
-        available memory.  A grid whose fields alone cannot fit is always
-        refused (:class:`~descswarm_geo.errors.ResourceError`).
+        Also refuse a mission whose recorded arrays (agents x steps) would not
+        fit in the available memory.  What loading itself allocates (the
+        grid's fields, the random placement, the geometry of a raster) is
+        always checked first (:class:`~descswarm_geo.errors.ResourceError`,
+        :mod:`descswarm_geo.budget`).
 
     Returns
     -------
@@ -378,7 +413,10 @@ def load_map(path, overrides=None, *, seed=None, check_memory=True):
     Raises
     ------
     MapError
-        Anything wrong with the file, with the file and key path first.
+        Anything wrong with the file, with the file and key path first; also
+        obstacle geometry above the caps of :mod:`descswarm_geo.budget`.
+    ResourceError
+        A mission that cannot fit in the available memory, with the estimate.
     """
     from .grid import Grid
     from .scenario import Scenario, Sensing
@@ -405,8 +443,9 @@ def load_map(path, overrides=None, *, seed=None, check_memory=True):
         res = dom.resolution if dom.resolution is not None else float(raster.resolution)
         grid = Grid(lo, hi, res)
         dim = grid.dim
-        # refuse a grid whose dense fields cannot fit before anything allocates them
-        _check_memory(file, grid, memory_estimate(grid, 0, 0, dim + 1))
+        settings = spec.simulation.build()
+        # refuse what cannot fit (grid fields, placement, records) before anything allocates it
+        n_agents = _check_sizes(file, spec, grid, settings, records=check_memory)
 
         # -------------------------------------------------------- controller
         con = spec.controller
@@ -420,8 +459,13 @@ def load_map(path, overrides=None, *, seed=None, check_memory=True):
         known = np.array([(not sen.detection) if k is None else k for k in known_flags], dtype=bool)
 
         # ---------------------------------------------- task, simulation, agents
+        if check_memory and sensing.detection and len(obstacles):
+            # the detected fractions (T, K) are known now that the obstacles are
+            _check_sizes(file, spec, grid, settings, records=True, n_detected=len(obstacles))
+        from .budget import check_work
+
+        check_work(file, n_agents, grid.size)
         task = spec.task.build(_demand(spec.task.demand, grid))
-        settings = spec.simulation.build()
         descs, states = _agents(
             ctx,
             spec,
@@ -430,13 +474,6 @@ def load_map(path, overrides=None, *, seed=None, check_memory=True):
             obstacle_term.r if obstacle_term is not None else 0.0,
             collision_term.r if collision_term is not None else 0.0,
         )
-        if check_memory:
-            _check_memory(
-                file,
-                grid,
-                memory_estimate(grid, len(descs), settings.steps, dim + 1),
-                f" with {len(descs)} agents over {settings.steps} steps",
-            )
         return Scenario(
             grid=grid,
             obstacles=obstacles,

@@ -485,8 +485,10 @@ def _parse_json(path):
 def _parse_yaml(path):
     import yaml
 
+    from .safeyaml import load  # the map's limits: duplicate keys, depth, alias expansion
+
     try:
-        return yaml.safe_load(_text(path))
+        return load(_text(path), where=str(path))
     except yaml.constructor.ConstructorError as exc:
         raise _Unreadable(f"a YAML tag or construct the safe loader refuses{_where(exc)}") from None
     except yaml.YAMLError as exc:

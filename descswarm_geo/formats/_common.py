@@ -55,9 +55,18 @@ def check_regular_file(path, prefix: str) -> Path:
     return path
 
 
+#: bytes of memory per byte of a file while it is parsed (text, lines, Python objects)
+PARSE_BYTES_PER_BYTE = 16
+
+
 def read_bytes(path: Path, prefix: str) -> bytes:
-    """The contents of ``path``; a :class:`MapError` if it is not a readable regular file."""
+    """The contents of ``path``; a :class:`MapError` if it is not a readable regular file, a
+    :class:`~descswarm_geo.errors.ResourceError` if parsing it could not fit in memory."""
+    from ..budget import check
+
     path = check_regular_file(path, prefix)
+    size = path.stat().st_size
+    check(prefix, {f"parsing a file of {size:,} bytes": PARSE_BYTES_PER_BYTE * size})
     try:
         return path.read_bytes()
     except OSError as exc:

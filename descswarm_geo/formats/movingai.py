@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..budget import check_raster
 from ..errors import MapError
 from ..limits import MAX_LENGTH, MIN_LENGTH
 from ._common import head, number, read_bytes
@@ -148,6 +149,7 @@ def read_movingai(path, *, cell_size=1.0, where=None, simplify=True) -> RasterMa
             f"{prefix}: line {row_start + r + 1}, column {c + 1}: unknown terrain character "
             f"{chr(grid[r, c])!r}, expected one of '{BLOCKED}' (blocked) or '{FREE}' (free)"
         )
+    check_raster(blocked, prefix)  # before polygonising: the geometry it expands to
     polygons = occupancy_to_polygons(blocked, resolution=cell_size, simplify=simplify)
     return RasterMap(
         polygons=tuple(polygons),

@@ -53,6 +53,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..budget import check, check_raster, decode_bytes
 from ..errors import MapError
 from ..limits import MAX_COORD, MAX_LENGTH, MIN_LENGTH
 from ._common import head, kind, number, read_bytes
@@ -176,6 +177,7 @@ def read_ros_map(yaml_path, *, where=None, simplify=True) -> RasterMap:
         shade, alpha, mode=mode, negate=negate, occ_th=occ_th, free_th=free_th
     )
     unknown = ~(occupied | free)
+    check_raster(occupied, image_prefix)  # before polygonising: the geometry it expands to
     polygons = occupancy_to_polygons(
         occupied, resolution=resolution, origin=origin[:2], yaw=origin[2], simplify=simplify
     )
@@ -218,7 +220,10 @@ def _read_shade(path: Path, prefix: str):
     from PIL import Image, UnidentifiedImageError
 
     try:
-        img = Image.open(io.BytesIO(data))
+        img = Image.open(io.BytesIO(data))  # reads the header only
+        width, height = img.size
+        check(prefix, {f"decoding {width:,} x {height:,} pixels": decode_bytes(width, height)},
+              advice="use a smaller image")
         img.load()
     except UnidentifiedImageError:
         known = next((name for magic, name in _MAGIC if data.startswith(magic)), None)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import logging
 import math
 import os
 import sys
@@ -86,6 +87,34 @@ def run_task(run, *, keep_trajectories=False) -> dict:
         row["status"] = _error_text(exc)
     row["task_wall_s"] = time.perf_counter() - t0
     return {"row": row, "files": files}
+
+
+def _ignore_signals():
+    """In a local worker process: leave SIGINT and SIGTERM to the sweep's own process.
+
+    Ctrl-C in a terminal (and a batch scheduler's SIGTERM) reaches every process of the
+    group; the workers would die mid-task with tracebacks.  The sweep's process stops instead
+    (:func:`cli_sweep`), writes the finished rows and closes its cluster, which ends them.
+    """
+    import signal
+    import threading
+
+    if threading.current_thread() is threading.main_thread():
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, signal.SIG_IGN)
+
+
+def _quiet_workers(distributed):
+    """A worker plugin running :func:`_ignore_signals` in each worker process of a local
+    cluster, restarted ones included (defined here: distributed is imported lazily)."""
+
+    class QuietWorkers(distributed.WorkerPlugin):
+        name = "descswarm-ignore-signals"
+
+        def setup(self, worker):
+            _ignore_signals()
+
+    return QuietWorkers()
 
 
 # ---------------------------------------------------------------- progress
@@ -180,6 +209,8 @@ def _open_client(client, workers, progress):
         n_workers=int(n), threads_per_worker=1, processes=True, dashboard_address=dashboard or ":0"
     )
     c = distributed.Client(cluster)
+    with contextlib.suppress(Exception):  # interrupts reach the sweep's process only
+        c.register_plugin(_quiet_workers(distributed))
     where = f", dashboard {c.dashboard_link}" if dashboard else ""
     _say(
         progress,
@@ -384,7 +415,11 @@ def _sweep(
                 flush()
             finally:
                 bar.close()
-                if futures:
+                if interrupted and owned:
+                    # our own cluster ends with the sweep: its closing (which kills workers
+                    # busy in a run after a few seconds) is not news
+                    logging.getLogger("distributed").setLevel(logging.ERROR)
+                elif futures:
                     with contextlib.suppress(Exception):
                         c.cancel([f for f, _ in futures.values()])
                 for thing in owned:
@@ -410,18 +445,25 @@ def _sweep(
 
 # --------------------------------------------------------------------- CLI
 def cli_sweep(args) -> int:
-    """``descswarm sweep``: see :func:`sweep`; prints a JSON summary on stdout."""
-    df = sweep(
-        args.map,
-        parse_grid(args.set),
-        args.seeds,
-        client=args.scheduler,
-        workers=args.workers,
-        out=args.out,
-        steps=args.steps,
-        keep_trajectories=args.keep_trajectories,
-        progress=not args.quiet,
-    )
+    """``descswarm sweep``: see :func:`sweep`; prints a JSON summary on stdout.
+
+    SIGINT and SIGTERM stop it like Ctrl-C: the finished rows are written (whole files), the
+    workers are closed, and the exit code is 130 or 143.
+    """
+    from ..interrupts import raise_on_signals
+
+    with raise_on_signals():
+        df = sweep(
+            args.map,
+            parse_grid(args.set),
+            args.seeds,
+            client=args.scheduler,
+            workers=args.workers,
+            out=args.out,
+            steps=args.steps,
+            keep_trajectories=args.keep_trajectories,
+            progress=not args.quiet,
+        )
     stats = dict(df.attrs.get("sweep", {}))
     stats["ok"] = int((df["status"] == "ok").sum()) if len(df) else 0
     stats["results"] = str(Path(args.out) / RESULTS_FILE)
