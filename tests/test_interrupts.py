@@ -95,3 +95,58 @@ def test_handlers_are_restored():
         os.kill(os.getpid(), signal.SIGINT)
         assert stop() and stop.exit_code == 130 and stop.name == "SIGINT"
     assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == before
+
+
+# ------------------------------------------------------------------- sweeps
+# every run fails at once in its worker (the agent starts inside the obstacle): a row per run
+# without a simulation, so the test spends its time on the interrupt, not on the kernels
+SWEEP_MAP = """\
+version: 1
+domain: {bounds: [[0, 0], [6, 6]], resolution: 0.5}
+obstacles:
+  - circle: {center: [3, 3], radius: 1.0}
+agents:
+  - position: [3, 3]
+    descriptor: {type: gaussian, sigma: 1.0}
+simulation: {dt: 0.05, steps: 5}
+"""
+
+
+@pytest.mark.slow  # starts a local cluster in a subprocess: about 10 s on an idle machine
+def test_sigterm_stops_a_sweep_whole_and_its_workers_quietly(tmp_path):
+    """SIGTERM to the whole process group (as a batch scheduler sends it) once the first row is
+    written: exit 143, the finished rows in a whole parquet, no traceback from the sweep or its
+    workers, and no worker left behind."""
+    import pyarrow.parquet as pq
+
+    (tmp_path / "m.yaml").write_text(SWEEP_MAP)
+    out = tmp_path / "sw"
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.Popen(RUN + ["sweep", str(tmp_path / "m.yaml"), "--out", str(out),
+                                   "--seeds", "0..5000", "--workers", "1"],
+                            stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env,
+                            start_new_session=True)
+    try:
+        deadline = time.monotonic() + 240
+        while not (out / "results.parquet").exists():
+            assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read()
+            time.sleep(0.1)
+        os.killpg(proc.pid, signal.SIGTERM)
+        _, stderr = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 143, stderr
+    assert "Traceback" not in stderr and "sweep: interrupted" in stderr, stderr
+    table = pq.read_table(out / "results.parquet")
+    assert 1 <= table.num_rows < 5001
+    assert len(set(table.column("id").to_pylist())) == table.num_rows
+    _no_partial_files(out)
+    for _ in range(100):  # the cluster's processes end with the sweep
+        try:
+            os.killpg(proc.pid, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.1)
+    else:
+        pytest.fail("worker processes outlived the sweep")
