@@ -7,6 +7,7 @@ content is echoed, and that nothing is written (docs/outputs.md, "Output safety"
 """
 
 import os
+import re
 import shutil
 import stat
 import zipfile
@@ -115,6 +116,16 @@ def _yaml_invalid(p):
 
 def _yaml_list(p):
     p.write_text(f"- {SECRET}\n")
+
+
+def _yaml_duplicate(p):
+    p.write_text(f"domain: {SECRET}\ndomain: 2\n")
+
+
+def _yaml_laughs(p):
+    lines = [f"l0: &l0 [{', '.join([SECRET] * 10)}]"]
+    lines += [f"l{i}: &l{i} [{', '.join([f'*l{i - 1}'] * 10)}]" for i in range(1, 8)]
+    p.write_text("\n".join(lines) + "\n")
 
 
 DAMAGE = {
@@ -256,3 +267,21 @@ def test_sweep_resume_names_a_corrupt_parquet(sweep_dir, tmp_path, capsys):
     assert main(["sweep", str(tmp_path / "quick.yaml"), "--out", str(sweep_dir), "--quiet"]) == 2
     _check(capsys, sweep_dir / "results.parquet", "cannot read the results of an earlier sweep")
     assert (sweep_dir / "results.parquet").read_bytes() == b"garbage " + SECRET.encode()
+
+
+@pytest.mark.parametrize(("damage", "message"), [
+    (_yaml_duplicate, "domain: duplicate key (line 2)"),
+    (_yaml_laughs, "expands to more than 1,000,000 nodes"),
+])
+def test_load_run_reads_resolved_yaml_within_the_map_limits(good_run, tmp_path, damage, message):
+    """``load_run`` parses resolved.yaml itself (``Run.resolved``), with the map's bounded loader:
+    a duplicate key or an alias bomb is refused there, not only when the map is rebuilt."""
+    from descswarm_geo.errors import MapError
+    from descswarm_geo.rundir import load_run
+
+    d = tmp_path / "run"
+    shutil.copytree(good_run, d)
+    damage(d / "resolved.yaml")
+    with pytest.raises(MapError, match=re.escape(message)) as info:
+        load_run(d)
+    assert str(info.value).startswith(str(d / "resolved.yaml")) and SECRET not in str(info.value)
