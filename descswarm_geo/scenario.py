@@ -118,6 +118,11 @@ class Scenario:
     resolved: dict = field(default_factory=dict)
 
     def __post_init__(self):
+        from .budget import check, grid_bytes
+
+        # a scenario built in Python gets the map loader's first check: fields that cannot fit
+        check("scenario", {f"grid fields of {self.grid.size:,} cells": grid_bytes(self.grid.size)},
+              advice="coarsen the grid")
         self.initial_states = np.asarray(self.initial_states, dtype=float)
         N = len(self.descriptors)
         n = self.grid.dim + 1

@@ -206,3 +206,12 @@ def test_shipped_rasters_are_far_below_the_caps():
     for p in root.rglob("*.map"):
         g = budget.raster_geometry(read_movingai(p).occupied)
         assert g.polygons < budget.MAX_OBSTACLE_POLYGONS / 10, p
+
+
+def test_a_scenario_built_in_python_refuses_fields_that_cannot_fit():
+    from descswarm_geo.scenario import Scenario
+
+    grid = Grid([0.0, 0.0], [1.0e9, 1.0e9], 1.0e-3)  # 1e24 cells
+    with pytest.raises(ResourceError, match=r"scenario: needs about .* \(grid fields of 1,000,"):
+        Scenario(grid=grid, obstacles=None, descriptors=[], initial_states=np.zeros((0, 3)),
+                 task=None)
