@@ -28,7 +28,6 @@ barrier (see ``docs/theory.md``).
 
 from __future__ import annotations
 
-import sys
 import time
 from dataclasses import dataclass, field
 
@@ -38,44 +37,10 @@ from scipy.spatial import cKDTree
 from .descriptors import wrap_angle
 from .errors import ConfigError, DivergenceError
 from .limits import MAX_REACH
+from .progress import Progress
 from .task_target import TaskTarget
 
-__all__ = ["Progress", "Result", "Simulation"]
-
-
-class Progress:
-    """A one-line progress bar on stderr: step, steps per second, current J."""
-
-    def __init__(self, total, *, enabled=True, stream=None, label="run"):
-        self.total = total
-        self.enabled = enabled
-        self.stream = stream or sys.stderr
-        self.label = label
-        self.t0 = time.perf_counter()
-        self._last = 0.0
-
-    def update(self, k, J, *, force=False):
-        if not self.enabled:
-            return
-        now = time.perf_counter()
-        if not force and now - self._last < 0.2:
-            return
-        self._last = now
-        rate = k / max(now - self.t0, 1e-9)
-        frac = k / self.total if self.total else 1.0
-        width = 24
-        filled = round(width * frac)
-        bar = "#" * filled + "-" * (width - filled)
-        self.stream.write(
-            f"\r{self.label} [{bar}] {k}/{self.total}  {rate:7.1f} steps/s  J={J:.6g}  "
-        )
-        self.stream.flush()
-
-    def close(self, k, J):
-        if self.enabled:
-            self.update(k, J, force=True)
-            self.stream.write("\n")
-            self.stream.flush()
+__all__ = ["Result", "Simulation"]
 
 
 @dataclass(eq=False)
@@ -526,7 +491,7 @@ class Simulation:
                     deadlock = True
                     deadlock_step = k - stop.patience + 1
                 last_full = k
-                bar.update(k, terms.J)
+                bar.update(k, J=terms.J)
                 if k >= steps:
                     break
                 if stop.cost_below is not None and terms.J < stop.cost_below:
@@ -553,7 +518,7 @@ class Simulation:
                 rec["p"][0] = self.state
             k = max(last_full, 0)
         wall = time.perf_counter() - wall0
-        bar.close(k, costs["J"][k])
+        bar.close(k, J=float(costs["J"][k]))
         T = k + 1
         result = Result(
             t=t[:T].copy(),

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError, DescswarmError
+from ..progress import Progress
 from .plan import describe, parse_grid, parse_seeds, plan
 from .storage import (
     LEAD_COLUMNS,
@@ -89,54 +90,15 @@ def run_task(run, *, keep_trajectories=False) -> dict:
 
 
 # ---------------------------------------------------------------- progress
-def _clock(seconds):
-    if seconds is None or not math.isfinite(seconds):
-        return "--:--"
-    seconds = round(seconds)
-    h, rest = divmod(seconds, 3600)
-    m, s = divmod(rest, 60)
-    return f"{h}:{m:02d}:{s:02d}" if h else f"{m:d}:{s:02d}"
-
-
-class _Bar:
-    """``sweep [#####-----] 37/120  2 failed  1.3 runs/s  ETA 1:05`` on stderr."""
+class _Bar(Progress):
+    """``sweep:  31% 37/120 [00:28<01:05,  1.30 runs/s, failed=2]`` on stderr
+    (:class:`~descswarm_geo.progress.Progress`, the display of ``descswarm run`` too)."""
 
     def __init__(self, total, *, enabled=True, stream=None):
-        self.total = total
-        self.enabled = enabled and total > 0
-        self.stream = stream or sys.stderr
-        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
-        self.t0 = time.perf_counter()
-        self._last = -math.inf
-        self._shown = None
-        self.done = self.failed = 0
+        super().__init__(total, label="sweep", unit="runs", enabled=enabled, stream=stream)
 
     def update(self, done, failed, *, force=False):
-        self.done, self.failed = done, failed
-        if not self.enabled:
-            return
-        now = time.perf_counter()
-        if not force and now - self._last < (0.2 if self.tty else 10.0):
-            return
-        if not self.tty and self._shown == (done, failed):
-            return
-        self._last, self._shown = now, (done, failed)
-        elapsed = now - self.t0
-        rate = done / elapsed if elapsed > 0 else 0.0
-        eta = (self.total - done) / rate if rate > 0 else None
-        width = 24
-        fill = round(width * done / self.total)
-        line = (f"sweep [{'#' * fill}{'-' * (width - fill)}] {done}/{self.total}  {failed} failed  "
-                f"{rate:.2f} runs/s  ETA {_clock(eta)}  ")
-        self.stream.write(f"\r{line}" if self.tty else f"{line.rstrip()}\n")
-        self.stream.flush()
-
-    def close(self):
-        if self.enabled:
-            self.update(self.done, self.failed, force=True)
-            if self.tty:
-                self.stream.write("\n")
-            self.stream.flush()
+        super().update(done, force=force, failed=failed)
 
 
 def _say(progress, msg):
