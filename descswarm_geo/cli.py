@@ -6,15 +6,17 @@ options of each.
 
 Exit codes: 0 success; 2 the input is wrong (the message says what and where);
 3 the request was refused for lack of memory; 130 interrupted by Ctrl-C (what
-was simulated is saved); 1 writing an output failed (disk full, I/O error: the
-message says which file; only whole files are left) or an unexpected internal
-error.
+was simulated is saved), 143 by SIGTERM; 1 writing an output failed (disk full,
+I/O error: the message says which file; only whole files are left) or an
+unexpected internal error; 141 the output pipe was closed early (``| head``),
+quietly.  Every ``--help`` ends with an example and this list.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 import warnings
@@ -28,6 +30,8 @@ __all__ = ["main"]
 EXIT_OK, EXIT_INPUT, EXIT_RESOURCE, EXIT_INTERRUPT = 0, 2, 3, 130
 # writing an output failed part-way (disk full, I/O error): only whole files are left
 EXIT_WRITE = 1
+# the reader of the output went away (``descswarm schema | head``): 128 + SIGPIPE
+EXIT_PIPE = 141
 
 
 def _err(msg):
@@ -255,11 +259,84 @@ def _cmd_export(args):
     return EXIT_OK
 
 
+def _cmd_schema(args):
+    from .spec import json_schema
+
+    text = json.dumps(json_schema(), indent=2)
+    if args.out:
+        from .fileio import atomic_write
+
+        try:
+            with atomic_write(args.out, "w") as fh:
+                fh.write(text + "\n")
+        except WriteError:
+            raise
+        except OutputError as exc:
+            raise OutputError(f"--out: {exc}") from None
+    else:
+        print(text)
+    return EXIT_OK
+
+
+def _cmd_bench(args):
+    from .bench import main as bench_main
+
+    return bench_main(args)
+
+
+def _cmd_sweep(args):
+    from .sweep import cli_sweep
+
+    # local workers then load the kernels from the cache instead of each compiling them
+    _compile_kernels(quiet=args.quiet)
+    return cli_sweep(args)
+
+
+def _cmd_sweep_report(args):
+    from .sweep import cli_report
+
+    return cli_report(args)
+
+
+_EXIT_CODES = """\
+exit codes:
+  0    success
+  1    writing an output failed (disk full, I/O error; only whole files are left),
+       or an unexpected internal error
+  2    bad input: a map, an option or a run directory is wrong (the message says
+       what and where)
+  3    refused: the run would not fit in the available memory (see descswarm info)
+  130  interrupted by Ctrl-C (SIGINT): a run saves what it simulated
+  143  stopped by SIGTERM: as 130
+  141  the output pipe was closed early (e.g. descswarm schema | head -1)"""
+
+
+def _epilog(*examples, codes=""):
+    """The end of a ``--help``: examples, then the exit codes (``codes``: a note on them)."""
+    lines = ["example:" if len(examples) == 1 else "examples:"]
+    lines += [f"  {e}" for e in examples]
+    text = "\n".join(lines) + "\n\n" + _EXIT_CODES
+    return text + ("\n" + codes if codes else "")
+
+
+def _command(sub, name, help, *examples, codes="", description=None):
+    """A sub-command whose ``--help`` ends with ``examples`` and the exit codes."""
+    return sub.add_parser(
+        name,
+        help=help,
+        description=description or help[:1].upper() + help[1:] + ".",
+        epilog=_epilog(*examples, codes=codes),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+
+
 def _add_export(sub):
-    e = sub.add_parser(
+    e = _command(
+        sub,
         "export",
-        help="write a run as a ROS 2 bag (MCAP) for ros2 bag play, RViz "
+        "write a run as a ROS 2 bag (MCAP) for ros2 bag play, RViz "
         "and Foxglove (needs the 'ros' extra)",
+        "descswarm export runs/fig3 --format rosbag2 --out fig3_bag",
     )
     e.add_argument("run_dir", metavar="RUN", help="run directory written by 'descswarm run'")
     e.add_argument(
@@ -301,58 +378,32 @@ def _add_export(sub):
     e.set_defaults(func=_cmd_export)
 
 
-def _cmd_schema(args):
-    from .spec import json_schema
-
-    text = json.dumps(json_schema(), indent=2)
-    if args.out:
-        from .fileio import atomic_write
-
-        try:
-            with atomic_write(args.out, "w") as fh:
-                fh.write(text + "\n")
-        except WriteError:
-            raise
-        except OutputError as exc:
-            raise OutputError(f"--out: {exc}") from None
-    else:
-        print(text)
-    return EXIT_OK
-
-
-def _cmd_bench(args):
-    from .bench import main as bench_main
-
-    return bench_main(args)
-
-
-def _cmd_sweep(args):
-    from .sweep import cli_sweep
-
-    # local workers then load the kernels from the cache instead of each compiling them
-    _compile_kernels(quiet=args.quiet)
-    return cli_sweep(args)
-
-
-def _cmd_sweep_report(args):
-    from .sweep import cli_report
-
-    return cli_report(args)
-
-
 def build_parser():
     p = argparse.ArgumentParser(
         prog="descswarm",
         description="Swarm coverage control with obstacle and "
         "collision avoidance on real geometry (descriptor functions).",
+        epilog=_epilog(
+            "descswarm run maps/fig3.yaml --out runs/fig3 --set controller.beta=2 "
+            "--set simulation.steps=200",
+            "descswarm COMMAND --help   (the options of each command)",
+        ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     from . import __version__
     from .limits import MAX_RUNS, MAX_SEED, MAX_STEPS
 
-    p.add_argument("--version", action="version", version=f"descswarm_geo {__version__}")
-    sub = p.add_subparsers(dest="command", required=True)
+    p.add_argument("--version", action="version", version=f"descswarm_geo {__version__}",
+                   help="print the version and exit")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    r = sub.add_parser("run", help="run a mission and write trajectories, metrics and figures")
+    r = _command(
+        sub,
+        "run",
+        "run a mission and write trajectories, metrics and figures",
+        "descswarm run maps/fig3.yaml --out runs/fig3 --set controller.beta=2 "
+        "--set simulation.steps=200",
+    )
     r.add_argument("map", help="map file (YAML)")
     r.add_argument(
         "--out",
@@ -372,44 +423,73 @@ def build_parser():
         action="append",
         default=[],
         metavar="KEY.PATH=VALUE",
-        help="override a map key, e.g. --set controller.beta=2 (repeatable)",
+        help="override one map key, e.g. --set controller.beta=2; repeat the option for "
+        "more keys: --set a=1 --set b=2",
     )
     r.add_argument(
         "--seed", type=_integer(0, MAX_SEED), help="re-draw random agent placements with this seed"
     )
     r.add_argument("--no-plots", action="store_true", help="do not draw mission.png and cost.png")
     r.add_argument("--animate", action="store_true", help="also write mission.gif")
-    r.add_argument("--quiet", action="store_true", help="no progress bar or file list")
+    r.add_argument("--quiet", action="store_true", help="no progress display or file list")
     r.set_defaults(func=_cmd_run)
 
-    v = sub.add_parser("validate", help="check map files; exit 2 and print the errors if any")
-    v.add_argument("maps", nargs="+")
+    v = _command(
+        sub,
+        "validate",
+        "check map files; exit 2 and print the errors if any",
+        "descswarm validate maps/*.yaml",
+        codes="validate exits 0 when every map is valid, 2 when at least one is not.",
+    )
+    v.add_argument("maps", nargs="+", metavar="MAP", help="map files (YAML) to check")
     v.set_defaults(func=_cmd_validate)
 
-    i = sub.add_parser("info", help="grid size, obstacles and a memory estimate of a map")
-    i.add_argument("map")
-    i.add_argument("--json", action="store_true")
+    i = _command(
+        sub,
+        "info",
+        "grid size, obstacles, step cost and memory estimates of a map",
+        "descswarm info maps/ros_house.yaml --json",
+    )
+    i.add_argument("map", help="map file (YAML)")
+    i.add_argument("--json", action="store_true", help="print the facts as a JSON object")
     i.set_defaults(func=_cmd_info)
 
-    pl = sub.add_parser("plot", help="redraw the figures of a run directory from its saved files")
-    pl.add_argument("run_dir")
-    pl.add_argument("--animate", action="store_true")
+    pl = _command(
+        sub,
+        "plot",
+        "redraw the figures of a run directory from its saved files",
+        "descswarm plot runs/fig3 --animate",
+    )
+    pl.add_argument("run_dir", metavar="RUN", help="run directory written by 'descswarm run'")
+    pl.add_argument("--animate", action="store_true", help="also write mission.gif")
     pl.set_defaults(func=_cmd_plot)
 
     _add_export(sub)
 
-    s = sub.add_parser(
-        "schema", help="print the JSON Schema of the map format (generated from the spec)"
+    s = _command(
+        sub,
+        "schema",
+        "print the JSON Schema of the map format (generated from the spec)",
+        "descswarm schema --out map.schema.json",
     )
-    s.add_argument("--out", help="write it to this file instead")
+    s.add_argument("--out", metavar="FILE", help="write it to this file instead of stdout")
     s.set_defaults(func=_cmd_schema)
 
-    b = sub.add_parser(
-        "bench", help="benchmark the fast path against the naive full-grid evaluation"
+    b = _command(
+        sub,
+        "bench",
+        "benchmark the fast path against the naive full-grid evaluation",
+        "descswarm bench --quick --out bench.json",
+        codes="bench also exits 1 when the fast and naive terms of a scenario disagree.",
     )
-    b.add_argument("--scenarios", default="all", help="comma-separated names, or 'all'")
+    b.add_argument(
+        "--scenarios",
+        default="all",
+        metavar="NAMES",
+        help="comma-separated scenario names, or 'all' (default)",
+    )
     b.add_argument("--steps", type=_integer(1, MAX_STEPS), default=None, help="steps per scenario")
-    b.add_argument("--out", default="bench.json", help="JSON output file")
+    b.add_argument("--out", default="bench.json", help="JSON output file (default bench.json)")
     b.add_argument("--quick", action="store_true", help="small sizes (for a smoke test)")
     b.add_argument(
         "--realmap",
@@ -420,17 +500,36 @@ def build_parser():
     )
     b.set_defaults(func=_cmd_bench)
 
-    sw = sub.add_parser("sweep", help="parameter sweep / Monte Carlo study on Dask")
-    sw.add_argument("map")
-    sw.add_argument("--set", action="append", default=[], metavar="KEY.PATH=V1,V2|LO:HI:N")
+    sw = _command(
+        sub,
+        "sweep",
+        "parameter sweep / Monte Carlo study on Dask",
+        "descswarm sweep maps/fig3.yaml --set controller.beta=0.5,1,2 --seeds 0..9 "
+        "--out sweeps/beta --workers 2",
+    )
+    sw.add_argument("map", help="map file (YAML); workers read it and the files it names")
+    sw.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY.PATH=V1,V2|LO:HI:N",
+        help="sweep one map key over comma-separated values or LO:HI:N ranges, e.g. "
+        "--set controller.beta=0.5,1,2; repeat the option for more keys (every combination runs)",
+    )
     sw.add_argument(
         "--seeds",
         default=None,
         help=f"e.g. 0..99 or 1,2,3 (seeds in [0, 2^63 - 1], at most {MAX_RUNS:,} runs)",
     )
-    sw.add_argument("--out", required=True)
     sw.add_argument(
-        "--workers", type=_integer(1, 4096), default=None, help="local Dask workers, >= 1"
+        "--out",
+        required=True,
+        metavar="DIR",
+        help="sweep directory: results.parquet and sweep.json; an interrupted sweep resumes there",
+    )
+    sw.add_argument(
+        "--workers", type=_integer(1, 4096), default=None,
+        help="local Dask worker processes, >= 1 (default: one per CPU)",
     )
     sw.add_argument(
         "--scheduler",
@@ -438,22 +537,62 @@ def build_parser():
         default=None,
         help="address of a running Dask scheduler (tcp://host:port) or its scheduler file",
     )
-    sw.add_argument("--steps", type=_integer(0, MAX_STEPS), default=None)
-    sw.add_argument("--keep-trajectories", action="store_true")
-    sw.add_argument("--quiet", action="store_true")
+    sw.add_argument("--steps", type=_integer(0, MAX_STEPS), default=None,
+                    help="number of steps of every run (overrides simulation.steps)")
+    sw.add_argument("--keep-trajectories", action="store_true",
+                    help="also keep each run's trajectory.npz, metrics.json and resolved.yaml "
+                    "in DIR/runs/<id>/")
+    sw.add_argument("--quiet", action="store_true", help="no progress display or messages")
     sw.set_defaults(func=_cmd_sweep)
 
-    sr = sub.add_parser("sweep-report", help="summarise a sweep directory and plot metrics")
-    sr.add_argument("dir")
+    sr = _command(
+        sub,
+        "sweep-report",
+        "summarise a sweep directory and plot metrics",
+        "descswarm sweep-report sweeps/beta",
+    )
+    sr.add_argument("dir", metavar="DIR", help="sweep directory written by 'descswarm sweep'")
     sr.set_defaults(func=_cmd_sweep_report)
     return p
 
 
+def _closed_pipe():
+    """The reader of stdout (or stderr) has gone, as in ``descswarm schema | head -1``.
+
+    Python's recipe (the ``signal`` module's "Note on SIGPIPE"): point the
+    standard streams at ``os.devnull``, so that the flush at exit does not fail
+    again with a traceback, and end with an exit code: 141, a shell's
+    128 + SIGPIPE, what a program that SIGPIPE ends reports.
+    """
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            os.dup2(devnull, stream.fileno())
+        except (OSError, ValueError, AttributeError):  # not a real file (a test's capture)
+            pass
+    os.close(devnull)
+    return EXIT_PIPE
+
+
 def main(argv=None):
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    """``descswarm ARGV``: returns the exit code (see the module docstring)."""
     try:
-        return args.func(args)
+        return _main(argv)
+    except BrokenPipeError:
+        return _closed_pipe()
+
+
+def _main(argv):
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit:
+        sys.stdout.flush()  # --help or --version into a closed pipe fails here, not at exit
+        raise
+    try:
+        code = args.func(args)
+        sys.stdout.flush()  # buffered output into a closed pipe fails here, inside the try
+        return code
     except WriteError as exc:  # disk full, I/O error: whole files only, no traceback
         _err(str(exc))
         return EXIT_WRITE
