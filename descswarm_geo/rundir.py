@@ -80,8 +80,9 @@ __all__ = [
 
 #: arrays every run records, in ``trajectory.npz`` order
 TRAJECTORY_KEYS = ("t", "p", "u_task", "u_obs", "u_ca", "u", "J_df", "J_ca", "J")
-#: arrays a run records only in some missions (detection on, effective tasks, ...)
-_OPTIONAL_KEYS = ("detected", "task_state", "final_dstar", "final_coverage")
+#: arrays a run records only in some missions (detection on, effective tasks, ...); J_obs (the
+#: part of J_df on obstacle cells) is in every run since it was added, not in older ones
+_OPTIONAL_KEYS = ("detected", "task_state", "final_dstar", "final_coverage", "J_obs")
 #: every file a run directory may hold, in the order :func:`save_run` writes them
 RUN_FILES = ("trajectory.npz", "metrics.json", "resolved.yaml", "known.json", "mission.png",
              "cost.png", "mission.gif")
@@ -534,6 +535,7 @@ def mission_view(scenario, arrays, *, known=None) -> MissionView:
         J_df=arrays.get("J_df"),
         J_ca=arrays.get("J_ca"),
         J=arrays.get("J"),
+        J_obs=arrays.get("J_obs"),
         omega=sc.collision_term.omega if sc.collision_term is not None else 1.0,
         descriptors=tuple(sc.descriptors),
         threshold=sc.sensing.threshold if sc.sensing.detection else None,
@@ -565,7 +567,7 @@ def replot(run_dir, *, animate=False) -> list:
             f"{npz}: p: expected (T, {sc.n_agents}, {sc.grid.dim + 1}) for the map in "
             f"resolved.yaml, got {p.shape}"
         )
-    for key in ("J_df", "J_ca", "J"):
+    for key in ("J_df", "J_ca", "J", "J_obs"):
         if key in run.arrays and run.arrays[key].shape != (p.shape[0],):
             raise MapError(
                 f"{npz}: {key}: expected shape ({p.shape[0]},), got {run.arrays[key].shape}"

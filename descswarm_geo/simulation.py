@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
+from .cost_parts import obstacle_cost
 from .descriptors import wrap_angle
 from .errors import ConfigError, DivergenceError
 from .limits import MAX_REACH
@@ -62,6 +63,10 @@ class Result:
     u : ndarray of shape (T, N, n)
         Applied velocity at state k (after max_speed and guard).
     J_df, J_ca, J : ndarray of shape (T,)
+    J_obs : ndarray of shape (T,) or None
+        The part of J_df on known obstacle cells
+        (:func:`~descswarm_geo.cost_parts.obstacle_cost`); None in runs saved
+        before it was recorded.
     detected : ndarray of shape (T, K) or None
         Known fraction of each obstacle (detection on).
     task_state : ndarray of shape (G,) or None
@@ -87,6 +92,7 @@ class Result:
     task_state: np.ndarray | None = None
     final_dstar: np.ndarray | None = None
     final_coverage: np.ndarray | None = None
+    J_obs: np.ndarray | None = None
     metrics: dict = field(default_factory=dict)
     interrupted: bool = False
     known_geometry: object = None
@@ -441,7 +447,7 @@ class Simulation:
         T = steps + 1
         K = len(self.scenario.obstacles) if self.scenario.obstacles is not None else 0
         rec = {key: np.zeros((T, N, n)) for key in ("p", "u_task", "u_obs", "u_ca", "u")}
-        costs = {key: np.zeros(T) for key in ("J_df", "J_ca", "J")}
+        costs = {key: np.zeros(T) for key in ("J_df", "J_obs", "J_ca", "J")}
         t = np.zeros(T)
         detected = np.zeros((T, K)) if self.sensor is not None else None
         stop = self.settings.stop_when
@@ -465,6 +471,7 @@ class Simulation:
                 rec["u_ca"][k] = terms.u_ca
                 rec["u"][k] = u
                 costs["J_df"][k] = terms.J_df
+                costs["J_obs"][k] = obstacle_cost(self.controller, terms)
                 costs["J_ca"][k] = terms.J_ca
                 costs["J"][k] = terms.J
                 switched_off[k] = terms.obstacle_switched_off
@@ -530,6 +537,7 @@ class Simulation:
             J_df=costs["J_df"][:T].copy(),
             J_ca=costs["J_ca"][:T].copy(),
             J=costs["J"][:T].copy(),
+            J_obs=costs["J_obs"][:T].copy(),
             scenario=self.scenario,
             detected=None if detected is None else detected[:T].copy(),
             task_state=None if self.task_state is None else self.task_state.copy(),

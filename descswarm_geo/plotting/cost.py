@@ -1,4 +1,9 @@
-"""The cost plot: J, J_df and omega J_ca against time (Figs. 8c, 9c)."""
+"""The cost plot: J, J_df and omega J_ca against time (Figs. 8c, 9c).
+
+With ``J_obs`` recorded (runs since it was added), J_df is drawn as its two
+parts, free cells and known obstacle cells (:mod:`descswarm_geo.cost_parts`),
+so the three coloured lines add up to J; older runs show J_df whole.
+"""
 
 from __future__ import annotations
 
@@ -13,6 +18,11 @@ __all__ = ["cost_figure", "plot_cost"]
 def cost_figure(view, *, dpi=120):
     """J, J_df and omega J_ca against t as a Figure (Figs. 8c and 9c).
 
+    With ``view.J_obs`` the J_df line is split into ``J_df - J_obs`` (free
+    cells: the coverage still missing) and ``J_obs`` (known obstacle cells:
+    coverage spilled onto obstacles and the barrier d_obs), which with
+    ``omega J_ca`` add up to J; without it (older runs) J_df is one line.
+
     The y axis is logarithmic when J and J_df are positive and the values
     span more than three decades; zeros of omega J_ca are then left out and
     the axis stops three decades below the smallest J or J_df.
@@ -26,9 +36,19 @@ def cost_figure(view, *, dpi=120):
         raise ConfigError(
             "MissionView: plot_cost needs J, J_df and J_ca, got None for at least one"
         )
+    if view.J_obs is None:
+        parts = [(view.J_df, r"$J_{df}$", "#1f77b4", "--")]
+    else:
+        parts = [
+            # J_obs is summed apart from J_df: a free part of 0 may come out as -1e-16
+            (np.maximum(view.J_df - view.J_obs, 0.0), r"$J_{df}$ on free cells (coverage missing)",
+             "#1f77b4", "--"),
+            (view.J_obs, r"$J_{obs}$: $J_{df}$ on obstacle cells (spill + barrier)", "#2ca02c",
+             ":"),
+        ]
     series = [
-        (view.J, "J", "k", "-"),
-        (view.J_df, r"$J_{df}$", "#1f77b4", "--"),
+        (view.J, "J" if view.J_obs is None else "J (total)", "k", "-"),
+        *parts,
         (
             view.omega * view.J_ca,
             rf"$\omega J_{{ca}}$  ($\omega$ = {view.omega:g})",

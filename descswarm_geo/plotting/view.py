@@ -56,6 +56,10 @@ class MissionView:
     J_df, J_ca, J : ndarray of shape (T,), optional
         Coverage cost, collision-avoidance cost and total cost
         ``J = J_df + omega J_ca``; needed only by :func:`plot_cost`.
+    J_obs : ndarray of shape (T,), optional
+        The part of J_df on known obstacle cells
+        (:func:`~descswarm_geo.cost_parts.obstacle_cost`); with it
+        :func:`plot_cost` draws J_df's free and obstacle parts apart.
     omega : float, optional
         Weight of J_ca in J (default 1).
     descriptors : sequence of Descriptor, length 0, 1 or N, optional
@@ -91,6 +95,7 @@ class MissionView:
     J_ca: np.ndarray | None = None
     J: np.ndarray | None = None
     omega: float = 1.0
+    J_obs: np.ndarray | None = None
     descriptors: tuple = ()
     threshold: float | None = None
     known: tuple | None = None
@@ -121,7 +126,7 @@ class MissionView:
             raise ConfigError("MissionView.p: states must be finite")
         set_(self, "t", t)
         set_(self, "p", p)
-        for key in ("J_df", "J_ca", "J"):
+        for key in ("J_df", "J_ca", "J", "J_obs"):
             if getattr(self, key) is not None:
                 set_(self, key, _array(key, getattr(self, key), 1, (T,)))
         omega = float(self.omega)
