@@ -15,6 +15,8 @@ omega J_ca so that the first drop of J is seen for what it is.
 
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
 
 from .controller import clip_levels, weight
@@ -22,24 +24,53 @@ from .controller import clip_levels, weight
 __all__ = ["obstacle_cost"]
 
 
+#: up to this many known obstacle cells, every one is summed (a pass over them costs less
+#: than finding the few that can be non-zero); beyond it only those (fast controller)
+DENSE_MAX = 1 << 16
+#: controller -> (its on_obstacle array, the flat indices of its True cells)
+_CELLS = weakref.WeakKeyDictionary()
+
+
+def _all_obstacle_cells(controller):
+    """``flatnonzero(controller.on_obstacle)``, computed once per obstacle set."""
+    on_obstacle = controller.on_obstacle
+    cached = _CELLS.get(controller)
+    if cached is None or cached[0] is not on_obstacle:
+        cached = (on_obstacle, np.flatnonzero(on_obstacle))
+        _CELLS[controller] = cached
+    return cached[1]
+
+
 def _obstacle_cells(controller, terms):
     """Known obstacle cells where ``f(e)`` can be non-zero, as increasing flat indices.
 
-    The exact controller: every known obstacle cell.  The fast one (it has
-    ``support()``): the obstacle cells of the agents' windows (D > 0 only
-    there) and the cells of the obstacles within R of an agent (d_obs > 0 only
-    there); on the other obstacle cells e = 0, hence f = 0 for every weight.
+    The exact controller, or at most :data:`DENSE_MAX` of them: every known
+    obstacle cell.  Else, the fast controller (it has ``support()``): the
+    obstacle cells of the agents' windows (D > 0 only there) and the cells of
+    the obstacles within R of an agent (d_obs > 0 only there); on the other
+    obstacle cells e = 0 (up to the fast path's rounding drift), hence f = 0
+    for every weight.
     """
-    on_obstacle = controller.on_obstacle
+    cells = _all_obstacle_cells(controller)
     support = getattr(controller, "support", None)
-    if support is None:
-        return np.flatnonzero(on_obstacle)
-    window = support().indices()
-    parts = [window[on_obstacle[window]]]
+    if support is None or cells.size <= DENSE_MAX:
+        return cells
+    region = support()  # runs [start, stop) of window cells
+    first = np.searchsorted(cells, region.starts)
+    count = np.searchsorted(cells, region.stops) - first
+    at = np.repeat(first - np.cumsum(count) + count, count) + np.arange(int(count.sum()))
+    parts = [cells[at]]
     masks = controller.masks
-    for k in np.unique(terms.pairs.obstacle):
+    for k in _distinct(terms.pairs.obstacle):
         parts.append(masks.indices[masks.indptr[k]:masks.indptr[k + 1]])
-    return np.unique(np.concatenate(parts)) if len(parts) > 1 else parts[0]
+    return _distinct(np.concatenate(parts)) if len(parts) > 1 else parts[0]
+
+
+def _distinct(a):
+    """The distinct values of ``a``, increasing (by sorting: numpy's hash-based ``unique`` is
+    slower on these small integer arrays)."""
+    a = np.sort(a)
+    return a[np.concatenate(([True], a[1:] != a[:-1]))] if a.size else a
 
 
 def obstacle_cost(controller, terms) -> float:

@@ -5,6 +5,7 @@ import pytest
 import yaml
 from test_cli import QUICK
 
+from descswarm_geo import cost_parts
 from descswarm_geo.controller import weight
 from descswarm_geo.cost_parts import obstacle_cost
 from descswarm_geo.mapfile import apply_overrides, load_map
@@ -26,7 +27,14 @@ def runs(tmp_path_factory):
     p = tmp_path_factory.mktemp("cost") / "near_wall.yaml"
     p.write_text(yaml.safe_dump(NEAR_WALL))
     sc = load_map(p)
-    return sc, Simulation(sc).run(progress=False), Simulation(sc, fast=False).run(progress=False)
+    exact = Simulation(sc, fast=False).run(progress=False)
+    dense_max = cost_parts.DENSE_MAX
+    cost_parts.DENSE_MAX = 0  # the fast path's search for the cells that can be non-zero
+    try:
+        fast = Simulation(sc).run(progress=False)
+    finally:
+        cost_parts.DENSE_MAX = dense_max
+    return sc, fast, exact
 
 
 def test_exact_path_sums_f_on_the_obstacle_cells(runs):
@@ -44,7 +52,8 @@ def test_exact_path_sums_f_on_the_obstacle_cells(runs):
 
 
 def test_fast_path_records_the_same_obstacle_part(runs):
-    """The fast path looks only at window and near-obstacle cells; it misses no cost."""
+    """Past DENSE_MAX obstacle cells the fast path looks only at window and near-obstacle
+    cells; it misses no cost."""
     _, fast, exact = runs
     assert fast.J_obs.shape == exact.J_obs.shape == (13,)
     np.testing.assert_allclose(fast.J_obs, exact.J_obs, rtol=1e-9, atol=1e-12)
