@@ -19,7 +19,7 @@ import weakref
 
 import numpy as np
 
-from .controller import clip_levels, weight
+from .controller import clip_levels
 
 __all__ = ["obstacle_cost"]
 
@@ -103,9 +103,12 @@ def obstacle_cost(controller, terms) -> float:
     cells = _obstacle_cells(controller, terms)
     if cells.size == 0:
         return 0.0
-    kind = controller.weight.kind
-    _, g = clip_levels(kind, controller.weight.floor)
-    f, _ = weight(np.asarray(terms.e)[cells], g, kind)
+    _, g = clip_levels(controller.weight.kind, controller.weight.floor)
+    # every weight is f = max(g, e)^2 with g from clip_levels (eqs. 12-15); no BLAS call (its
+    # threads cost more than they save on arrays this size)
+    f = np.maximum(np.asarray(terms.e)[cells], g)
+    f *= f
     imp = controller.importance
-    total = float(f @ imp[cells]) if np.ndim(imp) else float(f.sum()) * float(imp)
-    return total * float(controller.grid.dV)
+    if np.ndim(imp):
+        f *= imp[cells]
+    return float(f.sum()) * (float(imp) if not np.ndim(imp) else 1.0) * float(controller.grid.dV)
