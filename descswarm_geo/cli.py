@@ -223,6 +223,7 @@ def _cmd_info(args):
         "task": sc.task.kind,
         "steps": sc.simulation.steps,
         "dt": sc.simulation.dt,
+        "window_cells_per_step": _window_cells(sc),
         "memory_estimate_bytes": need,
         "memory_available_bytes": available_memory(),
     }
@@ -234,6 +235,25 @@ def _cmd_info(args):
                 v = f"{v / 2**20:.1f} MiB"
             print(f"{k:>22}: {v}")
     return EXIT_OK
+
+
+def _window_cells(sc) -> int:
+    """Cells the fast path visits per step: the agents' windows (balls of each descriptor's
+    support radius, volume / dV each, at most the grid); the step cost grows with it, as
+    (support radius / resolution)^dim per agent (docs/fast-path.md, "fine maps")."""
+    import inspect
+    import math
+
+    from .controller import Controller
+
+    tol = inspect.signature(Controller).parameters["window_tol"].default
+    g = sc.grid
+    total = 0.0
+    for d in sc.descriptors:
+        r = d.support_radius(tol)
+        ball = math.pi * r * r if g.dim == 2 else 4.0 / 3.0 * math.pi * r**3
+        total += min(float(g.size), ball / float(g.dV))
+    return round(total)
 
 
 def _cmd_plot(args):

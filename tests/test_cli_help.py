@@ -1,14 +1,20 @@
 """The descswarm command's help (every option documented) and its quiet end on a closed pipe."""
 
 import argparse
+import json
+import math
 import os
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+import yaml
+from test_cli import QUICK
 
 from descswarm_geo.cli import EXIT_PIPE, build_parser, main
+from descswarm_geo.descriptors import Gaussian
+from descswarm_geo.mapfile import apply_overrides
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -76,3 +82,23 @@ def test_a_closed_pipe_ends_the_process_quietly():
     err = proc.stderr.read().decode()
     assert proc.wait(timeout=120) == EXIT_PIPE
     assert err == ""
+
+
+def test_info_estimates_the_window_cells_of_a_step(tmp_path, capsys):
+    """Sum over the agents of pi rho^2 / dV (at most G): four times the cells at half h."""
+    # one Gaussian and one sigmoid (rho = range + ln(k / 1e-10) / k)
+    two = apply_overrides(QUICK, {"agents": [
+        {"position": [5, 5], "descriptor": {"type": "gaussian", "sigma": 0.5}},
+        {"position": [17, 2], "descriptor": {"type": "sigmoid", "range": 0.5, "steepness": 8.0}},
+    ]})
+    found = []
+    for h in (0.5, 0.25):
+        p = tmp_path / f"m{h}.yaml"
+        p.write_text(yaml.safe_dump(apply_overrides(two, {"domain.resolution": h})))
+        assert main(["info", str(p), "--json"]) == 0
+        info = json.loads(capsys.readouterr().out)
+        rho = (Gaussian(sigma=0.5).support_radius(1e-10), 0.5 + math.log(8.0 / 1e-10) / 8.0)
+        expected = sum(min(info["cells"], math.pi * r * r / h**2) for r in rho)
+        assert info["window_cells_per_step"] == pytest.approx(expected, abs=1)
+        found.append(info["window_cells_per_step"])
+    assert found[1] == pytest.approx(4 * found[0], abs=4)
