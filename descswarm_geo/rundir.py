@@ -9,7 +9,7 @@ Files (``docs/outputs.md`` documents each array and metric):
 
 * ``trajectory.npz`` -- the arrays of the run (:data:`TRAJECTORY_KEYS` and,
   when recorded, ``detected``, ``task_state``, ``final_dstar``,
-  ``final_coverage``);
+  ``final_coverage`` and ``J_obs``);
 * ``metrics.json`` -- the metrics;
 * ``resolved.yaml`` -- the map with every default filled in;
 * ``known.json`` -- what the sensor knew at the end (detection on);
@@ -220,7 +220,7 @@ def trajectory_arrays(result) -> dict:
     """The arrays of ``result`` as written to ``trajectory.npz``: ``{name: ndarray}``.
 
     The :data:`TRAJECTORY_KEYS` always; ``detected``, ``task_state``,
-    ``final_dstar`` and ``final_coverage`` when the run recorded them.
+    ``final_dstar``, ``final_coverage`` and ``J_obs`` when the run recorded them.
     """
     arrays = {key: getattr(result, key) for key in TRAJECTORY_KEYS}
     for key in _OPTIONAL_KEYS:
