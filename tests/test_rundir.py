@@ -122,6 +122,7 @@ def test_save_then_load_gives_the_same_run(quick_map, tmp_path):
         "J_df",
         "J_ca",
         "J",
+        "J_obs",
         "final_dstar",
         "final_coverage",
         "task_state",
