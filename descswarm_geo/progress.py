@@ -116,6 +116,8 @@ class Progress:
                 self._line(n, values, now, force)
         except (OSError, ValueError):  # a closed pipe or file: stop showing, keep working
             self.enabled = False
+            if self._bar is not None:
+                self._bar.disable = True  # and tqdm must not write at close or exit either
 
     def _line(self, n, values, now, force):
         bucket = math.floor(100.0 * n / self.total / self.every_percent + 1e-9)

@@ -87,11 +87,13 @@ def test_quiet_and_empty_work_show_nothing():
     assert log.getvalue() == ""
 
 
-def test_a_closed_stream_switches_the_display_off():
-    log = io.StringIO()
+@pytest.mark.parametrize("stream", [io.StringIO, _Terminal])
+def test_a_closed_stream_switches_the_display_off(stream):
+    log = stream()
     bar = Progress(10, stream=log)
+    bar.update(1, force=True)
     log.close()
-    bar.update(5)  # ValueError on a closed file: no exception, no display
+    bar.update(5, force=True)  # ValueError on a closed file: no exception, no display
     bar.close()
     assert not bar.enabled
 
