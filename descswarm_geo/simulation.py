@@ -28,54 +28,20 @@ barrier (see ``docs/theory.md``).
 
 from __future__ import annotations
 
-import sys
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.spatial import cKDTree
 
+from .cost_parts import obstacle_cost
 from .descriptors import wrap_angle
 from .errors import ConfigError, DivergenceError
 from .limits import MAX_REACH
+from .progress import Progress
 from .task_target import TaskTarget
 
-__all__ = ["Progress", "Result", "Simulation"]
-
-
-class Progress:
-    """A one-line progress bar on stderr: step, steps per second, current J."""
-
-    def __init__(self, total, *, enabled=True, stream=None, label="run"):
-        self.total = total
-        self.enabled = enabled
-        self.stream = stream or sys.stderr
-        self.label = label
-        self.t0 = time.perf_counter()
-        self._last = 0.0
-
-    def update(self, k, J, *, force=False):
-        if not self.enabled:
-            return
-        now = time.perf_counter()
-        if not force and now - self._last < 0.2:
-            return
-        self._last = now
-        rate = k / max(now - self.t0, 1e-9)
-        frac = k / self.total if self.total else 1.0
-        width = 24
-        filled = round(width * frac)
-        bar = "#" * filled + "-" * (width - filled)
-        self.stream.write(
-            f"\r{self.label} [{bar}] {k}/{self.total}  {rate:7.1f} steps/s  J={J:.6g}  "
-        )
-        self.stream.flush()
-
-    def close(self, k, J):
-        if self.enabled:
-            self.update(k, J, force=True)
-            self.stream.write("\n")
-            self.stream.flush()
+__all__ = ["Result", "Simulation"]
 
 
 @dataclass(eq=False)
@@ -97,6 +63,10 @@ class Result:
     u : ndarray of shape (T, N, n)
         Applied velocity at state k (after max_speed and guard).
     J_df, J_ca, J : ndarray of shape (T,)
+    J_obs : ndarray of shape (T,) or None
+        The part of J_df on known obstacle cells
+        (:func:`~descswarm_geo.cost_parts.obstacle_cost`); None in runs saved
+        before it was recorded.
     detected : ndarray of shape (T, K) or None
         Known fraction of each obstacle (detection on).
     task_state : ndarray of shape (G,) or None
@@ -122,6 +92,7 @@ class Result:
     task_state: np.ndarray | None = None
     final_dstar: np.ndarray | None = None
     final_coverage: np.ndarray | None = None
+    J_obs: np.ndarray | None = None
     metrics: dict = field(default_factory=dict)
     interrupted: bool = False
     known_geometry: object = None
@@ -476,7 +447,7 @@ class Simulation:
         T = steps + 1
         K = len(self.scenario.obstacles) if self.scenario.obstacles is not None else 0
         rec = {key: np.zeros((T, N, n)) for key in ("p", "u_task", "u_obs", "u_ca", "u")}
-        costs = {key: np.zeros(T) for key in ("J_df", "J_ca", "J")}
+        costs = {key: np.zeros(T) for key in ("J_df", "J_obs", "J_ca", "J")}
         t = np.zeros(T)
         detected = np.zeros((T, K)) if self.sensor is not None else None
         stop = self.settings.stop_when
@@ -500,6 +471,7 @@ class Simulation:
                 rec["u_ca"][k] = terms.u_ca
                 rec["u"][k] = u
                 costs["J_df"][k] = terms.J_df
+                costs["J_obs"][k] = obstacle_cost(self.controller, terms)
                 costs["J_ca"][k] = terms.J_ca
                 costs["J"][k] = terms.J
                 switched_off[k] = terms.obstacle_switched_off
@@ -526,7 +498,7 @@ class Simulation:
                     deadlock = True
                     deadlock_step = k - stop.patience + 1
                 last_full = k
-                bar.update(k, terms.J)
+                bar.update(k, J=terms.J)
                 if k >= steps:
                     break
                 if stop.cost_below is not None and terms.J < stop.cost_below:
@@ -553,7 +525,7 @@ class Simulation:
                 rec["p"][0] = self.state
             k = max(last_full, 0)
         wall = time.perf_counter() - wall0
-        bar.close(k, costs["J"][k])
+        bar.close(k, J=float(costs["J"][k]))
         T = k + 1
         result = Result(
             t=t[:T].copy(),
@@ -565,6 +537,7 @@ class Simulation:
             J_df=costs["J_df"][:T].copy(),
             J_ca=costs["J_ca"][:T].copy(),
             J=costs["J"][:T].copy(),
+            J_obs=costs["J_obs"][:T].copy(),
             scenario=self.scenario,
             detected=None if detected is None else detected[:T].copy(),
             task_state=None if self.task_state is None else self.task_state.copy(),
