@@ -9,7 +9,8 @@ Files (``docs/outputs.md`` documents each array and metric):
 
 * ``trajectory.npz`` -- the arrays of the run (:data:`TRAJECTORY_KEYS` and,
   when recorded, ``detected``, ``task_state``, ``final_dstar``,
-  ``final_coverage``);
+  ``final_coverage``) and the grid they are on
+  (:data:`~descswarm_geo.frames.GRID_KEYS`);
 * ``metrics.json`` -- the metrics;
 * ``resolved.yaml`` -- the map with every default filled in;
 * ``known.json`` -- what the sensor knew at the end (detection on);
@@ -32,6 +33,7 @@ From Python::
     ds.save_run(result, "runs/fig3")
     run = ds.load_run("runs/fig3")
     run.arrays["p"].shape, run.metrics["J_final"]
+    run.to_dataframe(), run.to_xarray()       # the 'frames' extra: pandas, xarray
 """
 
 from __future__ import annotations
@@ -59,6 +61,7 @@ from .fileio import (
     write_npz,
     write_yaml,
 )
+from .frames import GRID_KEYS, grid_arrays, grid_from_arrays
 from .plotting import MissionView, animate_mission, frame_steps, plot_cost, plot_mission
 
 __all__ = [
@@ -219,12 +222,16 @@ def trajectory_arrays(result) -> dict:
     """The arrays of ``result`` as written to ``trajectory.npz``: ``{name: ndarray}``.
 
     The :data:`TRAJECTORY_KEYS` always; ``detected``, ``task_state``,
-    ``final_dstar`` and ``final_coverage`` when the run recorded them.
+    ``final_dstar`` and ``final_coverage`` when the run recorded them; then
+    the grid's shape, bounds, cell widths, resolution and axis order
+    (:func:`~descswarm_geo.frames.grid_arrays`), so the flat grid fields can
+    be reshaped from the file alone.
     """
     arrays = {key: getattr(result, key) for key in TRAJECTORY_KEYS}
     for key in _OPTIONAL_KEYS:
         if getattr(result, key) is not None:
             arrays[key] = getattr(result, key)
+    arrays.update(grid_arrays(result.scenario.grid))
     return arrays
 
 
@@ -362,6 +369,50 @@ class Run:
             raise MapError(f"{self.dir}: no resolved.yaml to rebuild the map from")
         return load_map(path, check_memory=False)
 
+    def grid(self):
+        """The run's :class:`~descswarm_geo.grid.Grid`, or None if nothing records it.
+
+        From the grid keys of ``trajectory.npz``; for runs written before
+        those keys existed, from the domain of ``resolved.yaml``.
+        """
+        return grid_from_arrays(
+            self.arrays, resolved=self.resolved, file=self.dir / "trajectory.npz"
+        )
+
+    def to_dataframe(self):
+        """The run as a long :class:`pandas.DataFrame`, one row per (step, agent).
+
+        Columns ``step``, ``t``, ``agent``, ``x``, ``y`` [, ``z``],
+        ``heading``, the components of ``u``, ``u_task``, ``u_obs``, ``u_ca``
+        and the per-step costs ``J_df``, ``J_ca``, ``J``
+        (:func:`descswarm_geo.frames.to_dataframe`); the values are the
+        arrays of ``trajectory.npz`` unchanged.
+
+        Raises
+        ------
+        DependencyError
+            pandas is missing: ``pip install 'descswarm_geo[frames]'``.
+        """
+        from .frames import to_dataframe
+
+        return to_dataframe(self.arrays)
+
+    def to_xarray(self):
+        """The run as an :class:`xarray.Dataset` (dims ``time``, ``agent``, ``x``, ``y`` [, ``z``]).
+
+        Agent arrays are (time, agent) variables (``p_x``, ``u_heading``, ...),
+        costs (time,), the grid fields (x, y[, z]) with the cell centres as
+        coordinates (:func:`descswarm_geo.frames.to_xarray`).
+
+        Raises
+        ------
+        DependencyError
+            xarray is missing: ``pip install 'descswarm_geo[frames]'``.
+        """
+        from .frames import to_xarray
+
+        return to_xarray(self.arrays, grid=self.grid(), file=self.dir / "trajectory.npz")
+
 
 def load_run(run_dir) -> Run:
     """Read a run directory back: arrays, metrics, the resolved map and the known geometry.
@@ -383,6 +434,8 @@ def load_run(run_dir) -> Run:
         raise MapError(f"{run}: not a run directory (no trajectory.npz)")
     arrays = _read(run / "trajectory.npz", _parse_npz)
     check_arrays(run / "trajectory.npz", arrays)
+    if any(k in arrays for k in GRID_KEYS):
+        grid_from_arrays(arrays, file=run / "trajectory.npz")  # refuse a grid that is not one
     metrics = _read(run / "metrics.json", _parse_json, dict) or {}
     return Run(
         dir=run,
