@@ -13,6 +13,7 @@ from test_mapfile import BASE
 
 import descswarm_geo as ds
 from descswarm_geo.errors import MapError
+from descswarm_geo.frames import GRID_KEYS
 from descswarm_geo.mapfile import apply_overrides, load_map
 from descswarm_geo.rundir import Run, load_run, mission_view, replot, run_mission, save_run
 from descswarm_geo.simulation import Result, Simulation
@@ -125,9 +126,12 @@ def test_save_then_load_gives_the_same_run(quick_map, tmp_path):
         "final_dstar",
         "final_coverage",
         "task_state",
+        *GRID_KEYS,
     }
     for key, value in run.arrays.items():
-        assert np.array_equal(value, getattr(result, key)), key
+        if key not in GRID_KEYS:
+            assert np.array_equal(value, getattr(result, key)), key
+    assert run.grid().shape == result.scenario.grid.shape
     assert run.metrics == json.loads(json.dumps(result.metrics))
     assert run.resolved["controller"]["beta"] == 2.0 and run.resolved["simulation"]["steps"] == 6
     assert run.scenario().n_agents == result.scenario.n_agents
