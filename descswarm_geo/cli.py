@@ -198,9 +198,25 @@ def _cmd_validate(args):
     return EXIT_OK if ok else EXIT_INPUT
 
 
-def _cmd_info(args):
-    from .mapfile import available_memory, load_map, memory_estimate
+def _plan(key, vm) -> dict:
+    """A GeoJSON plan of a map: its key path, file, projected extent and projection."""
+    return {"obstacle": key, "file": str(vm.source), "extent": vm.bounds.tolist(),
+            "projection": vm.projection}
 
+
+def _cmd_info(args):
+    from .mapfile import available_memory, load_map, memory_estimate, plan_extents
+
+    if Path(args.map).suffix.lower() == ".geojson":  # a bare plan: what a map of it would get
+        from .formats.geojson import read_geojson
+        from .mapfile import plan_domain, plan_resolution
+
+        vm = read_geojson(args.map)
+        plans = [_plan(None, vm)]
+        lo, hi = plan_domain(*vm.bounds)
+        info = {"plans": plans, "default_bounds": [lo.tolist(), hi.tolist()],
+                "default_resolution": plan_resolution(lo, hi)}
+        return _print_info(info, args.json)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         sc = load_map(args.map, check_memory=False)
@@ -222,13 +238,27 @@ def _cmd_info(args):
         "memory_estimate_bytes": need,
         "memory_available_bytes": available_memory(),
     }
-    if args.json:
+    plans = [_plan(key, vm) for key, vm in plan_extents(args.map, sc.resolved or {})]
+    if plans:
+        info["plans"] = plans
+    return _print_info(info, args.json)
+
+
+def _print_info(info, as_json):
+    if as_json:
         print(json.dumps(info, indent=2))
-    else:
-        for k, v in info.items():
-            if k.endswith("_bytes"):
-                v = f"{v / 2**20:.1f} MiB"
-            print(f"{k:>22}: {v}")
+        return EXIT_OK
+    for k, v in info.items():
+        if k == "plans":  # the projected extent in mm, the projection used
+            for plan in v:
+                extent = [[round(c, 3) for c in corner] for corner in plan["extent"]]
+                where = f"{plan['obstacle']}: " if plan["obstacle"] else ""
+                print(f"{'plan_extent':>22}: {extent} ({where}{plan['file']})")
+                print(f"{'projection':>22}: {plan['projection']}")
+            continue
+        if k.endswith("_bytes"):
+            v = f"{v / 2**20:.1f} MiB"
+        print(f"{k:>22}: {v}")
     return EXIT_OK
 
 
@@ -386,7 +416,11 @@ def build_parser():
     v.add_argument("maps", nargs="+")
     v.set_defaults(func=_cmd_validate)
 
-    i = sub.add_parser("info", help="grid size, obstacles and a memory estimate of a map")
+    i = sub.add_parser(
+        "info",
+        help="grid size, obstacles and a memory estimate of a map; the projected extent and "
+        "projection of its GeoJSON plans (or of a bare PLAN.geojson)",
+    )
     i.add_argument("map")
     i.add_argument("--json", action="store_true")
     i.set_defaults(func=_cmd_info)

@@ -26,7 +26,15 @@ import numpy as np
 from .errors import DescswarmError, GeometryError, MapError, ResourceError
 from .overrides import apply_overrides, parse_overrides
 
-__all__ = ["apply_overrides", "load_map", "memory_estimate", "parse_overrides"]
+__all__ = [
+    "apply_overrides",
+    "load_map",
+    "memory_estimate",
+    "parse_overrides",
+    "plan_domain",
+    "plan_extents",
+    "plan_resolution",
+]
 
 
 class _Ctx:
@@ -75,6 +83,87 @@ def _raster_extent(ctx, spec):
         if entry.kind in ("occupancy", "movingai"):
             return _read_raster(ctx, f"obstacles[{i}]", entry)
     return None
+
+
+#: a GeoJSON plan's domain, when ``domain.bounds`` is left out, is its projected extent grown by
+#: max(GEOJSON_MARGIN_MIN, GEOJSON_MARGIN_FRACTION * the extent's longer side) on every side
+GEOJSON_MARGIN_MIN = 1.0
+GEOJSON_MARGIN_FRACTION = 0.05
+#: ... and, when ``domain.resolution`` is left out, the cell width is the domain's longer side
+#: over GEOJSON_CELLS, rounded down to 1, 2 or 5 times a power of ten
+GEOJSON_CELLS = 100
+
+
+def plan_extents(file, spec) -> list:
+    """The GeoJSON plans of a map: ``[(key path, VectorMap), ...]`` in obstacle order.
+
+    ``spec`` is the checked :class:`~descswarm_geo.spec.MapSpec` or a
+    ``resolved.yaml`` mapping (``descswarm info`` reads the plans of a loaded
+    map from its ``resolved``); each file is read with
+    :func:`~descswarm_geo.formats.geojson.read_geojson`, so a plan's
+    ``bounds`` is its projected extent and ``projection`` says how it was
+    projected.  ``file`` prefixes error messages.
+    """
+    from .formats.geojson import read_geojson
+
+    entries = spec.get("obstacles") if isinstance(spec, dict) else spec.obstacles
+    out = []
+    for i, entry in enumerate(entries or []):
+        source = entry.get("geojson") if isinstance(entry, dict) else getattr(entry, "geojson", None)
+        if source is not None:
+            p = Path(source)
+            where = f"{file}: obstacles[{i}].geojson ({p})"
+            out.append((f"obstacles[{i}]", read_geojson(p, where=where)))
+    return out
+
+
+def plan_domain(lo, hi):
+    """The default domain ``(lo, hi)`` of a GeoJSON plan with projected extent ``[lo, hi]``.
+
+    The margin is ``max(1, 5 % of the extent's longer side)`` on every side
+    (map units: metres for lon/lat files): the walls on the plan's edge keep
+    free cells around them, and a small plan still has room for an agent's
+    safety distance.
+
+    Examples
+    --------
+    >>> lo, hi = plan_domain([0.0, 0.0], [10.0, 4.0])
+    >>> lo.tolist(), hi.tolist()
+    ([-1.0, -1.0], [11.0, 5.0])
+    >>> lo, hi = plan_domain([-29.0, -31.0], [29.0, 31.0])
+    >>> lo.tolist(), hi.tolist()
+    ([-32.1, -34.1], [32.1, 34.1])
+    """
+    lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
+    margin = max(GEOJSON_MARGIN_MIN, GEOJSON_MARGIN_FRACTION * float(np.max(hi - lo)))
+    return lo - margin, hi + margin
+
+
+def plan_resolution(lo, hi) -> float:
+    """The default cell width of a domain ``[lo, hi]`` taken from a GeoJSON plan.
+
+    The longer side over 100, rounded down to 1, 2 or 5 times a power of ten,
+    so the grid has 100 to 250 cells along its longer side.
+
+    Examples
+    --------
+    >>> plan_resolution([-1.0, -1.0], [11.0, 5.0]), plan_resolution([-32.1, -34.1], [32.1, 34.1])
+    (0.1, 0.5)
+    """
+    width = float(np.max(np.asarray(hi, dtype=float) - np.asarray(lo, dtype=float)))
+    width /= GEOJSON_CELLS
+    power = 10.0 ** math.floor(math.log10(width))
+    mantissa = max(m for m in (1.0, 2.0, 5.0) if m * power <= width * (1 + 1e-12))
+    return float(f"{mantissa * power:.12g}")
+
+
+def _plan_extent(ctx, spec):
+    """The union of the projected extents of the map's GeoJSON plans, or None without one."""
+    plans = plan_extents(ctx.file, spec)
+    if not plans:
+        return None
+    bounds = np.array([vm.bounds for _, vm in plans])
+    return bounds[:, 0].min(axis=0), bounds[:, 1].max(axis=0)
 
 
 def _read_raster(ctx, path, entry):
@@ -400,9 +489,14 @@ def load_map(path, overrides=None, *, seed=None, check_memory=True):
         raster = _raster_extent(ctx, spec) if dom.bounds is None or dom.resolution is None else None
         if dom.bounds is not None:
             lo, hi = np.array(dom.bounds[0]), np.array(dom.bounds[1])
-        else:
+        elif raster is not None:
             lo, hi = np.asarray(raster.bounds[0], float), np.asarray(raster.bounds[1], float)
-        res = dom.resolution if dom.resolution is not None else float(raster.resolution)
+        else:  # no raster: the GeoJSON plans' projected extent plus a margin
+            lo, hi = plan_domain(*_plan_extent(ctx, spec))
+        if dom.resolution is not None:
+            res = dom.resolution
+        else:
+            res = float(raster.resolution) if raster is not None else plan_resolution(lo, hi)
         grid = Grid(lo, hi, res)
         dim = grid.dim
         # refuse a grid whose dense fields cannot fit before anything allocates them

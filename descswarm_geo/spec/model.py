@@ -320,11 +320,14 @@ class DomainSpec(Spec):
     bounds: Annotated[list[Point], BeforeValidator(_check_bounds), at.Len(2, 2)] | None = key(
         None,
         "[[min...], [max...]], 2 or 3 numbers each; fixes the dimension "
-        "(default: the extent of the first occupancy or movingai obstacle)",
+        "(default: the extent of the first occupancy or movingai obstacle, else the GeoJSON "
+        "plans' projected extent plus max(1, 5 % of its longer side) on every side)",
     )
     resolution: Length | None = key(
         None,
-        "cell width h > 0; round((hi - lo) / h) cells per axis (default: the raster's resolution)",
+        "cell width h > 0; round((hi - lo) / h) cells per axis (default: the raster's "
+        "resolution, else for GeoJSON plans the domain's longer side / 100 rounded down to "
+        "1, 2 or 5 times a power of ten)",
     )
     importance: Gain = key(1.0, "importance sigma(q) of every cell, > 0", eq="eqs. 5-6")
 
@@ -566,11 +569,13 @@ class MapSpec(Spec):
 
 def dimension_rules(m):
     """The rules that depend on the domain's dimension (and on a domain being given at all)."""
-    raster = any(o.kind in ("occupancy", "movingai") for o in m.obstacles)
+    # an occupancy / movingai raster gives the domain and its resolution; a GeoJSON plan its
+    # projected extent plus a margin and a resolution (mapfile.plan_domain, plan_resolution)
+    raster = any(o.kind in ("occupancy", "movingai", "geojson") for o in m.obstacles)
     if m.domain.bounds is None and not raster:
         raise fail(
-            "missing required key (only maps with an occupancy or movingai obstacle take the "
-            "domain from the map's extent)",
+            "missing required key (only maps with an occupancy, movingai or geojson obstacle "
+            "take the domain from the map's extent)",
             ("domain", "bounds"),
         )
     if m.domain.resolution is None and not raster:
