@@ -96,6 +96,8 @@ def _assert_same_trajectories(a, b):
                 x, y = fa[key], fb[key]
                 assert x.dtype == y.dtype and x.shape == y.shape, (name, key)
                 if x.tobytes() != y.tobytes():
+                    if x.dtype.kind not in "fciu":  # grid_axis_order, a string
+                        pytest.fail(f"{name}: {key} differs: {x} and {y}")
                     diff = (
                         np.abs(x - y).reshape(x.shape[0], -1).max(axis=1)
                         if x.ndim
@@ -106,7 +108,7 @@ def _assert_same_trajectories(a, b):
                         f"{name}: {key} differs bit-wise, first at index {first}, "
                         f"by up to {np.nanmax(diff):.3g}"
                     )
-                assert np.array_equal(x, y, equal_nan=True)
+                assert np.array_equal(x, y, equal_nan=x.dtype.kind in "fc")
 
 
 def test_compiled_and_cached_kernels_give_identical_trajectories(cache, cached_run):
