@@ -182,14 +182,17 @@ def _obstacles(ctx, spec, dim):
 
 # -------------------------------------------------------------------- agents
 def _agents(ctx, spec, grid, obstacles, obstacle_r, collision_r):
-    """Descriptors and initial states ``(N, dim + 1)`` of the checked agents, random groups drawn."""
+    """Descriptors, initial states ``(N, dim + 1)`` and kinematic models of the checked agents,
+    random groups drawn."""
     from .spec import RandomGroup
+    from .spec.model import build_kinematics
 
     dim = grid.dim
-    descs, states, origin = [], [], []
+    descs, states, origin, models = [], [], [], []
     for i, entry in enumerate(spec.agents):
         path = f"agents[{i}]"
         desc = entry.descriptor.build()
+        model = build_kinematics(entry.kinematics)
         if isinstance(entry, RandomGroup):
             rnd = entry.random
             ss = np.random.SeedSequence([rnd.seed] if spec.seed is None else [rnd.seed, spec.seed])
@@ -217,6 +220,7 @@ def _agents(ctx, spec, grid, obstacles, obstacle_r, collision_r):
                 descs.append(desc)
                 states.append(np.concatenate([pos, [h]]))
                 origin.append(path)
+                models.append(model)
         else:
             pos = np.array(entry.position)
             if not (np.all(pos >= grid.lo) and np.all(pos <= grid.hi)):
@@ -227,6 +231,7 @@ def _agents(ctx, spec, grid, obstacles, obstacle_r, collision_r):
             descs.append(desc)
             states.append(np.concatenate([pos, [math.radians(entry.heading_deg)]]))
             origin.append(path)
+            models.append(model)
     states = np.array(states)
     pos = states[:, :dim]
     if obstacles is not None and len(obstacles):
@@ -246,7 +251,7 @@ def _agents(ctx, spec, grid, obstacles, obstacle_r, collision_r):
                     f"agents {a} and {b} start {dist:.4g} apart, within the collision "
                     f"term's r = {collision_r:g}",
                 )
-    return descs, states
+    return descs, states, models
 
 
 def _place(ctx, path, rng, count, inside, bbox, grid, obstacles, obstacle_r, collision_r, others):
@@ -422,7 +427,7 @@ def load_map(path, overrides=None, *, seed=None, check_memory=True):
         # ---------------------------------------------- task, simulation, agents
         task = spec.task.build(_demand(spec.task.demand, grid))
         settings = spec.simulation.build()
-        descs, states = _agents(
+        descs, states, models = _agents(
             ctx,
             spec,
             grid,
@@ -454,6 +459,7 @@ def load_map(path, overrides=None, *, seed=None, check_memory=True):
             name=spec.name,
             source=str(path),
             resolved=_resolved(spec, lo, hi, res),
+            kinematics=None if all(m.kind == "single_integrator" for m in models) else models,
         )
     except (MapError, ResourceError):
         raise

@@ -12,7 +12,13 @@ import platform
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError, cKDTree
 
-__all__ = ["compute_metrics", "obstacle_clearance", "pair_distance_range", "versions"]
+__all__ = [
+    "compute_metrics",
+    "obstacle_clearance",
+    "pair_distance_range",
+    "path_lengths",
+    "versions",
+]
 
 
 def versions() -> dict:
@@ -90,6 +96,35 @@ def obstacle_clearance(obstacles, points, grid) -> tuple:
     return float(sd.min()), int(np.count_nonzero(sd <= 0.0))
 
 
+def path_lengths(t, u, m) -> np.ndarray:
+    """Length of each agent's path: ``sum_k (t_{k+1} - t_k) |u_k|`` over the steps taken.
+
+    Parameters
+    ----------
+    t : ndarray of shape (T,)
+    u : ndarray of shape (T, N, n)
+        Applied velocities (the last state's was never applied).
+    m : int
+        Position dimension.
+
+    Returns
+    -------
+    ndarray of shape (N,)
+        The sum of the step lengths: a single integrator's straight steps, a
+        unicycle's arcs (``|v| dt``, with ``v_z`` a helix, in 3-D).
+
+    Examples
+    --------
+    >>> u = np.array([[[3.0, 4.0, 0.0]], [[1.0, 0.0, 0.0]], [[9.0, 9.0, 0.0]]])
+    >>> path_lengths(np.array([0.0, 0.5, 1.0]), u, 2).tolist()
+    [3.0]
+    """
+    if t.shape[0] < 2:
+        return np.zeros(u.shape[1])
+    speed = np.linalg.norm(u[:-1, :, :m], axis=2)
+    return np.diff(t) @ speed
+
+
 def _num(x):
     x = float(x)
     return x if math.isfinite(x) else None
@@ -147,11 +182,18 @@ def compute_metrics(
         "stopped": stopped,
         "interrupted": bool(result.interrupted),
         "coverage_fraction": None,
+        "path_length": [float(x) for x in path_lengths(result.t, result.u, m)],
+        "max_abs_v": None,
+        "max_abs_omega": None,
         "gain_warning": gain_warning,
         "wall_time_s": float(wall_time_s),
         "steps_per_s": float(steps / wall_time_s) if wall_time_s > 0 else None,
         "versions": versions(),
     }
+    v, omega = getattr(result, "v", None), getattr(result, "omega", None)
+    if v is not None and np.any(np.isfinite(v)):
+        metrics["max_abs_v"] = float(np.nanmax(np.abs(v)))
+        metrics["max_abs_omega"] = float(np.nanmax(np.abs(omega)))
     if result.task_state is not None:
         demand = sc.task.demand_field(sc.grid)
         free = np.ones(sc.grid.size, dtype=bool)

@@ -8,7 +8,7 @@ saved files without re-running the simulation (``descswarm plot RUN_DIR``).
 Files (``docs/outputs.md`` documents each array and metric):
 
 * ``trajectory.npz`` -- the arrays of the run (:data:`TRAJECTORY_KEYS` and,
-  when recorded, ``detected``, ``task_state``, ``final_dstar``,
+  when recorded, ``v``, ``omega``, ``detected``, ``task_state``, ``final_dstar``,
   ``final_coverage``);
 * ``metrics.json`` -- the metrics;
 * ``resolved.yaml`` -- the map with every default filled in;
@@ -81,7 +81,7 @@ __all__ = [
 #: arrays every run records, in ``trajectory.npz`` order
 TRAJECTORY_KEYS = ("t", "p", "u_task", "u_obs", "u_ca", "u", "J_df", "J_ca", "J")
 #: arrays a run records only in some missions (detection on, effective tasks, ...)
-_OPTIONAL_KEYS = ("detected", "task_state", "final_dstar", "final_coverage")
+_OPTIONAL_KEYS = ("v", "omega", "detected", "task_state", "final_dstar", "final_coverage")
 #: every file a run directory may hold, in the order :func:`save_run` writes them
 RUN_FILES = ("trajectory.npz", "metrics.json", "resolved.yaml", "known.json", "mission.png",
              "cost.png", "mission.gif")
@@ -218,8 +218,9 @@ def run_mission(path, *, steps=None, progress=False, seed=None, **overrides):
 def trajectory_arrays(result) -> dict:
     """The arrays of ``result`` as written to ``trajectory.npz``: ``{name: ndarray}``.
 
-    The :data:`TRAJECTORY_KEYS` always; ``detected``, ``task_state``,
-    ``final_dstar`` and ``final_coverage`` when the run recorded them.
+    The :data:`TRAJECTORY_KEYS` always; ``v`` and ``omega`` (some agent a
+    unicycle), ``detected``, ``task_state``, ``final_dstar`` and ``final_coverage``
+    when the run recorded them.
     """
     arrays = {key: getattr(result, key) for key in TRAJECTORY_KEYS}
     for key in _OPTIONAL_KEYS:
@@ -542,6 +543,7 @@ def mission_view(scenario, arrays, *, known=None) -> MissionView:
         coverage_final=arrays.get("final_coverage"),
         name=sc.name,
         detected=arrays.get("detected"),
+        headings=None if arrays.get("v") is None else np.isfinite(np.asarray(arrays["v"])[0]),
     )
 
 

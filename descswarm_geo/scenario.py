@@ -98,6 +98,9 @@ class Scenario:
         The map file it came from.
     resolved : dict
         The map with every default filled in.
+    kinematics : sequence of SingleIntegrator or Unicycle, length N, or None
+        Each agent's model (:mod:`descswarm_geo.kinematics`); None: all single
+        integrators, the paper's model.
     """
 
     grid: object
@@ -116,6 +119,7 @@ class Scenario:
     name: str = "mission"
     source: str | None = None
     resolved: dict = field(default_factory=dict)
+    kinematics: tuple | None = None
 
     def __post_init__(self):
         self.initial_states = np.asarray(self.initial_states, dtype=float)
@@ -126,6 +130,12 @@ class Scenario:
                 f"initial_states: expected ({N}, {n}) for {N} agents in {self.grid.dim}-D, "
                 f"got {self.initial_states.shape}"
             )
+        if self.kinematics is not None:
+            self.kinematics = tuple(self.kinematics)
+            if len(self.kinematics) != N:
+                raise ConfigError(
+                    f"kinematics: expected one model per agent ({N}), got {len(self.kinematics)}"
+                )
         K = len(self.obstacles) if self.obstacles is not None else 0
         if self.known is None:
             self.known = np.full(K, not self.sensing.detection)

@@ -1,9 +1,11 @@
-"""Mission runner: single-integrator agents, explicit Euler, a safety guard.
+"""Mission runner: explicit Euler for single integrators, exact arcs for unicycles, a guard.
 
 At every recorded index k the controller is evaluated at state k, the speed
-cap and the guard turn its velocity into the applied one ``u_k``, and
-``p_{k+1} = p_k + dt u_k`` (headings wrapped to (-pi, pi]).  The task state
-advances with the same step: ``Z_{k+1} = task.advance(Z_k, D_k, dt)``.
+cap, the agents' kinematics (:mod:`descswarm_geo.kinematics`) and the guard turn
+its velocity into the applied one ``u_k``, and ``p_{k+1} = p_k + dt u_k``
+(headings wrapped to (-pi, pi]) for a single integrator, the exact arc of its
+applied ``(v_k, omega_k)`` for a unicycle.  The task state advances with the
+same step: ``Z_{k+1} = task.advance(Z_k, D_k, dt)``.
 
 The safety guard
 ----------------
@@ -18,6 +20,9 @@ jump past the barrier.  With ``guard`` on, every agent's step is shortened
 * no two recorded positions come within the collision term's ``r`` of each
   other.
 
+A unicycle's step is its arc, shortened along the arc (v and omega scaled
+together), so that every guarded state is one the robot can reach; the rules
+are the same, with the arc's length as the step's.
 An agent that would break a rule has its step halved until the rules hold
 (at most 30 times, then it stays where it is, which is safe because the
 previous state was).  Each agent-step shortened counts as one intervention,
@@ -37,6 +42,7 @@ from scipy.spatial import cKDTree
 
 from .descriptors import wrap_angle
 from .errors import ConfigError, DivergenceError
+from .kinematics import Kinematics
 from .limits import MAX_REACH
 from .task_target import TaskTarget
 
@@ -95,7 +101,11 @@ class Result:
     u_ca : ndarray of shape (T, N, n)
         Eq. 21 with alpha, at state k.
     u : ndarray of shape (T, N, n)
-        Applied velocity at state k (after max_speed and guard).
+        Applied velocity at state k (after max_speed, kinematics and guard); a
+        unicycle's is ``(v cos theta, v sin theta, [v_z], omega)``.
+    v, omega : ndarray of shape (T, N) or None
+        Applied forward speed and turn rate of the unicycle agents (NaN for the
+        others); None when no agent is a unicycle.
     J_df, J_ca, J : ndarray of shape (T,)
     detected : ndarray of shape (T, K) or None
         Known fraction of each obstacle (detection on).
@@ -127,6 +137,8 @@ class Result:
     known_geometry: object = None
     #: the sensor of the run (detection on), for looking back at what was known when
     sensor: object = None
+    v: np.ndarray | None = None
+    omega: np.ndarray | None = None
 
     @property
     def steps(self) -> int:
@@ -222,6 +234,8 @@ class Simulation:
         # the one place the fast and the exact path are chosen (see _ExactPath, _FastPath)
         self._path = (_FastPath if fast else _ExactPath)(sc, known)
         self.state = sc.initial_states.copy()
+        self.kinematics = Kinematics(sc.kinematics, self.m, sc.n_agents)
+        self._applied = None  # (u, body) of the last applied_velocity
         self.task_state = self._path.target.state
         self.t = 0.0
         self.k = 0
@@ -338,7 +352,7 @@ class Simulation:
             bad[pairs[close].reshape(-1)] = True
         return bad
 
-    def _guard(self, u):
+    def _guard(self, u, body=None):
         """Shorten steps so the guard's rules hold; returns the applied velocity.
 
         Rules (``docs/outputs.md``): no agent ends a step within the obstacle
@@ -351,8 +365,9 @@ class Simulation:
         sc = self.scenario
         dt = self.settings.dt
         if not self.settings.guard or (sc.obstacle_term is None and sc.collision_term is None):
-            return u
+            return u, body
         m = self.m
+        move = self.kinematics.mover(self.state, u, body, dt)
         N = u.shape[0]
         scale = np.ones(N)
         if sc.obstacle_term is not None and sc.obstacle_term.r > 0:
@@ -380,7 +395,7 @@ class Simulation:
             hh = (first[:, None] + np.arange(width)[None, :]).reshape(-1)
             ok = hh < 32
             ii, hh = ii[ok], hh[ok]
-            cand = base[ii] + dt * levels[ii, hh][:, None] * u[ii, :m]
+            cand = move(ii, levels[ii, hh])
             obstacle_bad[ii, hh] = self._obstacle_violations(cand, floor[ii])
             known_level[ii, hh] = True
 
@@ -401,7 +416,7 @@ class Simulation:
             need = np.flatnonzero(~known_level[idx, level])
             if need.size:
                 outcomes(need, 32)
-            pos = base + dt * scale[:, None] * u[:, :m]
+            pos = move(idx, scale)
             bad = obstacle_bad[idx, level] | self._collision_violations(pos, pairs, base_d2)
             if not np.any(bad):
                 break
@@ -413,14 +428,16 @@ class Simulation:
         self.guard_interventions += int(np.count_nonzero(changed))
         out = u.copy()
         out[:, :m] *= scale[:, None]
-        return out
+        return self.kinematics.shorten(out, body, scale)
 
     def applied_velocity(self, terms=None):
-        """The velocity applied at the current state: cap, then guard."""
+        """The velocity applied at the current state: cap, kinematics, then guard."""
         terms = terms or self._terms
-        u = self._cap(terms.u)
+        u, body = self.kinematics.apply(self.state, self._cap(terms.u))
         self._check_step(u, reach=1e150)  # the guard's distance queries square these
-        return self._guard(u)
+        u, body = self._guard(u, body)
+        self._applied = (u, body)
+        return u
 
     def _check_step(self, u, reach=MAX_REACH):
         """DivergenceError unless ``state + dt u`` is finite and within ``reach`` (before any library
@@ -444,9 +461,14 @@ class Simulation:
         self._check_step(u)
         dt = self.settings.dt
         terms = self._terms
+        applied = self._applied
+        body = applied[1] if applied is not None and u is applied[0] else None
+        if body is None:
+            body = self.kinematics.body_of(self.state, u)
         new = self.state + dt * u
         new[:, self.m] = wrap_angle(new[:, self.m])
-        self.state = new
+        self.state = self.kinematics.advance(new, self.state, body, dt)
+        self._applied = None
         changed = self._path.advance(terms, dt)
         self.task_state = self._path.target.state
         self.t += dt
@@ -476,6 +498,7 @@ class Simulation:
         T = steps + 1
         K = len(self.scenario.obstacles) if self.scenario.obstacles is not None else 0
         rec = {key: np.zeros((T, N, n)) for key in ("p", "u_task", "u_obs", "u_ca", "u")}
+        speeds = {key: np.full((T, N), np.nan) for key in ("v", "omega")}
         costs = {key: np.zeros(T) for key in ("J_df", "J_ca", "J")}
         t = np.zeros(T)
         detected = np.zeros((T, K)) if self.sensor is not None else None
@@ -499,6 +522,9 @@ class Simulation:
                 rec["u_obs"][k] = terms.u_obs
                 rec["u_ca"][k] = terms.u_ca
                 rec["u"][k] = u
+                body = self._applied[1]
+                if body is not None:
+                    speeds["v"][k], speeds["omega"][k] = body[:, 0], body[:, 1]
                 costs["J_df"][k] = terms.J_df
                 costs["J_ca"][k] = terms.J_ca
                 costs["J"][k] = terms.J
@@ -574,6 +600,8 @@ class Simulation:
             known_geometry=None if self.sensor is None else self.sensor.known_geometry(),
             sensor=self.sensor,
         )
+        if self.kinematics.any_unicycle:
+            result.v, result.omega = speeds["v"][:T].copy(), speeds["omega"][:T].copy()
         from .metrics import compute_metrics
 
         result.metrics = compute_metrics(

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from ._common import (
     _add_polygons,
     _agent_colors,
@@ -20,6 +22,9 @@ from .three_d import _draw_3d
 from .view import _AGENT_COLORS, DETECTED_COLOR, OBSTACLE_COLOR, UNDETECTED_COLOR
 
 __all__ = ["draw_mission", "mission_figure", "plot_mission"]
+
+#: about this many heading arrows along each drawn path
+HEADING_ARROWS = 12
 
 
 def draw_mission(ax, view, *, background="auto"):
@@ -104,13 +109,36 @@ def _draw_agents_2d(ax, view):
             mew=0.6,
             zorder=4,
         )
+    arrows = _draw_headings(ax, view, colors)
     if not labelled:
         _proxy(ax, f"trajectories ({n} agents)", color=colors[n // 2], lw=1.3)
     _proxy(ax, "start", marker="o", ls="none", ms=5, mfc="white", mec="k")
     _proxy(ax, "end (heading)", marker=_heading_marker(0.0), ls="none", ms=11, mfc="white", mec="k")
+    if arrows:
+        _proxy(ax, "heading (unicycles)", marker=r"$\rightarrow$", ls="none", ms=9, color="k")
     if foot is not None:
         tau = "0.5 peak" if view.threshold is None else f"{view.threshold:g}"
         _proxy(ax, f"final footprint (tau = {tau})", color="k", ls="--", lw=1.0)
+
+
+def _draw_headings(ax, view, colors):
+    """Small arrows along the path of each agent in ``view.headings``, every k steps.
+
+    Returns whether any were drawn."""
+    if view.headings is None or not view.headings.any():
+        return False
+    T = view.p.shape[0]
+    every = max(1, T // HEADING_ARROWS)
+    k = np.arange(0, T, every)
+    lo, hi = _limits(view)
+    size = 0.025 * float(np.max(np.asarray(hi) - np.asarray(lo)))
+    for i in np.flatnonzero(view.headings):
+        x, y, th = view.p[k, i, 0], view.p[k, i, 1], view.p[k, i, 2]
+        ax.quiver(
+            x, y, size * np.cos(th), size * np.sin(th), color=colors[i], angles="xy",
+            scale_units="xy", scale=1.0, width=0.004, headwidth=4, headlength=4, zorder=3.5,
+        )
+    return True
 
 
 def mission_figure(view, *, background="auto", dpi=120):

@@ -76,6 +76,9 @@ class MissionView:
         Detected fraction of each obstacle at each step (detection on).
     units : str, optional
         Length unit of the map, for axis labels (default ``"m"``).
+    headings : ndarray of shape (N,) of bool, optional
+        Agents whose heading is drawn along the path (small arrows every few
+        steps; the unicycles, whose heading is their direction of motion).
 
     Raises
     ------
@@ -99,6 +102,7 @@ class MissionView:
     name: str = ""
     detected: np.ndarray | None = None
     units: str = "m"
+    headings: np.ndarray | None = None
 
     def __post_init__(self):
         set_ = object.__setattr__
@@ -162,6 +166,14 @@ class MissionView:
                 set_(self, key, _array(key, getattr(self, key), 1, (self.grid.size,)))
         if self.detected is not None:
             set_(self, "detected", _array("detected", self.detected, 2, (T, K)))
+        if self.headings is not None:
+            flags = np.asarray(self.headings)
+            if flags.shape != (p.shape[1],) or flags.dtype != bool:
+                raise ConfigError(
+                    f"MissionView.headings: expected {p.shape[1]} flags (one per agent), "
+                    f"got shape {flags.shape} of {flags.dtype}"
+                )
+            set_(self, "headings", flags)
         if not isinstance(self.name, str):
             raise ConfigError(
                 f"MissionView.name: expected a string, got {type(self.name).__name__}"

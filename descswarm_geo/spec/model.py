@@ -26,6 +26,7 @@ from pydantic import (
 )
 
 from .. import descriptors as _desc
+from .. import kinematics as _kin
 from .. import scenario as _scn
 from .. import tasks as _tasks
 from ..controller import BARRIERS, CollisionTerm, ObstacleTerm, Weight
@@ -278,11 +279,80 @@ class SigmoidFOVSpec(Spec):
 Descriptor = by_type(gaussian=GaussianSpec, sigmoid=SigmoidSpec, sigmoid_fov=SigmoidFOVSpec)
 
 
+# ------------------------------------------------------------ kinematics
+def _k(name):
+    return default_of(_kin.Unicycle, name)
+
+
+class UnicycleParams(Spec):
+    v_max: Length = key(..., "largest forward speed |v|, > 0 (map units per unit time)")
+    omega_max: Gain = key(..., "largest turn rate |omega|, > 0 (radians per unit time)")
+    lookahead: Length = key(..., "distance l > 0 of the look-ahead point that follows u")
+    reverse: Bool = key(_k("reverse"), "v may be negative (false: v in [0, v_max])")
+    vz_max: Length | None = key(
+        _k("vz_max"), "largest vertical speed |v_z|, > 0: required in 3-D, not allowed in 2-D"
+    )
+
+    def build(self):
+        return _kin.Unicycle(
+            v_max=self.v_max,
+            omega_max=self.omega_max,
+            lookahead=self.lookahead,
+            reverse=self.reverse,
+            vz_max=self.vz_max,
+        )
+
+
+class UnicycleKinematics(Spec):
+    unicycle: UnicycleParams = key(
+        ..., "x' = v cos theta, y' = v sin theta, theta' = omega, (z' = v_z in 3-D)"
+    )
+
+    def build(self):
+        return self.unicycle.build()
+
+
+def _check_kinematics_name(v):
+    if v == "unicycle":
+        raise fail("a unicycle needs its limits: {unicycle: {v_max, omega_max, lookahead}}")
+    if v != _kin.SingleIntegrator.kind:
+        raise fail(f"expected single_integrator or {{unicycle: {{...}}}}, got {show(v)}")
+    return v
+
+
+def _kinematics_tag(v):
+    if isinstance(v, str):
+        return "name"
+    if isinstance(v, (dict, UnicycleKinematics)):
+        return "unicycle"
+    return None
+
+
+SingleIntegratorName = Annotated[
+    Literal["single_integrator"], BeforeValidator(_check_kinematics_name)
+]
+Kinematics = Annotated[
+    Union[  # noqa: UP007
+        Annotated[SingleIntegratorName, Tag("name")],
+        Annotated[UnicycleKinematics, Tag("unicycle")],
+    ],
+    Discriminator(_kinematics_tag),
+    Either("single_integrator or a mapping {unicycle: {v_max, omega_max, lookahead}}"),
+]
+KINEMATICS_DOC = "the robot model: single_integrator (p' = u) or {unicycle: {...}}"
+
+
+def build_kinematics(k):
+    """The model of a checked ``kinematics`` value."""
+    return _kin.SingleIntegrator() if isinstance(k, str) else k.build()
+
+
 # ---------------------------------------------------------------- agents
 class FixedAgent(Spec):
     position: Point = key(..., "[x, y] or [x, y, z], inside the domain")
     heading_deg: Number = key(0.0, "heading (2-D) or yaw (3-D) in degrees")
     descriptor: Descriptor = key(..., "the agent's descriptor function d_i")
+    kinematics: Kinematics = key(_kin.SingleIntegrator.kind, KINEMATICS_DOC)
 
 
 class RandomPlacement(Spec):
@@ -295,6 +365,7 @@ class RandomGroup(Spec):
     random: RandomPlacement = key(..., "agents placed uniformly at random in free space")
     heading_deg: Number | None = key(None, "heading of all of them in degrees (null: drawn too)")
     descriptor: Descriptor = key(..., "the descriptor function of each")
+    kinematics: Kinematics = key(_kin.SingleIntegrator.kind, KINEMATICS_DOC)
 
 
 def _agent_tag(v):
@@ -611,6 +682,13 @@ def dimension_rules(m):
         for i, r in enumerate(m.task.demand):
             region(r, ("task", "demand", i))
     for i, a in enumerate(m.agents):
+        if not isinstance(a.kinematics, str):
+            vz = a.kinematics.unicycle.vz_max
+            where = ("agents", i, "kinematics", "unicycle", "vz_max")
+            if dim == 3 and vz is None:
+                raise fail("missing required key (a 3-D unicycle's vertical speed limit)", where)
+            if dim == 2 and vz is not None:
+                raise fail("only a 3-D unicycle has a vertical speed limit", where)
         if isinstance(a, RandomGroup):
             region(a.random.region, ("agents", i, "random", "region"))
         elif len(a.position) != dim:
