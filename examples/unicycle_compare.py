@@ -4,9 +4,10 @@
 ``fig6a.yaml`` with every agent a unicycle (``kinematics: {unicycle: ...}``,
 ``docs/theory.md``, "Robot kinematics").  Each pair is run and compared:
 
-* what changes: path length, time to cover (the time J takes to make 90 % of the
-  single-integrator run's decrease), coverage (effective task), detection time (the
-  time the known obstacle area takes to reach 90 % of the single-integrator run's);
+* what changes: path length, time to cover (the time J takes to make 50 % and 90 % of
+  the single-integrator run's decrease), coverage (effective task), detection time
+  (the time the known obstacle area takes to reach 50 % and 90 % of the
+  single-integrator run's final);
 * the checks of the unicycle run: no sideways motion (``|u_xy x heading|`` and
   ``|chord x mid-arc heading|`` at rounding level in every step), the limits, no
   collision, J lower at the end than at the start;
@@ -36,8 +37,9 @@ from descswarm_geo.simulation import Simulation
 
 MAPS = Path(__file__).resolve().parent.parent / "maps"
 PAIRS = (("fig3", "fig3.yaml", "fig3_unicycle.yaml"), ("fig6a", "fig6a.yaml", "fig6a_unicycle.yaml"))
-#: "time to cover": the time J takes to make this share of the reference run's decrease
-COVER = 0.9
+#: "time to cover": the time J takes to make these shares of the reference run's decrease
+#: ("detection time": the known obstacle area to reach these shares of the reference run's)
+SHARES = (0.5, 0.9)
 
 
 def _run(name, steps):
@@ -147,18 +149,21 @@ def _compare(key, si_map, uni_map, steps):
     sc0, r0 = _run(si_map, steps)
     sc1, r1 = _run(uni_map, steps)
     m0, m1 = r0.metrics, r1.metrics
-    target = r0.J[0] - COVER * (r0.J[0] - r0.J[-1])
     row = {}
     for label, sc, r, mm in (("single_integrator", sc0, r0, m0), ("unicycle", sc1, r1, m1)):
-        det = None
-        if r.detected is not None and r0.detected is not None:
-            goal = COVER * float(r0.detected[-1].sum())
-            det = _first_time(r.t, r.detected.sum(axis=1) >= goal) if goal > 0 else None
+        times = {}
+        for share in SHARES:
+            pct = round(100 * share)
+            target = r0.J[0] - share * (r0.J[0] - r0.J[-1])
+            times[f"time_to_cover_{pct}"] = _first_time(r.t, r.J <= target)
+            goal = 0.0 if r0.detected is None else share * float(r0.detected[-1].sum())
+            times[f"detection_time_{pct}"] = (
+                _first_time(r.t, r.detected.sum(axis=1) >= goal) if goal > 0 else None
+            )
         row[label] = {
             "path_length_total": float(sum(mm["path_length"])),
             "path_length": mm["path_length"],
-            "time_to_cover": _first_time(r.t, r.J <= target),
-            "detection_time": det,
+            **times,
             "detected_final": None if r.detected is None else float(r.detected[-1].mean()),
             "coverage_fraction": mm["coverage_fraction"],
             "J_initial": mm["J_initial"],
@@ -203,7 +208,8 @@ def main(steps=None):
         row = out[key] = _compare(key, si_map, uni_map, steps)
         print(f"\n{key}: {si_map} vs {uni_map}")
         print(f"{'':24s}{'single integrator':>20s}{'unicycle':>14s}")
-        for name in ("path_length_total", "time_to_cover", "detection_time", "detected_final",
+        for name in ("path_length_total", "time_to_cover_50", "time_to_cover_90",
+                     "detection_time_50", "detection_time_90", "detected_final",
                      "coverage_fraction", "J_initial", "J_final", "J_increases",
                      "J_largest_increase", "collisions", "min_obstacle_distance",
                      "guard_interventions"):
