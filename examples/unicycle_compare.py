@@ -16,8 +16,8 @@
   split into the translation part, the heading-descent part and the term that the
   look-ahead mapping adds, ``-(1/beta) sum_i u_theta,i (omega_i - u_theta,i)``
   (``-(1/(beta l)) u_theta (n . u_xy)`` unclipped);
-* an independent check: one agent's recorded ``(v, omega)`` driven through
-  ``scipy.integrate.solve_ivp`` (rtol 1e-12) and, if installed, IR-SIM's
+* an independent check: the recorded ``(v, omega)`` of the unicycle that travels furthest
+  driven through ``scipy.integrate.solve_ivp`` (rtol 1e-12) and, if installed, IR-SIM's
   ``differential_kinematics`` (explicit Euler: with k substeps its error falls as 1/k).
 
 Run ``python examples/unicycle_compare.py``; :func:`main` prints the tables and returns
@@ -100,6 +100,27 @@ def lyapunov_terms(sc, res):
     }
 
 
+def _irsim_kinematics():
+    """IR-SIM's ``differential_kinematics``, or None when IR-SIM is not installed.
+
+    Importing IR-SIM switches matplotlib's backend (it tries interactive ones first) and
+    prints what failed; both are undone here."""
+    import contextlib
+    import io
+
+    import matplotlib
+
+    backend = matplotlib.get_backend()
+    try:
+        with contextlib.redirect_stdout(io.StringIO()):
+            from irsim.lib.algorithm.kinematics import differential_kinematics
+    except ImportError:
+        return None
+    finally:
+        matplotlib.use(backend)
+    return differential_kinematics
+
+
 def independent_check(res, agent, *, substeps=(1, 10, 100)):
     """Drive ``agent``'s recorded ``(v, omega)`` through integrators nobody here wrote.
 
@@ -129,9 +150,8 @@ def independent_check(res, agent, *, substeps=(1, 10, 100)):
         s = sol.y[:, -1]
         poses.append(s.copy())
     out = {"solve_ivp": err(np.array(poses))}
-    try:
-        from irsim.lib.algorithm.kinematics import differential_kinematics
-    except ImportError:
+    differential_kinematics = _irsim_kinematics()
+    if differential_kinematics is None:
         return out
     for n in substeps:
         s = p[0].reshape(3, 1).copy()
@@ -182,7 +202,9 @@ def _compare(key, si_map, uni_map, steps):
         np.all(np.abs(r1.v[:, i]) <= k.v_max) and np.all(np.abs(r1.omega[:, i]) <= k.omega_max)
         for i, k in enumerate(lim)
     )
-    ind = independent_check(r1, 0)
+    # the unicycle that travels furthest
+    agent = int(np.argmax(m1["path_length"]))
+    ind = independent_check(r1, agent)
     u = row["unicycle"]
     row["checks"] = {
         "no sideways motion (velocity)": vel < 1e-12,
@@ -194,6 +216,7 @@ def _compare(key, si_map, uni_map, steps):
     }
     row["residuals"] = {"velocity": vel, "chord": chord}
     row["independent"] = ind
+    row["independent_agent"] = agent
     return row
 
 
@@ -222,7 +245,7 @@ def main(steps=None):
               "measured change of J {J_change:.4g}".format(**ly))
         res = row["residuals"]
         print(f"sideways residuals: velocity {res['velocity']:.2e}, chord {res['chord']:.2e}")
-        print("independent integrators (agent 0, max pose error): "
+        print(f"independent integrators (agent {row['independent_agent']}, max pose error): "
               + ", ".join(f"{k} {v:.2e}" for k, v in row["independent"].items()))
         for name, ok in row["checks"].items():
             print(f"  [{'ok' if ok else 'FAIL'}] {name}")

@@ -359,7 +359,8 @@ def test_poses_match_an_independent_integrator_to_1e_9():
 
 
 def test_ir_sim_euler_converges_to_our_poses():
-    pytest.importorskip("irsim.lib.algorithm.kinematics")
+    if _example()._irsim_kinematics() is None:
+        pytest.skip("IR-SIM is not installed (pip install descswarm_geo[irsim])")
     kin = [Unicycle(v_max=1.2, omega_max=2.5, lookahead=0.25)]
     res = Simulation(_mission(kin, states=[[1.5, 1.0, -2.5]], steps=15)).run(progress=False)
     out = _example().independent_check(res, 0, substeps=(1, 10, 100))
