@@ -96,7 +96,7 @@ def sinc(a):
 
     Examples
     --------
-    >>> float(sinc(np.array(0.0))), round(float(sinc(np.array(np.pi / 2))), 12)
+    >>> float(sinc(np.array(0.0))), round(float(sinc(np.array(np.pi / 2))), 5)
     (1.0, 0.63662)
     """
     a = np.asarray(a, dtype=float)
@@ -178,7 +178,7 @@ def arc_displacement(theta, v, omega, tau):
     Examples
     --------
     >>> d = arc_displacement(np.array([0.0]), np.array([1.0]), np.array([np.pi]), 1.0)
-    >>> np.round(d, 12).tolist()  # half a circle of radius 1 / pi
+    >>> np.round(d, 5).tolist()  # half a circle of radius 1 / pi: the diameter 2 / pi
     [[0.0, 0.63662]]
     """
     theta = np.asarray(theta, dtype=float)
@@ -366,19 +366,18 @@ class Kinematics:
         return move
 
     def shorten(self, u, body, scale):
-        """The velocity and body speeds after the guard scaled each agent's step by ``scale``.
+        """The velocity after the guard scaled each agent's step by ``scale``.
 
         ``u`` is the guard's output (position part already scaled); a unicycle's turn
-        rate (heading column) and body speeds are scaled too: the same arc, shortened.
+        rate (heading column) is scaled too, and its body speeds in ``body`` are scaled
+        in place: the same arc, shortened.
         """
         if body is None:
-            return u, None
+            return u
         idx = self.unicycle
-        body = body.copy()
         body[idx] *= scale[idx, None]
-        u = u.copy()
         u[idx, self.dim] *= scale[idx]
-        return u, body
+        return u
 
     def advance(self, new, states, body, dt):
         """Overwrite the unicycle rows of ``new`` (the Euler step) with their exact arcs."""

@@ -355,6 +355,9 @@ class Simulation:
     def _guard(self, u, body=None):
         """Shorten steps so the guard's rules hold; returns the applied velocity.
 
+        ``body``: the unicycle agents' ``(v, omega, v_z)`` (:mod:`descswarm_geo.kinematics`),
+        shortened in place with their arcs.
+
         Rules (``docs/outputs.md``): no agent ends a step within the obstacle
         term's r of a known obstacle, or within the collision term's r of
         another agent, unless it already is, and then not closer than it is;
@@ -365,7 +368,7 @@ class Simulation:
         sc = self.scenario
         dt = self.settings.dt
         if not self.settings.guard or (sc.obstacle_term is None and sc.collision_term is None):
-            return u, body
+            return u
         m = self.m
         move = self.kinematics.mover(self.state, u, body, dt)
         N = u.shape[0]
@@ -435,7 +438,7 @@ class Simulation:
         terms = terms or self._terms
         u, body = self.kinematics.apply(self.state, self._cap(terms.u))
         self._check_step(u, reach=1e150)  # the guard's distance queries square these
-        u, body = self._guard(u, body)
+        u = self._guard(u, body)
         self._applied = (u, body)
         return u
 
