@@ -397,7 +397,8 @@ def load_run(run_dir) -> Run:
 def check_arrays(file, arrays):
     """Refuse arrays that no run writes.
 
-    ``t`` (T,) and ``p`` (T, N, 3 or 4), finite, time ordered."""
+    ``t`` (T,) and ``p`` (T, N, 3 or 4), finite, time ordered; ``v`` and ``omega``, when
+    there, (T, N) floats."""
     missing = [k for k in ("t", "p") if k not in arrays]
     if missing:
         raise MapError(f"{file}: expected arrays t and p, got {sorted(arrays)}")
@@ -412,6 +413,14 @@ def check_arrays(file, arrays):
         raise MapError(f"{file}: t, p: expected at least one state, all finite")
     if np.any(t < 0) or np.any(np.diff(t) < 0):
         raise MapError(f"{file}: t: expected non-negative and non-decreasing times")
+    for key in ("v", "omega"):  # a unicycle's speeds: (T, N), NaN for the other agents
+        if key in arrays:
+            a = np.asarray(arrays[key])
+            if a.shape != p.shape[:2] or not np.issubdtype(a.dtype, np.floating):
+                raise MapError(
+                    f"{file}: {key}: expected floats of shape {p.shape[:2]} (T, N), "
+                    f"got {a.dtype} {a.shape}"
+                )
 
 
 class _Unreadable(Exception):

@@ -345,6 +345,11 @@ def test_outputs_v_omega_metrics_and_heading_arrows(tmp_path):
     fig = mission_figure(view, background="none")
     quivers = [c for c in fig.axes[0].collections if type(c).__name__ == "Quiver"]
     assert len(quivers) == 1 and len(quivers[0].U) == 7  # every step of 7 states
+    # a damaged v is refused with the file's name, not drawn
+    from descswarm_geo.rundir import check_arrays
+
+    with pytest.raises(MapError, match=r"run/trajectory.npz: v: expected floats of shape \(7, 2\)"):
+        check_arrays("run/trajectory.npz", {**run.arrays, "v": np.zeros(3)})
     with pytest.raises(ConfigError, match="MissionView.headings"):
         MissionView(sc.grid, None, t=res.t, p=res.p, headings=np.array([1, 0]))
 
