@@ -379,3 +379,25 @@ def test_unicycle_compare_example_checks_hold_on_a_short_run():
     for name in ("fig3", "fig6a"):
         assert all(out[name]["checks"].values()), out[name]["checks"]
         assert out[name]["unicycle"]["J_final"] < out[name]["unicycle"]["J_initial"]
+
+
+def test_guard_keeps_unicycles_apart_on_their_arcs():
+    from descswarm_geo.controller import CollisionTerm
+
+    grid = Grid.from_bounds([[0, 0], [8, 8]], 0.25)
+    spot = np.linalg.norm(grid.centres() - 4.0, axis=1) < 1.0
+    kin = [Unicycle(v_max=3.0, omega_max=3.0, lookahead=0.3, reverse=False)] * 2 + [
+        SingleIntegrator()]
+    sc = Scenario(grid, PolygonObstacles([]), [Gaussian(sigma=0.7)] * 3,
+                  np.array([[3.0, 4.1, 0.2], [5.0, 3.9, 3.0], [4.0, 5.2, -1.0]]),
+                  StaticTask(np.where(spot, 3.0, 0.0)),
+                  collision_term=CollisionTerm(omega=1.0, r=0.6, R=0.8, D=6.0, d=9.0),
+                  simulation=SimulationSettings(dt=0.2, steps=25), kinematics=kin)
+    res = Simulation(sc).run(progress=False)
+    assert res.metrics["guard_interventions"] > 0
+    assert res.metrics["min_pair_distance"] >= 0.6
+    assert np.nanmin(res.v) >= 0.0 and np.nanmax(res.v) <= 3.0  # reverse: false
+    th = res.p[:-1, :2, 2]
+    u = res.u[:-1, :2]
+    assert np.abs(u[..., 0] * np.sin(th) - u[..., 1] * np.cos(th)).max() < 1e-15
+    assert res.J[-1] < res.J[0]
