@@ -304,18 +304,21 @@ def _check_geometry(ctx, polygons):
 
 # -------------------------------------------------------------------- agents
 def _agents(ctx, spec, grid, obstacles, obstacle_r, collision_r, area=None):
-    """Descriptors and initial states ``(N, dim + 1)`` of the checked agents, random groups drawn.
+    """Descriptors, initial states ``(N, dim + 1)`` and kinematic models of the checked agents,
+    random groups drawn.
 
     With a coverage ``area``, random agents are drawn inside it and a fixed one outside is an
     error.
     """
     from .spec import RandomGroup
+    from .spec.model import build_kinematics
 
     dim = grid.dim
-    descs, blocks, origin = [], [], []  # blocks: (k, dim + 1) state rows per entry
+    descs, blocks, origin, models = [], [], [], []  # blocks: (k, dim + 1) state rows per entry
     for i, entry in enumerate(spec.agents):
         path = f"agents[{i}]"
         desc = entry.descriptor.build()
+        model = build_kinematics(entry.kinematics)
         if isinstance(entry, RandomGroup):
             rnd = entry.random
             ss = np.random.SeedSequence([rnd.seed] if spec.seed is None else [rnd.seed, spec.seed])
@@ -333,6 +336,7 @@ def _agents(ctx, spec, grid, obstacles, obstacle_r, collision_r, area=None):
             blocks.append(np.column_stack([pos, heading]))
             descs.extend([desc] * rnd.count)
             origin.extend([path] * rnd.count)
+            models.extend([model] * rnd.count)
         else:
             pos = np.array(entry.position)
             if not (np.all(pos >= grid.lo) and np.all(pos <= grid.hi)):
@@ -349,6 +353,7 @@ def _agents(ctx, spec, grid, obstacles, obstacle_r, collision_r, area=None):
             descs.append(desc)
             blocks.append(np.concatenate([pos, [math.radians(entry.heading_deg)]])[None, :])
             origin.append(path)
+            models.append(model)
     states = np.concatenate(blocks)
     pos = states[:, :dim]
     if obstacles is not None and len(obstacles):
@@ -368,7 +373,7 @@ def _agents(ctx, spec, grid, obstacles, obstacle_r, collision_r, area=None):
                     f"agents {a} and {b} start {dist:.4g} apart, within the collision "
                     f"term's r = {collision_r:g}",
                 )
-    return descs, states
+    return descs, states, models
 
 
 def _within_area(inside, area):
@@ -622,7 +627,7 @@ def load_map(path, overrides=None, *, seed=None, check_memory=True):
 
         check_work(file, n_agents, grid.size)
         task = spec.task.build(_demand(spec.task.demand, grid))
-        descs, states = _agents(
+        descs, states, models = _agents(
             ctx,
             spec,
             grid,
@@ -649,6 +654,7 @@ def load_map(path, overrides=None, *, seed=None, check_memory=True):
             source=str(path),
             resolved=_resolved(spec, lo, hi, res),
             area=area,
+            kinematics=None if all(m.kind == "single_integrator" for m in models) else models,
         )
     except (MapError, ResourceError):
         raise

@@ -8,7 +8,7 @@ saved files without re-running the simulation (``descswarm plot RUN_DIR``).
 Files (``docs/outputs.md`` documents each array and metric):
 
 * ``trajectory.npz`` -- the arrays of the run (:data:`TRAJECTORY_KEYS` and,
-  when recorded, ``detected``, ``task_state``, ``final_dstar``,
+  when recorded, ``v``, ``omega``, ``detected``, ``task_state``, ``final_dstar``,
   ``final_coverage`` and ``J_obs``) and the grid they are on
   (:data:`~descswarm_geo.frames.GRID_KEYS`);
 * ``metrics.json`` -- the metrics;
@@ -83,9 +83,9 @@ __all__ = [
 
 #: arrays every run records, in ``trajectory.npz`` order
 TRAJECTORY_KEYS = ("t", "p", "u_task", "u_obs", "u_ca", "u", "J_df", "J_ca", "J")
-#: arrays a run records only in some missions (detection on, effective tasks, ...); J_obs (the
-#: part of J_df on obstacle cells) is in every run since it was added, not in older ones
-_OPTIONAL_KEYS = ("detected", "task_state", "final_dstar", "final_coverage", "J_obs")
+#: arrays a run records only in some missions (detection on, effective tasks, unicycles, ...);
+#: J_obs (the part of J_df on obstacle cells) is in every run since it was added, not in older ones
+_OPTIONAL_KEYS = ("v", "omega", "detected", "task_state", "final_dstar", "final_coverage", "J_obs")
 #: every file a run directory may hold, in the order :func:`save_run` writes them
 RUN_FILES = ("trajectory.npz", "metrics.json", "resolved.yaml", "known.json", "mission.png",
              "cost.png", "mission.gif")
@@ -222,10 +222,10 @@ def run_mission(path, *, steps=None, progress=False, seed=None, **overrides):
 def trajectory_arrays(result) -> dict:
     """The arrays of ``result`` as written to ``trajectory.npz``: ``{name: ndarray}``.
 
-    The :data:`TRAJECTORY_KEYS` always; ``detected``, ``task_state``,
-    ``final_dstar``, ``final_coverage`` and ``J_obs`` when the run recorded them; then
-    the grid's shape, bounds, cell widths, resolution and axis order
-    (:func:`~descswarm_geo.frames.grid_arrays`), so the flat grid fields can
+    The :data:`TRAJECTORY_KEYS` always; ``v`` and ``omega`` (some agent a
+    unicycle), ``detected``, ``task_state``, ``final_dstar``, ``final_coverage`` and ``J_obs``
+    when the run recorded them; then the grid's shape, bounds, cell widths, resolution and
+    axis order (:func:`~descswarm_geo.frames.grid_arrays`), so the flat grid fields can
     be reshaped from the file alone.
     """
     arrays = {key: getattr(result, key) for key in TRAJECTORY_KEYS}
@@ -450,7 +450,8 @@ def load_run(run_dir) -> Run:
 def check_arrays(file, arrays):
     """Refuse arrays that no run writes.
 
-    ``t`` (T,) and ``p`` (T, N, 3 or 4), finite, time ordered."""
+    ``t`` (T,) and ``p`` (T, N, 3 or 4), finite, time ordered; ``v`` and ``omega``, when
+    there, (T, N) floats."""
     missing = [k for k in ("t", "p") if k not in arrays]
     if missing:
         raise MapError(f"{file}: expected arrays t and p, got {sorted(arrays)}")
@@ -465,6 +466,14 @@ def check_arrays(file, arrays):
         raise MapError(f"{file}: t, p: expected at least one state, all finite")
     if np.any(t < 0) or np.any(np.diff(t) < 0):
         raise MapError(f"{file}: t: expected non-negative and non-decreasing times")
+    for key in ("v", "omega"):  # a unicycle's speeds: (T, N), NaN for the other agents
+        if key in arrays:
+            a = np.asarray(arrays[key])
+            if a.shape != p.shape[:2] or not np.issubdtype(a.dtype, np.floating):
+                raise MapError(
+                    f"{file}: {key}: expected floats of shape {p.shape[:2]} (T, N), "
+                    f"got {a.dtype} {a.shape}"
+                )
 
 
 class _Unreadable(Exception):
@@ -600,6 +609,7 @@ def mission_view(scenario, arrays, *, known=None) -> MissionView:
         name=sc.name,
         detected=arrays.get("detected"),
         area=sc.area_mask,
+        headings=None if arrays.get("v") is None else np.isfinite(np.asarray(arrays["v"])[0]),
     )
 
 

@@ -105,6 +105,9 @@ class Scenario:
         task's demand is set to 0 on the cells outside it, so d* is 0 there.
     area_mask : ndarray of shape (G,), bool, or None
         The cells whose centre lies in ``area`` (set from it; None without one).
+    kinematics : sequence of SingleIntegrator or Unicycle, length N, or None
+        Each agent's model (:mod:`descswarm_geo.kinematics`); None: all single
+        integrators, the paper's model.
     """
 
     grid: object
@@ -125,6 +128,7 @@ class Scenario:
     resolved: dict = field(default_factory=dict)
     area: object = None
     area_mask: np.ndarray | None = field(default=None, init=False, repr=False)
+    kinematics: tuple | None = None
 
     def __post_init__(self):
         from .budget import check, grid_bytes
@@ -140,6 +144,12 @@ class Scenario:
                 f"initial_states: expected ({N}, {n}) for {N} agents in {self.grid.dim}-D, "
                 f"got {self.initial_states.shape}"
             )
+        if self.kinematics is not None:
+            self.kinematics = tuple(self.kinematics)
+            if len(self.kinematics) != N:
+                raise ConfigError(
+                    f"kinematics: expected one model per agent ({N}), got {len(self.kinematics)}"
+                )
         K = len(self.obstacles) if self.obstacles is not None else 0
         if self.known is None:
             self.known = np.full(K, not self.sensing.detection)

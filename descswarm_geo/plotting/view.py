@@ -95,6 +95,9 @@ class MissionView:
     area : ndarray of shape (G,), bool, optional
         The cells in the coverage area (``Scenario.area_mask``); the others are
         drawn as unknown space in 2-D.  None: the whole domain.
+    headings : ndarray of shape (N,) of bool, optional
+        Agents whose heading is drawn along the path (small arrows every few
+        steps; the unicycles, whose heading is their direction of motion).
 
     Raises
     ------
@@ -120,6 +123,7 @@ class MissionView:
     detected: np.ndarray | None = None
     units: str = "m"
     area: np.ndarray | None = None
+    headings: np.ndarray | None = None
 
     def __post_init__(self):
         set_ = object.__setattr__
@@ -191,6 +195,14 @@ class MissionView:
                     f"{area.dtype}"
                 )
             set_(self, "area", area)
+        if self.headings is not None:
+            flags = np.asarray(self.headings)
+            if flags.shape != (p.shape[1],) or flags.dtype != bool:
+                raise ConfigError(
+                    f"MissionView.headings: expected {p.shape[1]} flags (one per agent), "
+                    f"got shape {flags.shape} of {flags.dtype}"
+                )
+            set_(self, "headings", flags)
         if not isinstance(self.name, str):
             raise ConfigError(
                 f"MissionView.name: expected a string, got {type(self.name).__name__}"
