@@ -67,7 +67,8 @@ def _scheduler(text):
     if not m and "://" not in text and Path(text).is_file():
         return text
     raise argparse.ArgumentTypeError(
-        f"expected a scheduler address like tcp://host:8786 or an existing scheduler file, got {text!r}"
+        "expected a scheduler address like tcp://host:8786 or an existing scheduler file, "
+        f"got {text!r}"
     )
 
 
@@ -127,7 +128,8 @@ def _run(args, stop):
         print(f"descswarm: warning: {w.message}", file=sys.stderr)
     if not args.quiet:
         print(
-            f"{sc.name}: {sc.n_agents} agents, {len(sc.obstacles)} obstacles, grid {sc.grid.shape}, "
+            f"{sc.name}: {sc.n_agents} agents, {len(sc.obstacles)} obstacles, "
+            f"grid {sc.grid.shape}, "
             f"{sc.simulation.steps} steps of dt = {sc.simulation.dt:g}",
             file=sys.stderr,
         )
@@ -166,7 +168,8 @@ def _run(args, stop):
     print(json.dumps(summary))
     if m.get("obstacle_term_switched_off_steps"):
         print(
-            f"descswarm: note: at {m['obstacle_term_switched_off_steps']} of {m['steps'] + 1} recorded "
+            f"descswarm: note: at {m['obstacle_term_switched_off_steps']} of "
+            f"{m['steps'] + 1} recorded "
             "states the clipped weight switched the obstacle term off for some agent within R "
             "(f_e = 0 on every cell of that obstacle; the safety guard still holds agents off; "
             "docs/theory.md, finding 2)",

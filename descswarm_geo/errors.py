@@ -69,7 +69,8 @@ class SizeWarning(UserWarning):
 
 class DivergenceError(DescswarmError, ArithmeticError):
     """A run's next step would leave finite arithmetic (an overflow, NaN, or a position beyond
-    ``limits.MAX_REACH``); the run stops before it.  ``result``, when set, holds what was simulated."""
+    ``limits.MAX_REACH``); the run stops before it.  ``result``, when set, holds what was
+    simulated."""
 
     result = None
 

@@ -172,7 +172,9 @@ def parse_epoch(value) -> int:
     try:
         return int((d * 1_000_000_000).to_integral_value())
     except ArithmeticError:  # decimal.Overflow: beyond any stamp
-        raise ConfigError(f"epoch: expected seconds since 1970, got a number too large ({value!r})") from None
+        raise ConfigError(
+            f"epoch: expected seconds since 1970, got a number too large ({value!r})"
+        ) from None
 
 
 def stamps_ns(t, epoch_ns: int) -> np.ndarray:

@@ -18,7 +18,14 @@ import contextlib
 import signal
 import threading
 
-__all__ = ["EXIT_CODES", "Aborted", "Interrupted", "StopFlag", "raise_on_signals", "stop_on_signals"]
+__all__ = [
+    "EXIT_CODES",
+    "Aborted",
+    "Interrupted",
+    "StopFlag",
+    "raise_on_signals",
+    "stop_on_signals",
+]
 
 #: exit code of a run stopped by each signal (128 + signal number, the shell's convention)
 EXIT_CODES = {signal.SIGINT: 130, signal.SIGTERM: 143}

@@ -60,7 +60,8 @@ def _shape_2d(entry):
 
 
 def _region_geom(region, dim):
-    """A predicate ``inside(points) -> bool array`` and the bbox ``(2, dim)`` of a checked region."""
+    """A predicate ``inside(points) -> bool array`` and the bbox ``(2, dim)`` of a checked
+    region."""
     if dim == 2:
         import shapely
 
@@ -109,7 +110,10 @@ def plan_extents(file, spec) -> list:
     entries = spec.get("obstacles") if isinstance(spec, dict) else spec.obstacles
     out = []
     for i, entry in enumerate(entries or []):
-        source = entry.get("geojson") if isinstance(entry, dict) else getattr(entry, "geojson", None)
+        if isinstance(entry, dict):
+            source = entry.get("geojson")
+        else:
+            source = getattr(entry, "geojson", None)
         if source is not None:
             p = Path(source)
             where = f"{file}: obstacles[{i}].geojson ({p})"

@@ -414,7 +414,8 @@ class Simulation:
         return u
 
     def _check_step(self, u, reach=MAX_REACH):
-        """DivergenceError unless ``state + dt u`` is finite and within ``reach`` (before any library
+        """DivergenceError unless ``state + dt u`` is finite and within ``reach`` (before any
+        library
         call sees it: an overflow inside cKDTree or a kernel is no message)."""
         m = self.m
         with np.errstate(over="ignore", invalid="ignore"):
@@ -422,7 +423,8 @@ class Simulation:
             ok = np.isfinite(u).all() and np.isfinite(nxt).all() and not (np.abs(nxt) > reach).any()
         if not ok:
             raise DivergenceError(
-                f"step {self.k + 1}: the run diverged (the next positions would be non-finite or beyond "
+                f"step {self.k + 1}: the run diverged (the next positions would be non-finite "
+                "or beyond "
                 f"{reach:g} map units; dt = {self.settings.dt:g}); lower simulation.dt or the gains"
                 + ("" if self.settings.guard else ", or turn simulation.guard on")
             )

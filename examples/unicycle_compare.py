@@ -36,7 +36,10 @@ from descswarm_geo.mapfile import load_map
 from descswarm_geo.simulation import Simulation
 
 MAPS = Path(__file__).resolve().parent.parent / "maps"
-PAIRS = (("fig3", "fig3.yaml", "fig3_unicycle.yaml"), ("fig6a", "fig6a.yaml", "fig6a_unicycle.yaml"))
+PAIRS = (
+    ("fig3", "fig3.yaml", "fig3_unicycle.yaml"),
+    ("fig6a", "fig6a.yaml", "fig6a_unicycle.yaml"),
+)
 #: "time to cover": the time J takes to make these shares of the reference run's decrease
 #: ("detection time": the known obstacle area to reach these shares of the reference run's)
 SHARES = (0.5, 0.9)

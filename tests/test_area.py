@@ -220,7 +220,10 @@ def test_box_and_sphere_area_in_3d(tmp_path):
         ([], "domain.area: expected free, all or a non-empty list of regions"),
         ([{"sphere": {"center": [1, 1, 1], "radius": 1}}],
          "domain.area[0].sphere: a sphere region needs a 3-D domain"),
-        ([{"circle": {"center": [1, 1], "radius": 0}}], "domain.area[0].circle.radius: must be > 0"),
+        (
+            [{"circle": {"center": [1, 1], "radius": 0}}],
+            "domain.area[0].circle.radius: must be > 0",
+        ),
         ([{"box": {"min": [20, 20], "max": [30, 30]}}],
          "domain.area: no cell centre of the grid lies in the regions of domain.area"),
     ],

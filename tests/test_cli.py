@@ -42,7 +42,8 @@ def test_run_writes_outputs_and_summary(quick_map, tmp_path, capsys):
 
 
 def test_run_says_when_it_compiles_the_kernels_first(quick_map, tmp_path, capsys, monkeypatch):
-    """Without numba's cache the first run compiles (~30 s): it says so before, not inside the bar."""
+    """Without numba's cache the first run compiles (~30 s): it says so before, not inside the
+    bar."""
     from descswarm_geo import bench, fast
 
     calls = []
@@ -117,7 +118,8 @@ def test_import_is_light():
     """``import descswarm_geo`` loads none of the heavy dependencies."""
     code = (
         "import sys, descswarm_geo, descswarm_geo.controller; "
-        "heavy = [m for m in ('matplotlib', 'shapely', 'trimesh', 'fcl', 'dask', 'numba') if m in sys.modules]; "
+        "heavy = [m for m in ('matplotlib', 'shapely', 'trimesh', 'fcl', 'dask', 'numba') "
+        "if m in sys.modules]; "
         "print(heavy)"
     )
     out = subprocess.run(

@@ -161,7 +161,9 @@ def test_set_value_bomb_at_the_cli(tmp_path, capsys):
 
 # ------------------------------------------------------------------- ROS map YAML
 def test_ros_yaml_deep_and_duplicate(tmp_path):
-    deep = write(tmp_path, "deep.yaml", "image: m.pgm\nresolution: 0.1\norigin: " + deep_list(20_000))
+    deep = write(
+        tmp_path, "deep.yaml", "image: m.pgm\nresolution: 0.1\norigin: " + deep_list(20_000)
+    )
     with pytest.raises(MapError, match=r"deep.yaml: origin\[0\].*nested deeper than"):
         read_ros_map(deep)
     dup = write(tmp_path, "dup.yaml", "image: m.pgm\nresolution: 0.1\nresolution: 0.2\n")

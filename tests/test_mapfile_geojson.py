@@ -118,4 +118,5 @@ def test_lonlat_plan_mission_without_domain_runs_and_info_prints_the_extent(tmp_
     assert main(["info", str(FLOOR), "--json"]) == 0
     bare = json.loads(capsys.readouterr().out)
     assert bare["plans"][0]["extent"] == plan.bounds.tolist()
-    assert bare["default_bounds"] == [lo.tolist(), hi.tolist()] and bare["default_resolution"] == 0.5
+    assert bare["default_bounds"] == [lo.tolist(), hi.tolist()]
+    assert bare["default_resolution"] == 0.5

@@ -99,7 +99,8 @@ def test_movingai_cell_size_range_names_the_key(tmp_path):
             read_movingai(m, cell_size=bad)
     y = tmp_path / "m.yaml"
     y.write_text("version: 1\nobstacles:\n  - {movingai: r.map, cell_size: 1.0e-300}\n"
-                 "agents:\n  - position: [0.5, 0.5]\n    descriptor: {type: gaussian, sigma: 1.0}\n")
+                 "agents:\n  - position: [0.5, 0.5]\n"
+                 "    descriptor: {type: gaussian, sigma: 1.0}\n")
     with pytest.raises(MapError, match=r"m.yaml: obstacles\[0\].cell_size: must be >="):
         load_map(y, check_memory=False)
 

@@ -40,7 +40,8 @@ second-order terms are ``(L / R)**2``): 8e-5 at latitude 45 degrees and
 +-1 km below latitude 80 degrees.  The sphere adds a scale error that
 depends on latitude only, up to 0.56 % (the Earth is flattened; at the
 Westport House plan, latitude 56.5, 0.34 % in x and 0.14 % in y), so
-use it only to agree with software that uses the sphere.  Maps that straddle the antimeridian are not supported.
+use it only to agree with software that uses the sphere.  Maps that straddle the antimeridian
+are not supported.
 """
 
 from __future__ import annotations

@@ -104,7 +104,8 @@ def read_movingai(path, *, cell_size=1.0, where=None, simplify=True) -> RasterMa
         if key not in _HEADER_KEYS or len(words) != 2:
             raise MapError(
                 f"{prefix}: line {k + 1}: expected a header line 'type <name>', "
-                f"'height <rows>', 'width <columns>' or 'map', got a line of {len(words)} word{'' if len(words) == 1 else 's'}"
+                f"'height <rows>', 'width <columns>' or 'map', got a line of {len(words)} "
+                f"word{'' if len(words) == 1 else 's'}"
             )
         if key in header:
             raise MapError(f"{prefix}: line {k + 1}: header '{key}' given twice")

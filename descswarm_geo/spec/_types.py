@@ -229,7 +229,8 @@ DataPath = Annotated[str, BeforeValidator(_check_path), AfterValidator(_resolve_
 def list_of(what, *, nonempty=False):
     def check(v):
         if not isinstance(v, (list, tuple)) or (nonempty and not v):
-            raise fail(f"expected {'a non-empty list' if nonempty else 'a list'} of {what}, got {show(v)}")
+            kind = "a non-empty list" if nonempty else "a list"
+            raise fail(f"expected {kind} of {what}, got {show(v)}")
         return list(v)
 
     return BeforeValidator(check)

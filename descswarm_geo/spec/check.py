@@ -148,14 +148,15 @@ def validate(raw, *, file="<map>", base=None) -> MapSpec:
 
     Examples
     --------
+    >>> agent = {"position": [1, 1], "descriptor": {"type": "gaussian", "sigma": 1}}
     >>> spec = validate({"domain": {"bounds": [[0, 0], [4, 2]], "resolution": 0.5},
-    ...                  "agents": [{"position": [1, 1], "descriptor": {"type": "gaussian", "sigma": 1}}]})
+    ...                  "agents": [agent]})
     >>> spec.controller.weight.kind, spec.simulation.steps, spec.agents[0].heading_deg
     ('clipped', 2000, 0.0)
-    >>> validate({"agents": []}, file="x.yaml")
+    >>> validate({"agents": []}, file="x.yaml")  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    descswarm_geo.errors.MapError: x.yaml: agents: expected a non-empty list of agents, got a list of 0
+    descswarm_geo.errors.MapError: x.yaml: agents: expected a non-empty list of agents, got a list ...
     """
     file = str(file)
     base = Path(file).parent if base is None else Path(base)

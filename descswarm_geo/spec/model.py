@@ -121,7 +121,9 @@ Region = by_key(polygon=PolygonShape, circle=CircleShape, box=BoxShape, sphere=S
 
 
 class _Valued(Spec):
-    value: NonNegGain = key(..., "demand on the region, >= 0; regions add up, 0 elsewhere", eq="eq. 1")
+    value: NonNegGain = key(
+        ..., "demand on the region, >= 0; regions add up, 0 elsewhere", eq="eq. 1"
+    )
 
 
 class DemandPolygon(_Valued, PolygonShape):
@@ -707,7 +709,8 @@ def dimension_rules(m):
     for i, o in enumerate(m.obstacles):
         if o.kind not in allowed:
             raise fail(
-                f"a {o.kind} obstacle needs a {other}-D domain; in {dim}-D use one of {list(allowed)}",
+                f"a {o.kind} obstacle needs a {other}-D domain; "
+                f"in {dim}-D use one of {list(allowed)}",
                 ("obstacles", i, o.kind),
             )
         if o.kind == "box":
@@ -717,7 +720,8 @@ def dimension_rules(m):
     def region(r, where):
         if r.kind not in regions:
             raise fail(
-                f"a {r.kind} region needs a {other}-D domain; in {dim}-D use one of {list(regions)}",
+                f"a {r.kind} region needs a {other}-D domain; "
+                f"in {dim}-D use one of {list(regions)}",
                 (*where, r.kind),
             )
         if r.kind == "box":

@@ -149,7 +149,8 @@ def _open_client(client, workers, progress):
             raise ConfigError(f"workers: only for the local cluster; the scheduler {client} "
                               f"has its own workers")
         try:
-            if "://" not in client and Path(client).is_file():  # a scheduler file (dask's --scheduler-file)
+            # a scheduler file (dask's --scheduler-file)
+            if "://" not in client and Path(client).is_file():
                 c = distributed.Client(scheduler_file=client, timeout="20s")
             else:
                 c = distributed.Client(client, timeout="20s")
