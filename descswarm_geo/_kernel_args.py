@@ -33,8 +33,11 @@ Layout = namedtuple("Layout", "n1 n2 lo step dim")
 RowLists = namedtuple("RowLists", "rows ptr entries maxcount")
 #: one side (old or new) of every entry: boxes ``[lo, hi)`` (E, 3), the offsets of their
 #: per-axis Gaussian tables (E, 3), the agent states (E, 4), and the tables themselves
-#: (``table``: exp(-d^2 / (2 sigma^2)), ``dtable``: d; only the new side's dtable is read)
-Windows = namedtuple("Windows", "lo hi table_offset state table dtable")
+#: (``table``: exp(-d^2 / (2 sigma^2)), ``dtable``: d; only the new side's dtable is read);
+#: for the sigmoid kinds, the offset (E,) of each entry's box (C order) in ``values``, the
+#: descriptor's value on the window's cells: the new side's is written, the old side's (the
+#: previous call's new side) read, so a window leaves without evaluating its descriptor again
+Windows = namedtuple("Windows", "lo hi table_offset state table dtable value_offset values")
 #: per agent (N,): support radius, descriptor kind code and KERNEL_PARAMS record
 Agents = namedtuple("Agents", "radius kind params")
 #: the obstacle masks Q_obs^k as CSR (K rows over the G cells)

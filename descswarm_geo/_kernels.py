@@ -134,24 +134,11 @@ def _fov_angle(st, d0, d1, d2, rho, dim):
     return alpha, da0, da1, da2, dah
 
 
-@nb.njit(**_SERIAL)
-def _value(kind, par, st, q0, q1, q2, dim):
-    """Descriptor value at cell centre q (sigmoid and sigmoid_fov; ``par`` a KERNEL_PARAMS record)."""
-    d0 = q0 - st[0] if dim == 3 else 0.0
-    d1 = q1 - st[1]
-    d2 = q2 - st[2]
-    rho = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-    s, _ = _expit_pair(par.steepness * (par.range - rho))
-    if kind == KIND_SIGMOID:
-        return par.peak * s
-    alpha, _a0, _a1, _a2, _ah = _fov_angle(st, d0, d1, d2, rho, dim)
-    sa, _ = _expit_pair(par.angular_steepness * (0.5 * par.fov - alpha))
-    return par.peak * s * sa
-
-
-@nb.njit(**_SERIAL)
-def _grad(kind, par, st, q0, q1, q2, dim):
-    """State gradient ``(g0, g1, g2, gh)`` in the 3-axis layout (sigmoid kinds, ``par`` a record)."""
+@nb.njit(inline="always", **_SERIAL)
+def _value_grad(kind, par, st, q0, q1, q2, dim):
+    """Value and state gradient ``(v, g0, g1, g2, gh)`` at cell centre q, 3-axis layout (sigmoid
+    and sigmoid_fov; ``par`` a KERNEL_PARAMS record): one evaluation of the exponentials for
+    both."""
     d0 = q0 - st[0] if dim == 3 else 0.0
     d1 = q1 - st[1]
     d2 = q2 - st[2]
@@ -170,7 +157,7 @@ def _grad(kind, par, st, q0, q1, q2, dim):
     A = par.peak
     if kind == KIND_SIGMOID:
         c = -A * ds
-        return c * u0, c * u1, c * u2, 0.0
+        return A * s, c * u0, c * u1, c * u2, 0.0
     alpha, da0, da1, da2, dah = _fov_angle(st, d0, d1, d2, rho, dim)
     kt = par.angular_steepness
     sa, sam = _expit_pair(kt * (0.5 * par.fov - alpha))
@@ -178,11 +165,30 @@ def _grad(kind, par, st, q0, q1, q2, dim):
     cr = -ds * sa
     ca = s * dsa
     return (
+        A * s * sa,
         A * (cr * u0 + ca * da0),
         A * (cr * u1 + ca * da1),
         A * (cr * u2 + ca * da2),
         A * s * dsa * dah,
     )
+
+
+@nb.njit(**_SERIAL)
+def _sigmoid_row(buf, vals, vo, grads, b0, b1, add, kd, pv, stv, q0, q1, lo2, step2, dim):
+    """The new window's run ``[b0, b1)`` of a sigmoid entry on one row: each cell's value into
+    ``vals[vo + c]`` (the next call removes it from there), added to ``buf`` if ``add``, and
+    its gradient into ``grads[:, c - b0]`` (the task term reads it once w is known)."""
+    for c in range(b0, b1):
+        q2 = lo2 + (c + 0.5) * step2
+        v, g0, g1, g2, gh = _value_grad(kd, pv, stv, q0, q1, q2, dim)
+        vals[vo + c] = v
+        if add:
+            buf[c] += v
+        k = c - b0
+        grads[0, k] = g0
+        grads[1, k] = g1
+        grads[2, k] = g2
+        grads[3, k] = gh
 
 
 @nb.njit(**_SERIAL)
@@ -481,11 +487,12 @@ def _flush(U, ch, P, slot, used, nused, eag, nlo, nhi, noff, tab_new, dtab_new, 
     return 0
 
 
-@nb.njit(**_SERIAL)
-def _add_values(bs, b0, sg, kd, pv, stv, q0, q1, lo2, step2, dim):
-    for c in range(bs.shape[0]):
-        q2 = lo2 + (b0 + c + 0.5) * step2
-        bs[c] += sg * _value(kd, pv, stv, q0, q1, q2, dim)
+@nb.njit(inline="always", **_SERIAL)
+def _box_row(lo, hi, s, a0, a1):
+    """Offset of row ``(a0, a1)``'s cell 0 in entry ``s``'s box ``[lo, hi)``, C order."""
+    return ((a0 - lo[s, 0]) * (hi[s, 1] - lo[s, 1]) + (a1 - lo[s, 1])) * (hi[s, 2] - lo[s, 2]) - lo[
+        s, 2
+    ]
 
 
 @nb.njit(inline="always", **_SERIAL)
@@ -590,8 +597,10 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
     # seg: the entries crossing each row
     rows, ptr, seg, maxcount = row_lists.rows, row_lists.ptr, row_lists.entries, row_lists.maxcount
     eag = entry_agent
-    # o*: old side, n*: new side (lo, hi boxes; off table offsets; st states; tab tables)
+    # o*: old side, n*: new side (lo, hi boxes; off table offsets; st states; tab tables;
+    # voff, vals: the sigmoid entries' values on their boxes)
     olo, ohi, ooff, ost, tab_old = old.lo, old.hi, old.table_offset, old.state, old.table
+    ovoff, ovals, nvoff, nvals = old.value_offset, old.values, new.value_offset, new.values
     nlo, nhi, noff, nst, tab_new, dtab_new = (
         new.lo,
         new.hi,
@@ -611,8 +620,11 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
     E = olo.shape[0]
     ncomp = 3 if dim == 3 else 2
     w2 = 1
+    wsig = 0  # widest new box of a sigmoid entry (its row of gradients)
     for s in range(E):
         w2 = max(w2, nhi[s, 2] - nlo[s, 2])
+        if kind[eag[s]] != KIND_GAUSSIAN:
+            wsig = max(wsig, nhi[s, 2] - nlo[s, 2])
     for ch in prange(nchunk):
         buf = np.empty(n2)
         mc = max(maxcount, 1)
@@ -622,6 +634,8 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
         os1 = np.empty(mc, np.int64)
         ns0 = np.empty(mc, np.int64)
         ns1 = np.empty(mc, np.int64)
+        # per entry of the row (sigmoid kinds), the gradient on its new run
+        grads = np.empty((mc if wsig > 0 else 1, 4, max(wsig, 1)))
         # change of sum f sigma per column (axis 2), over this chunk's rows in order; summed
         # over the columns [clo, chi) it touched at the end
         jcol = np.zeros(n2)
@@ -675,10 +689,10 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
             # (1) coverage change
             for t in range(p0, ptr[j + 1]):
                 s = seg[t]
-                if skip[s]:
-                    continue
                 u = t - p0
                 i = eag[s]
+                if skip[s] and kind[i] == KIND_GAUSSIAN:
+                    continue
                 ob0 = os0[u]
                 ob1 = os1[u]
                 nb0 = ns0[u]
@@ -707,14 +721,15 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
                     no = noff[s, 2] - nlo[s, 2]
                     _gauss_move(buf, tab_old, oo, ob0, ob1, po, tab_new, no, nb0, nb1, pn)
                 else:
-                    kd = kind[i]
-                    pv = par[i]
-                    if ino:
-                        _add_values(
-                            buf[ob0:ob1], ob0, -1.0, kd, pv, ost[s], q0, q1, lo2, step2, dim
-                        )
+                    # sigmoid kinds: the old values are those the previous call stored
+                    if ino and not skip[s]:
+                        vo = ovoff[s] + _box_row(olo, ohi, s, a0, a1)
+                        for c in range(ob0, ob1):
+                            buf[c] -= ovals[vo + c]
                     if inn:
-                        _add_values(buf[nb0:nb1], nb0, 1.0, kd, pv, nst[s], q0, q1, lo2, step2, dim)
+                        vn = nvoff[s] + _box_row(nlo, nhi, s, a0, a1)
+                        _sigmoid_row(buf, nvals, vn, grads[u], nb0, nb1, not skip[s], kind[i],
+                                     par[i], nst[s], q0, q1, lo2, step2, dim)
             # (2) D, e, J and w on the union
             for k in range(ns):
                 c0 = base + sp0[k]
@@ -776,9 +791,7 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
                         _axpy(P[sl * 2][c0:c1], ws, pre * dtab_new[k1])
                         _axpy(P[sl * 2 + 1][c0:c1], ws, pre)
                 else:
-                    stv = nst[s]
-                    pv = par[i]
-                    kd = kind[i]
+                    gu = grads[u]
                     g0 = 0.0
                     g1 = 0.0
                     g2 = 0.0
@@ -786,12 +799,10 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
                     ws = buf[b0:b1]
                     for c in range(ws.shape[0]):
                         wv = ws[c]
-                        q2 = lo2 + (b0 + c + 0.5) * step2
-                        r0, r1_, r2, rh = _grad(kd, pv, stv, q0, q1, q2, dim)
-                        g0 += wv * r0
-                        g1 += wv * r1_
-                        g2 += wv * r2
-                        gh += wv * rh
+                        g0 += wv * gu[0, c]
+                        g1 += wv * gu[1, c]
+                        g2 += wv * gu[2, c]
+                        gh += wv * gu[3, c]
                     if dim == 3:
                         U[ch, i, 0] += g0
                         U[ch, i, 1] += g1

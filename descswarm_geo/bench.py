@@ -26,6 +26,16 @@ Scenarios (issue 5); lengths are in metres, every 2-D map has 0.1 m cells:
     or occupied) cells and 0 on unknown ones, 64 Gaussian agents (sigma =
     1 m) are placed on free cells.  Without ``--realmap`` the scenario is
     skipped (with a line that says so).
+``warehouse_fov``
+    Field-of-view agents on a fine ROS map (issue 16): the nav2
+    ``warehouse`` map when the ``--realmap`` folder has it, else the nav2
+    ``depot`` map of the same package (the shared real-map folder has only
+    the depot: 30.2 x 15.35 m), on 0.03 m cells (1007 x 512 for the depot).
+    4 Gaussian agents (sigma = 1 m) and 4 ``sigmoid_fov`` agents (range 2 m,
+    steepness 4, 90 degrees, angular steepness 8), effective coverage of
+    the mapped cells, collision term on, obstacle detection on (the
+    obstacles become known when seen).  Skipped without ``--realmap`` as
+    ``realmap`` is.
 
 In the synthetic 2-D maps a quarter of the agents start within the obstacle
 term's R of an obstacle, the others clear of every obstacle.
@@ -34,7 +44,7 @@ Each scenario runs in its own process: the mission runner
 (:class:`~descswarm_geo.simulation.Simulation`, fast path, with the safety
 guard and speed cap on) takes ``warmup`` steps (numba kernels loaded or
 compiled, first full evaluation), then ``steps`` timed steps (300, 300,
-30, 150, 300, 200 in the order above).  Peak memory is the process's
+30, 150, 300, 200, 100 in the order above).  Peak memory is the process's
 ``ru_maxrss`` at that point (it includes the Python, NumPy, shapely and numba
 runtime, about 180 MB).  The same number of steps then goes through
 :meth:`Simulation.run` (recording, stop checks, the :class:`Result` and its
@@ -81,10 +91,13 @@ __all__ = ["SCENARIOS", "TOLERANCE", "build", "largest_ros_map", "main", "run_sc
 
 #: relative agreement required between the fast and the naive path
 TOLERANCE = 1e-6
-SCENARIOS = ("grid1024", "grid4096", "agents1000", "mesh3d", "effective1024", "realmap")
+SCENARIOS = ("grid1024", "grid4096", "agents1000", "mesh3d", "effective1024", "realmap",
+             "warehouse_fov")
+#: the scenarios built from a ROS map given with ``--realmap`` (skipped without it)
+MAP_SCENARIOS = ("realmap", "warehouse_fov")
 #: timed steps per scenario (``--steps`` overrides)
 _STEPS = {"grid1024": 300, "grid4096": 300, "agents1000": 30, "mesh3d": 150, "effective1024": 300,
-          "realmap": 200}
+          "realmap": 200, "warehouse_fov": 100}
 _WARMUP = 5
 #: naive evaluations per scenario (the states checked): 2 = the first and the last timed
 #: state, 1 = the last one (agents1000: one naive evaluation takes about 9 minutes)
@@ -95,6 +108,7 @@ TARGETS = {
     "grid1024": {"fast_steps_per_s": 200.0, "ratio": 50.0, "peak_rss_mb_below": 500.0},
     "agents1000": {"fast_steps_per_s": 10.0},
     "mesh3d": {"fast_steps_per_s": 20.0},
+    "warehouse_fov": {"fast_steps_per_s": 40.0},
 }
 
 
@@ -266,6 +280,8 @@ def build(name: str, *, quick: bool = False, realmap=None):
             simulation=SimulationSettings(dt=0.05, steps=10**6, max_speed=0.5, guard=True),
             name=name,
         )
+    if name == "warehouse_fov":
+        return _warehouse_fov(rng, quick, realmap)
     # realmap
     from .formats.ros import read_ros_map
 
@@ -310,6 +326,66 @@ def build(name: str, *, quick: bool = False, realmap=None):
         simulation=SimulationSettings(dt=0.05, steps=10**6, max_speed=1.0, guard=True),
         name=name,
     )
+
+
+def _raster_at(rm, mask, points):
+    """``mask`` (image rows, top first) of the ROS map ``rm`` at ``points`` (N, 2)."""
+    h, w = mask.shape
+    k = np.floor((points - rm.bounds[0]) / rm.resolution).astype(np.int64)
+    col = np.clip(k[:, 0], 0, w - 1)
+    row = np.clip(h - 1 - k[:, 1], 0, h - 1)
+    return mask[row, col]
+
+
+def fine_ros_map(root) -> Path:
+    """The map of ``warehouse_fov``: ``root`` itself when it is a file, else the nav2
+    ``warehouse.yaml`` under the folder ``root``, else its nav2 ``depot.yaml``."""
+    root = Path(root)
+    if root.is_file():
+        return root
+    for stem in ("warehouse", "depot"):
+        found = sorted(root.glob(f"**/nav2_bringup/maps/{stem}.yaml"))
+        if found:
+            return found[0]
+    raise FileNotFoundError(
+        f"--realmap: expected a folder with nav2_bringup/maps/warehouse.yaml or depot.yaml "
+        f"(warehouse_fov), got {root}"
+    )
+
+
+def _warehouse_fov(rng, quick, realmap):
+    """The ``warehouse_fov`` scenario (module docstring): the map's cells at 0.03 m."""
+    from .formats.ros import read_ros_map
+    from .geometry.planar import PolygonObstacles
+    from .scenario import Scenario, Sensing, SimulationSettings
+    from .tasks import EffectiveTask
+
+    if realmap is None:
+        from .errors import ConfigError
+
+        raise ConfigError(
+            "--realmap: the warehouse_fov scenario needs a ROS map (a map_server .yaml, or a "
+            "folder with the nav2 warehouse or depot map), got none"
+        )
+    rm = read_ros_map(fine_ros_map(realmap))
+    obstacles = PolygonObstacles(rm.polygons, repair=True)
+    grid = Grid.from_bounds(rm.bounds, 0.3 if quick else 0.03)
+    # importance 1 on the mapped cells (free and occupied), 0 on the unknown ones
+    importance = (~_raster_at(rm, rm.unknown, grid.centres())).astype(float)
+    descs = [Gaussian(1.0, 1.0)] * 4 + [
+        SigmoidFOV(1.0, 2.0, 4.0, fov=math.pi / 2, angular_steepness=8.0)
+    ] * 4
+    if quick:
+        descs = descs[2:6]
+    term = ObstacleTerm(r=0.2, R=1.0, M=5.0)
+    col = CollisionTerm(omega=1.0, r=0.2, R=0.6, D=3.0, d=6.0, M=100.0)
+    pos = _place(rng, len(descs), grid.lo + 1.0, grid.hi - 1.0, term.R, 1.5 * col.R, obstacles,
+                 lambda p: _raster_at(rm, rm.free, p))
+    return Scenario(grid, obstacles, descs, _states(rng, pos), EffectiveTask(1.0),
+                    obstacle_term=term, collision_term=col, importance=importance,
+                    sensing=Sensing(detection=True),
+                    simulation=SimulationSettings(dt=0.05, steps=10**6, max_speed=1.0, guard=True),
+                    name="warehouse_fov")
 
 
 def largest_ros_map(root) -> Path:
@@ -587,9 +663,11 @@ def main(args) -> int:
     if args.scenarios in (None, "all"):
         names = SCENARIOS
         if realmap is None:
-            names = tuple(n for n in names if n != "realmap")
+            names = tuple(n for n in names if n not in MAP_SCENARIOS)
             print("bench: realmap: skipped (no --realmap PATH: a ROS map_server .yaml, or a folder "
                   "searched for the largest one)", file=sys.stderr, flush=True)
+            print("bench: warehouse_fov: skipped (no --realmap PATH: a folder with the nav2 "
+                  "warehouse or depot map)", file=sys.stderr, flush=True)
     else:
         names = tuple(s.strip() for s in args.scenarios.split(","))
     for n in names:
@@ -599,13 +677,19 @@ def main(args) -> int:
             )
     if args.steps is not None and args.steps < 1:
         raise ConfigError(f"--steps: must be >= 1, got {args.steps}")
-    if "realmap" in names:
+    maps = {}
+    for n in MAP_SCENARIOS:
+        if n not in names:
+            continue
         if realmap is None:
+            what = ("searched for the largest one" if n == "realmap"
+                    else "with the nav2 warehouse or depot map")
             raise ConfigError(
-                "--realmap: the realmap scenario needs a ROS map (a map_server .yaml, or a "
-                "folder searched for the largest one), got none"
+                f"--realmap: the {n} scenario needs a ROS map (a map_server .yaml, or a "
+                f"folder {what}), got none"
             )
-        realmap = largest_ros_map(realmap)  # a wrong path fails here, before any scenario runs
+        # a wrong path fails here, before any scenario runs
+        maps[n] = largest_ros_map(realmap) if n == "realmap" else fine_ros_map(realmap)
     rows = []
     machine = _machine()
     for n in names:
@@ -616,7 +700,7 @@ def main(args) -> int:
                 args.steps,
                 bool(args.quick),
                 getattr(args, "window_tol", None),
-                realmap if n == "realmap" else None,
+                maps.get(n),
             )
         )
     machine["load_avg_end"] = os.getloadavg()

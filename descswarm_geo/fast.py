@@ -210,6 +210,13 @@ class FastController(Controller):
         np.exp(tab, out=tab)
         return tab, dtab, off
 
+    def _value_boxes(self, lo, hi):
+        """Offsets ``(N,)`` of the sigmoid agents' boxes ``[lo, hi)`` in one array, and the array
+        (uninitialised: the kernel writes the windows' values into it)."""
+        sizes = np.where(self._gauss, 0, np.prod(hi - lo, axis=1))
+        voff = (np.cumsum(sizes) - sizes).astype(np.int64)
+        return voff, np.empty(max(int(sizes.sum()), 1))
+
     def _window_pass(self, entry_agent, old, new, skip):
         """Run the fused kernel on entries: agent ``entry_agent``, windows ``old`` and ``new``
         (Windows)."""
@@ -257,12 +264,14 @@ class FastController(Controller):
         k.obstacle_exact(self._masks, H, self._dobs, self._obstacle_cells, self._ds, self._e)
         N = st3.shape[0]
         none = np.zeros_like(lo)
+        voff, vals = self._value_boxes(lo, hi)
         _, U = self._window_pass(
             np.arange(N, dtype=np.int64),
-            Windows(none, none, none, st3, tab, dtab),
-            Windows(lo, hi, off, st3, tab, dtab),
+            Windows(none, none, none, st3, tab, dtab, np.zeros(N, dtype=np.int64), vals),
+            Windows(lo, hi, off, st3, tab, dtab, voff, vals),
             np.zeros(N, dtype=bool),
         )
+        self._voff, self._vals = voff, vals
         self._J = float(k.cost_sum(self._cells(), NCHUNK))
         self._sweep_lo, self._sweep_hi = lo.copy(), hi.copy()
         self._since = 0
@@ -295,7 +304,9 @@ class FastController(Controller):
         old = Windows(np.concatenate([np.where(kc, olo, 0), olo[split]]),
                         np.concatenate([np.where(kc, ohi, 0), ohi[split]]),
                         np.concatenate([ooff, ooff[split]]), np.concatenate([ost, ost[split]]),
-                        self._tab, self._dtab)
+                        self._tab, self._dtab, np.concatenate([self._voff, self._voff[split]]),
+                        self._vals)
+        voff, vals = self._value_boxes(lo, hi)
         new = Windows(
             np.concatenate([lo, none[split]]),
             np.concatenate([hi, none[split]]),
@@ -303,9 +314,12 @@ class FastController(Controller):
             np.concatenate([st3, st3[split]]),
             tab,
             dtab,
+            np.concatenate([voff, voff[split]]),
+            vals,
         )
         skip = np.concatenate([~moved, np.zeros(split.size, dtype=bool)])
         dJw, U = self._window_pass(eag, old, new, skip)
+        self._voff, self._vals = voff, vals
         self._J += dJ + dJw
         self._sweep_lo = np.minimum(self._sweep_lo, lo)
         self._sweep_hi = np.maximum(self._sweep_hi, hi)

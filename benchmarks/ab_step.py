@@ -1,0 +1,87 @@
+"""CPU time per mission step of one benchmark scenario, two package trees side by side.
+
+The machine is shared, so wall time is noise: each tree runs in its own
+process (``PYTHONPATH`` = the tree), alternately, ``--repeat`` times; each
+process times ``--blocks`` blocks of ``--steps`` steps after a warm-up and
+reports the CPU time (``time.process_time``, all threads) and wall time
+per step of each block.  The scenario is built by *this* checkout's
+``descswarm_geo/bench.py`` (loaded by path inside the other tree's package),
+so both trees run the same mission even when the other tree's bench has no
+such scenario.  Prints medians and the ratio base / this tree::
+
+    python benchmarks/ab_step.py warehouse_fov --base /work/main \\
+        --realmap ../shared/data/realmaps --steps 20 --repeat 3
+    NUMBA_NUM_THREADS=1 python benchmarks/ab_step.py grid1024 --base /work/main
+"""
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parents[1]
+
+WORKER = r"""
+import importlib.util, json, sys, time
+import numpy as np
+import descswarm_geo
+spec = importlib.util.spec_from_file_location("descswarm_geo._ab_bench", sys.argv[1])
+bench = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(bench)
+from descswarm_geo.simulation import Simulation
+name, steps, blocks = sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
+realmap = None if sys.argv[5] == "None" else sys.argv[5]
+bench.warm_up()
+sim = Simulation(bench.build(name, realmap=realmap))
+for _ in range(5):
+    sim.step()
+cpu, wall = [], []
+for _ in range(blocks):
+    c, t = time.process_time(), time.perf_counter()
+    for _ in range(steps):
+        sim.step()
+    cpu.append(1e3 * (time.process_time() - c) / steps)
+    wall.append(1e3 * (time.perf_counter() - t) / steps)
+print(json.dumps({"tree": descswarm_geo.__file__, "cpu_ms": cpu, "wall_ms": wall}))
+"""
+
+
+def _run(tree, a):
+    env = dict(os.environ, PYTHONPATH=str(tree))
+    cmd = [sys.executable, "-c", WORKER, str(HERE / "descswarm_geo" / "bench.py"), a.scenario,
+           str(a.steps), str(a.blocks), str(a.realmap)]
+    out = subprocess.run(cmd, env=env, check=True, capture_output=True, text=True).stdout
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def main(argv=None):
+    import numpy as np
+
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("scenario", help="a descswarm bench scenario name")
+    p.add_argument("--base", required=True, help="the other package tree (e.g. /work/main)")
+    p.add_argument("--realmap", default=None, help="ROS map folder of the map scenarios")
+    p.add_argument("--steps", type=int, default=20, help="steps per timed block")
+    p.add_argument("--blocks", type=int, default=3, help="timed blocks per process")
+    p.add_argument("--repeat", type=int, default=3, help="processes per tree, alternating")
+    a = p.parse_args(argv)
+    if a.realmap is not None:
+        a.realmap = Path(a.realmap).resolve()
+    res = {"base": [], "this": []}
+    for _ in range(a.repeat):
+        for key, tree in (("base", Path(a.base).resolve()), ("this", HERE)):
+            r = _run(tree, a)
+            res[key].append(r)
+            print(f"{key}: cpu ms/step {np.round(r['cpu_ms'], 2).tolist()} "
+                  f"wall {np.round(r['wall_ms'], 2).tolist()}", file=sys.stderr, flush=True)
+    med = {k: float(np.median([x for r in v for x in r["cpu_ms"]])) for k, v in res.items()}
+    wmed = {k: float(np.median([x for r in v for x in r["wall_ms"]])) for k, v in res.items()}
+    print(json.dumps({"scenario": a.scenario, "median_cpu_ms": med, "median_wall_ms": wmed,
+                      "cpu_ratio_base_over_this": med["base"] / med["this"],
+                      "threads": os.environ.get("NUMBA_NUM_THREADS", "default")}))
+
+
+if __name__ == "__main__":
+    main()
