@@ -43,6 +43,7 @@ from ._field_kernels import (
     runs_reset,
 )
 from ._kernel_args import _PARALLEL, _SERIAL
+from ._sigmoid_kernels import sigmoid_row
 from .descriptors import KIND_FOV, KIND_GAUSSIAN, KIND_SIGMOID
 
 __all__ = [
@@ -71,125 +72,6 @@ ACC_CELLS = 1 << 18
 #: consecutive rows a chunk processes before moving on (locality of the per-row table
 #: reads); blocks are dealt to the chunks in turn (load balance)
 ROW_BLOCK = 32
-
-# ------------------------------------------------------------ descriptors
-@nb.njit(**_SERIAL)
-def _expit_pair(z):
-    """``(sig(z), sig(-z))`` from one exponential, without overflow."""
-    if z >= 0.0:
-        ez = math.exp(-z)
-        inv = 1.0 / (1.0 + ez)
-        return inv, ez * inv
-    ez = math.exp(z)
-    inv = 1.0 / (1.0 + ez)
-    return ez * inv, inv
-
-
-@nb.njit(**_SERIAL)
-def _wrap(a):
-    """Wrap to (-pi, pi] as :func:`descswarm_geo.descriptors.wrap_angle`."""
-    w = (a + math.pi) % (2.0 * math.pi) - math.pi
-    if w == -math.pi:
-        return math.pi
-    return w
-
-
-@nb.njit(**_SERIAL)
-def _fov_angle(st, d0, d1, d2, rho, dim):
-    """Angle alpha between delta and the heading, and its derivatives.
-
-    Returns ``(alpha, da0, da1, da2, dah)``: d alpha / d position (3-axis
-    layout) and d alpha / d heading, with the subgradient conventions of
-    :meth:`descswarm_geo.descriptors.SigmoidFOV.value_grad`.
-    """
-    heading = st[3]
-    pos = rho > 0.0
-    safe = rho if pos else 1.0
-    if dim == 2:
-        beta = _wrap(math.atan2(d2, d1) - heading)
-        alpha = abs(beta)
-        sgn = 0.0
-        if pos and alpha < math.pi:
-            if beta > 0.0:
-                sgn = 1.0
-            elif beta < 0.0:
-                sgn = -1.0
-        r2 = safe * safe
-        return alpha, 0.0, sgn * d2 / r2, -sgn * d1 / r2, -sgn
-    ch = math.cos(heading)
-    sh = math.sin(heading)
-    c = (d0 * ch + d1 * sh) / safe
-    if c > 1.0:
-        c = 1.0
-    elif c < -1.0:
-        c = -1.0
-    alpha = math.acos(c) if pos else 0.0
-    sin_a = math.sqrt(max(0.0, 1.0 - c * c))
-    inv = 1.0 / sin_a if (pos and sin_a > 1e-12) else 0.0
-    k = c / (safe * safe)
-    da0 = inv * (ch / safe - k * d0)
-    da1 = inv * (sh / safe - k * d1)
-    da2 = inv * (0.0 - k * d2)
-    dah = -inv * (d0 * (-sh) + d1 * ch) / safe
-    return alpha, da0, da1, da2, dah
-
-
-@nb.njit(inline="always", **_SERIAL)
-def _value_grad(kind, par, st, q0, q1, q2, dim):
-    """Value and state gradient ``(v, g0, g1, g2, gh)`` at cell centre q, 3-axis layout (sigmoid
-    and sigmoid_fov; ``par`` a KERNEL_PARAMS record): one evaluation of the exponentials for
-    both."""
-    d0 = q0 - st[0] if dim == 3 else 0.0
-    d1 = q1 - st[1]
-    d2 = q2 - st[2]
-    rho = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-    k = par.steepness
-    s, sm = _expit_pair(k * (par.range - rho))
-    ds = -k * s * sm
-    if rho > 0.0:
-        u0 = d0 / rho
-        u1 = d1 / rho
-        u2 = d2 / rho
-    else:
-        u0 = 0.0
-        u1 = 0.0
-        u2 = 0.0
-    A = par.peak
-    if kind == KIND_SIGMOID:
-        c = -A * ds
-        return A * s, c * u0, c * u1, c * u2, 0.0
-    alpha, da0, da1, da2, dah = _fov_angle(st, d0, d1, d2, rho, dim)
-    kt = par.angular_steepness
-    sa, sam = _expit_pair(kt * (0.5 * par.fov - alpha))
-    dsa = -kt * sa * sam
-    cr = -ds * sa
-    ca = s * dsa
-    return (
-        A * s * sa,
-        A * (cr * u0 + ca * da0),
-        A * (cr * u1 + ca * da1),
-        A * (cr * u2 + ca * da2),
-        A * s * dsa * dah,
-    )
-
-
-@nb.njit(**_SERIAL)
-def _sigmoid_row(buf, vals, vo, grads, b0, b1, add, kd, pv, stv, q0, q1, lo2, step2, dim):
-    """The new window's run ``[b0, b1)`` of a sigmoid entry on one row: each cell's value into
-    ``vals[vo + c]`` (the next call removes it from there), added to ``buf`` if ``add``, and
-    its gradient into ``grads[:, c - b0]`` (the task term reads it once w is known)."""
-    for c in range(b0, b1):
-        q2 = lo2 + (c + 0.5) * step2
-        v, g0, g1, g2, gh = _value_grad(kd, pv, stv, q0, q1, q2, dim)
-        vals[vo + c] = v
-        if add:
-            buf[c] += v
-        k = c - b0
-        grads[0, k] = g0
-        grads[1, k] = g1
-        grads[2, k] = g2
-        grads[3, k] = gh
-
 
 @nb.njit(**_SERIAL)
 def gaussian_args(agents, states, lo, hi, table_offset, layout, arg, dtab):
@@ -728,8 +610,8 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
                             buf[c] -= ovals[vo + c]
                     if inn:
                         vn = nvoff[s] + _box_row(nlo, nhi, s, a0, a1)
-                        _sigmoid_row(buf, nvals, vn, grads[u], nb0, nb1, not skip[s], kind[i],
-                                     par[i], nst[s], q0, q1, lo2, step2, dim)
+                        sigmoid_row(buf, nvals, vn, grads[u], nb0, nb1, not skip[s], kind[i],
+                                    par[i], nst[s], q0, q1, lo2, step2, dim)
             # (2) D, e, J and w on the union
             for k in range(ns):
                 c0 = base + sp0[k]
@@ -792,26 +674,24 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
                         _axpy(P[sl * 2 + 1][c0:c1], ws, pre)
                 else:
                     gu = grads[u]
-                    g0 = 0.0
+                    ws = buf[b0:b1]
+                    if dim == 3:
+                        g0 = 0.0
+                        for c in range(ws.shape[0]):
+                            g0 += ws[c] * gu[0, c]
+                        U[ch, i, 0] += g0
                     g1 = 0.0
                     g2 = 0.0
                     gh = 0.0
-                    ws = buf[b0:b1]
                     for c in range(ws.shape[0]):
                         wv = ws[c]
-                        g0 += wv * gu[0, c]
                         g1 += wv * gu[1, c]
                         g2 += wv * gu[2, c]
                         gh += wv * gu[3, c]
-                    if dim == 3:
-                        U[ch, i, 0] += g0
-                        U[ch, i, 1] += g1
-                        U[ch, i, 2] += g2
-                        U[ch, i, 3] += gh
-                    else:
-                        U[ch, i, 0] += g1
-                        U[ch, i, 1] += g2
-                        U[ch, i, 2] += gh
+                    a = 1 if dim == 3 else 0  # state index of axis 1
+                    U[ch, i, a] += g1
+                    U[ch, i, a + 1] += g2
+                    U[ch, i, a + 2] += gh
         if nused > 0:
             _flush(U, ch, P, slot, used, nused, eag, nlo, nhi, noff, tab_new, dtab_new, dim)
         jacc = 0.0

@@ -1,0 +1,260 @@
+"""The sigmoid and field-of-view descriptors on one row of a window (private, numba).
+
+:func:`sigmoid_row` is what :func:`descswarm_geo._kernels.window_pass` calls for a
+``sigmoid`` or ``sigmoid_fov`` entry: value and state gradient of
+:class:`~descswarm_geo.descriptors.Sigmoid` / :class:`~descswarm_geo.descriptors.SigmoidFOV`
+at each cell of a run.  The exponential and the angle are evaluated inline (a
+polynomial exponential, an arctangent without ``atan2``), with no call into
+libm, so that LLVM vectorises the 2-D loops; every operation is plain IEEE
+arithmetic in a fixed order (no fast-math), so the result is the same
+whichever path numba compiled and on however many threads.  Both agree with
+NumPy's ``exp`` / ``arctan2`` within a few units in the last place
+(``docs/fast-path.md``, "Sigmoid windows").
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+from llvmlite import ir
+from numba import types
+from numba.extending import intrinsic
+
+from ._kernel_args import _SERIAL
+from .descriptors import KIND_FOV, KIND_SIGMOID
+
+__all__ = ["sigmoid_row"]
+
+# exp(x) = 2^n exp(r), n = round(x / ln 2), r = x - n ln 2 in [-ln 2 / 2, ln 2 / 2] (Cody and
+# Waite: ln 2 split so that n * _LN2_HI is exact), exp(r) by its Taylor polynomial of degree
+# 13 (remainder below 5e-18 relative)
+_LOG2E = 1.4426950408889634
+_LN2_HI = 6.93147180369123816490e-01
+_LN2_LO = 1.90821492927058770002e-10
+_EXP_C = tuple(1.0 / math.factorial(k) for k in range(14))
+# atan(x) = x + x^3 P(x^2) / Q(x^2) on |x| <= 0.66 (Cephes atan.c, 1.8e-16 relative)
+_ATAN_P = (-8.750608600031904122785e-1, -1.615753718733365076637e1, -7.500855792314704667340e1,
+           -1.228866684490136173410e2, -6.485021904942025371773e1)
+_ATAN_Q = (2.485846490142306297962e1, 1.650270098316988542046e2, 4.328810604912902668951e2,
+           4.853903996359136964868e2, 1.945506571482613964425e2)
+#: pi/2 - its double (Cephes MOREBITS)
+_PIO2_LO = 6.123233995736765886130e-17
+
+
+@intrinsic
+def _pow2(typingctx, n):
+    """``2.0 ** n`` for an integer ``-1022 <= n <= 1023``, built from its exponent bits."""
+    sig = types.float64(types.int64)
+
+    def codegen(context, builder, signature, args):
+        i64 = ir.IntType(64)
+        bits = builder.shl(builder.add(args[0], ir.Constant(i64, 1023)), ir.Constant(i64, 52))
+        return builder.bitcast(bits, ir.DoubleType())
+
+    return sig, codegen
+
+
+@nb.njit(inline="always", **_SERIAL)
+def _exp_neg(x):
+    """``exp(x)`` for ``x <= 0`` (0 below -708, where exp(x) < 2.3e-308)."""
+    xc = max(x, -708.0)
+    n = math.floor(xc * _LOG2E + 0.5)
+    r = (xc - n * _LN2_HI) - n * _LN2_LO
+    c = _EXP_C
+    p = c[13]
+    p = p * r + c[12]
+    p = p * r + c[11]
+    p = p * r + c[10]
+    p = p * r + c[9]
+    p = p * r + c[8]
+    p = p * r + c[7]
+    p = p * r + c[6]
+    p = p * r + c[5]
+    p = p * r + c[4]
+    p = p * r + c[3]
+    p = p * r + c[2]
+    p = p * r + c[1]
+    p = p * r + c[0]
+    v = p * _pow2(np.int64(n))
+    return v if x >= -708.0 else 0.0
+
+
+@nb.njit(inline="always", **_SERIAL)
+def _expit_pair(z):
+    """``(sig(z), sig(-z))`` from one exponential, without overflow (no branch)."""
+    ez = _exp_neg(-abs(z))
+    inv = 1.0 / (1.0 + ez)
+    small = ez * inv
+    pos = z >= 0.0
+    return (inv if pos else small), (small if pos else inv)
+
+
+@nb.njit(inline="always", **_SERIAL)
+def _angle(a, b):
+    """``atan2(a, b)`` for ``a >= 0``, in ``[0, pi]`` (0 for a = b = 0), without branches."""
+    bb = abs(b)
+    swap = a > bb
+    num = bb if swap else a
+    den = a if swap else bb
+    big = num > 0.66 * den
+    # x = t, or (t - 1) / (t + 1) for t = num / den > 0.66 (atan t = pi/4 + atan x)
+    x = (num - den) / (num + den) if big else num / max(den, 1e-300)
+    z = x * x
+    P, Q = _ATAN_P, _ATAN_Q
+    p = (((P[0] * z + P[1]) * z + P[2]) * z + P[3]) * z + P[4]
+    q = ((((z + Q[0]) * z + Q[1]) * z + Q[2]) * z + Q[3]) * z + Q[4]
+    r = x * z * p / q + x
+    r = (0.25 * math.pi + 0.5 * _PIO2_LO) + r if big else r
+    r = (0.5 * math.pi + _PIO2_LO) - r if swap else r
+    return (math.pi + 2.0 * _PIO2_LO) - r if b < 0.0 else r
+
+
+@nb.njit(**_SERIAL)
+def _wrap(a):
+    """Wrap to (-pi, pi] as :func:`descswarm_geo.descriptors.wrap_angle`."""
+    w = (a + math.pi) % (2.0 * math.pi) - math.pi
+    if w == -math.pi:
+        return math.pi
+    return w
+
+
+# ---------------------------------------------------------------- 2-D rows, vectorised
+@nb.njit(inline="always", **_SERIAL)
+def _fov_cell(A, k, Rs, kt, half, ch, sh, alpha0, d1, d2):
+    """Value and gradient ``(v, gx, gy, gh)`` of a 2-D sigmoid_fov at offset ``(d1, d2)``.
+
+    As :meth:`SigmoidFOV.value_grad`: ``alpha = |wrap(atan2(d2, d1) - theta)|``, here the
+    angle of the offset turned by ``-theta`` (``ch, sh``: cos and sin theta); at the agent's
+    own position (rho = 0) the reference's ``alpha0 = |wrap(-theta)|``.
+    """
+    rho = math.sqrt(d1 * d1 + d2 * d2)
+    s, sm = _expit_pair(k * (Rs - rho))
+    ds = -k * s * sm
+    ir = 1.0 / rho if rho > 0.0 else 0.0
+    u1 = d1 * ir
+    u2 = d2 * ir
+    cross = d2 * ch - d1 * sh
+    alpha = _angle(abs(cross), d1 * ch + d2 * sh) if rho > 0.0 else alpha0
+    # sign of beta, 0 where the angle is not differentiable (alpha = 0 or pi, rho = 0)
+    sgn = 1.0 if cross > 0.0 else (-1.0 if cross < 0.0 else 0.0)
+    sgn = sgn if (alpha < math.pi and rho > 0.0) else 0.0
+    sa, sam = _expit_pair(kt * (half - alpha))
+    dsa = -kt * sa * sam
+    cr = -ds * sa
+    ca = s * dsa
+    # d alpha / d position = sgn (d2, -d1) / rho^2
+    return (A * s * sa, A * (cr * u1 + ca * (sgn * ir * u2)), A * (cr * u2 - ca * (sgn * ir * u1)),
+            A * s * dsa * -sgn)
+
+
+@nb.njit(**_SERIAL)
+def _fov_row2(v, g1, g2, gh, b0, par, st, q1, lo2, step2):
+    """2-D sigmoid_fov on cells ``b0 + c`` of a row (``v`` and the gradient slices from 0)."""
+    A, k, Rs = par.peak, par.steepness, par.range
+    kt, half = par.angular_steepness, 0.5 * par.fov
+    ch = math.cos(st[3])
+    sh = math.sin(st[3])
+    alpha0 = abs(_wrap(-st[3]))
+    d1 = q1 - st[1]
+    y = st[2]
+    for c in range(v.shape[0]):
+        d2 = (lo2 + (b0 + c + 0.5) * step2) - y
+        v[c], g1[c], g2[c], gh[c] = _fov_cell(A, k, Rs, kt, half, ch, sh, alpha0, d1, d2)
+
+
+@nb.njit(**_SERIAL)
+def _radial_row(v, g0, g1, g2, b0, par, st, q0, q1, lo2, step2, dim):
+    """Sigmoid (any dimension) on cells ``b0 + c`` of a row; the heading gradient is 0."""
+    A, k, Rs = par.peak, par.steepness, par.range
+    d0 = q0 - st[0] if dim == 3 else 0.0
+    d1 = q1 - st[1]
+    y = st[2]
+    for c in range(v.shape[0]):
+        d2 = (lo2 + (b0 + c + 0.5) * step2) - y
+        rho = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        s, sm = _expit_pair(k * (Rs - rho))
+        ir = 1.0 / rho if rho > 0.0 else 0.0
+        cu = (A * (k * s * sm)) * ir  # -A ds / rho
+        v[c] = A * s
+        g0[c] = cu * d0
+        g1[c] = cu * d1
+        g2[c] = cu * d2
+
+
+# ------------------------------------------------------------------ 3-D field of view
+@nb.njit(inline="always", **_SERIAL)
+def _fov_angle3(st, d0, d1, d2, rho):
+    """3-D angle alpha between delta and the heading, and ``(da0, da1, da2, dah)``, with the
+    subgradient conventions of :meth:`descswarm_geo.descriptors.SigmoidFOV.value_grad`."""
+    heading = st[3]
+    pos = rho > 0.0
+    safe = rho if pos else 1.0
+    ch = math.cos(heading)
+    sh = math.sin(heading)
+    c = (d0 * ch + d1 * sh) / safe
+    if c > 1.0:
+        c = 1.0
+    elif c < -1.0:
+        c = -1.0
+    alpha = math.acos(c) if pos else 0.0
+    sin_a = math.sqrt(max(0.0, 1.0 - c * c))
+    inv = 1.0 / sin_a if (pos and sin_a > 1e-12) else 0.0
+    k = c / (safe * safe)
+    da0 = inv * (ch / safe - k * d0)
+    da1 = inv * (sh / safe - k * d1)
+    da2 = inv * (0.0 - k * d2)
+    dah = -inv * (d0 * (-sh) + d1 * ch) / safe
+    return alpha, da0, da1, da2, dah
+
+
+@nb.njit(**_SERIAL)
+def _fov_row3(v, grads, b0, par, st, q0, q1, lo2, step2):
+    """3-D sigmoid_fov on cells ``b0 + c`` of a row, one cell at a time (``acos``)."""
+    A, k, Rs = par.peak, par.steepness, par.range
+    kt, half = par.angular_steepness, 0.5 * par.fov
+    d0 = q0 - st[0]
+    d1 = q1 - st[1]
+    for c in range(v.shape[0]):
+        d2 = (lo2 + (b0 + c + 0.5) * step2) - st[2]
+        rho = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        s, sm = _expit_pair(k * (Rs - rho))
+        ds = -k * s * sm
+        ir = 1.0 / rho if rho > 0.0 else 0.0
+        alpha, da0, da1, da2, dah = _fov_angle3(st, d0, d1, d2, rho)
+        sa, sam = _expit_pair(kt * (half - alpha))
+        dsa = -kt * sa * sam
+        cr = -ds * sa * ir
+        ca = s * dsa
+        v[c] = A * s * sa
+        grads[0, c] = A * (cr * d0 + ca * da0)
+        grads[1, c] = A * (cr * d1 + ca * da1)
+        grads[2, c] = A * (cr * d2 + ca * da2)
+        grads[3, c] = A * s * dsa * dah
+
+
+@nb.njit(**_SERIAL)
+def sigmoid_row(buf, vals, vo, grads, b0, b1, add, kind, par, st, q0, q1, lo2, step2, dim):
+    """The new window's run ``[b0, b1)`` of a sigmoid entry on one row.
+
+    Each cell's value goes to ``vals[vo + c]`` (the next call removes the window from there),
+    and is added to ``buf[c]`` if ``add``; its state gradient, 3-axis layout, to ``grads[:, c -
+    b0]`` (the task term reads it once w is known; 2-D: rows 1-3, row 0 is not written).
+    ``par`` is the agent's KERNEL_PARAMS record, ``st`` its state (4,), ``q0, q1`` the row's
+    cell centre on axes 0 and 1, ``lo2 + (c + 0.5) step2`` cell c's on axis 2.
+    """
+    n = b1 - b0
+    v = vals[vo + b0 : vo + b1]
+    if kind == KIND_SIGMOID:
+        _radial_row(v, grads[0, :n], grads[1, :n], grads[2, :n], b0, par, st, q0, q1, lo2,
+                    step2, dim)
+        grads[3, :n] = 0.0
+    elif kind == KIND_FOV and dim == 2:
+        _fov_row2(v, grads[1, :n], grads[2, :n], grads[3, :n], b0, par, st, q1, lo2, step2)
+    else:
+        _fov_row3(v, grads, b0, par, st, q0, q1, lo2, step2)
+    if add:
+        bs = buf[b0:b1]
+        for c in range(n):
+            bs[c] += v[c]
