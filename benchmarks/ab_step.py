@@ -52,8 +52,13 @@ def _run(tree, a):
     env = dict(os.environ, PYTHONPATH=str(tree))
     cmd = [sys.executable, "-c", WORKER, str(HERE / "descswarm_geo" / "bench.py"), a.scenario,
            str(a.steps), str(a.blocks), str(a.realmap)]
-    out = subprocess.run(cmd, env=env, check=True, capture_output=True, text=True).stdout
-    return json.loads(out.strip().splitlines()[-1])
+    # cwd = the tree: ``python -c`` puts the working directory first on sys.path
+    out = subprocess.run(cmd, env=env, cwd=str(tree), check=True, capture_output=True,
+                         text=True).stdout
+    res = json.loads(out.strip().splitlines()[-1])
+    if not Path(res["tree"]).resolve().is_relative_to(Path(tree).resolve()):
+        raise RuntimeError(f"expected descswarm_geo from {tree}, imported {res['tree']}")
+    return res
 
 
 def main(argv=None):

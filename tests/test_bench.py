@@ -83,8 +83,13 @@ def test_realmap_needs_a_path(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(bench, "_table", lambda rows: "")
     monkeypatch.setattr(bench, "_machine", dict)
     assert bench.main(args(tmp_path, realmap=None)) == 0
-    assert ran == [n for n in bench.SCENARIOS if n != "realmap"]
-    assert "bench: realmap: skipped (no --realmap PATH" in capsys.readouterr().err
+    assert ran == [n for n in bench.SCENARIOS if n not in bench.MAP_SCENARIOS]
+    assert bench.MAP_SCENARIOS == ("realmap", "warehouse_fov")
+    err = capsys.readouterr().err
+    assert "bench: realmap: skipped (no --realmap PATH" in err
+    assert "bench: warehouse_fov: skipped (no --realmap PATH" in err
+    with pytest.raises(ConfigError, match="--realmap: the warehouse_fov scenario needs a ROS map"):
+        bench.main(args(tmp_path, scenarios="warehouse_fov", realmap=None))
     with pytest.raises(ConfigError, match="--realmap: the realmap scenario needs a ROS map"):
         bench.main(args(tmp_path, scenarios="realmap", realmap=None))
     with pytest.raises(ConfigError, match="--realmap: the realmap scenario needs a ROS map"):
@@ -95,3 +100,7 @@ def test_realmap_needs_a_path(tmp_path, monkeypatch, capsys):
     bench.main(args(tmp_path, scenarios="realmap"))
     assert ran == ["realmap"]
     assert bench.largest_ros_map(REALMAPS).name == "willow-2010-02-18-0.10.yaml"
+    # warehouse_fov: the nav2 warehouse map, else the nav2 depot map (the one shipped here)
+    assert bench.fine_ros_map(REALMAPS).name == "depot.yaml"
+    with pytest.raises(FileNotFoundError, match="nav2_bringup/maps/warehouse.yaml or depot"):
+        bench.fine_ros_map(tmp_path)
