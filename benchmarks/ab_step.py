@@ -11,7 +11,8 @@ such scenario.  Prints medians and the ratio base / this tree::
 
     python benchmarks/ab_step.py warehouse_fov --base /work/main \\
         --realmap ../shared/data/realmaps --steps 20 --repeat 3
-    NUMBA_NUM_THREADS=1 python benchmarks/ab_step.py grid1024 --base /work/main
+    NUMBA_NUM_THREADS=1 python benchmarks/ab_step.py warehouse_fov --base /work/main \
+        --realmap ../shared/data/realmaps --descriptors other
 """
 
 import argparse
@@ -34,7 +35,13 @@ from descswarm_geo.simulation import Simulation
 name, steps, blocks = sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
 realmap = None if sys.argv[5] == "None" else sys.argv[5]
 bench.warm_up()
-sim = Simulation(bench.build(name, realmap=realmap))
+sc = bench.build(name, realmap=realmap)
+if sys.argv[6] != "mission":  # every agent Gaussian, or every agent the mission's non-Gaussian one
+    from descswarm_geo.descriptors import Gaussian
+    other = [d for d in sc.descriptors if not isinstance(d, Gaussian)] or [Gaussian(1.0, 1.0)]
+    pick = [Gaussian(1.0, 1.0)] if sys.argv[6] == "gaussian" else other
+    sc.descriptors = [pick[k % len(pick)] for k in range(len(sc.descriptors))]
+sim = Simulation(sc)
 for _ in range(5):
     sim.step()
 cpu, wall = [], []
@@ -51,7 +58,7 @@ print(json.dumps({"tree": descswarm_geo.__file__, "cpu_ms": cpu, "wall_ms": wall
 def _run(tree, a):
     env = dict(os.environ, PYTHONPATH=str(tree))
     cmd = [sys.executable, "-c", WORKER, str(HERE / "descswarm_geo" / "bench.py"), a.scenario,
-           str(a.steps), str(a.blocks), str(a.realmap)]
+           str(a.steps), str(a.blocks), str(a.realmap), a.descriptors]
     # cwd = the tree: ``python -c`` puts the working directory first on sys.path
     out = subprocess.run(cmd, env=env, cwd=str(tree), check=True, capture_output=True,
                          text=True).stdout
@@ -71,6 +78,9 @@ def main(argv=None):
     p.add_argument("--steps", type=int, default=20, help="steps per timed block")
     p.add_argument("--blocks", type=int, default=3, help="timed blocks per process")
     p.add_argument("--repeat", type=int, default=3, help="processes per tree, alternating")
+    p.add_argument("--descriptors", choices=("mission", "gaussian", "other"), default="mission",
+                   help="the mission's descriptors, or every agent Gaussian (sigma 1 m), or every "
+                   "agent one of the mission's non-Gaussian descriptors (per-kind costs)")
     a = p.parse_args(argv)
     if a.realmap is not None:
         a.realmap = Path(a.realmap).resolve()
@@ -83,7 +93,7 @@ def main(argv=None):
                   f"wall {np.round(r['wall_ms'], 2).tolist()}", file=sys.stderr, flush=True)
     med = {k: float(np.median([x for r in v for x in r["cpu_ms"]])) for k, v in res.items()}
     wmed = {k: float(np.median([x for r in v for x in r["wall_ms"]])) for k, v in res.items()}
-    print(json.dumps({"scenario": a.scenario, "median_cpu_ms": med, "median_wall_ms": wmed,
+    print(json.dumps({"scenario": a.scenario, "descriptors": a.descriptors, "median_cpu_ms": med, "median_wall_ms": wmed,
                       "cpu_ratio_base_over_this": med["base"] / med["this"],
                       "threads": os.environ.get("NUMBA_NUM_THREADS", "default")}))
 

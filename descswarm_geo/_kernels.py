@@ -44,6 +44,12 @@ from ._field_kernels import (
 )
 from ._kernel_args import _PARALLEL, _SERIAL
 from ._sigmoid_kernels import sigmoid_row
+
+#: sha256 (first 16 hex digits) of _sigmoid_kernels.py, whose functions window_pass inlines.
+#: numba keys a cached kernel on the text of its own file only: a change there must change
+#: this file too, or processes would load a window_pass built from the old callees
+#: (tests/test_kernel_cache.py checks it)
+SIGMOID_KERNELS_SHA256 = "d097acb6ffae5434"
 from .descriptors import KIND_FOV, KIND_GAUSSIAN, KIND_SIGMOID
 
 __all__ = [

@@ -122,24 +122,15 @@ def _wrap(a):
 
 # ---------------------------------------------------------------- 2-D rows, vectorised
 @nb.njit(inline="always", **_SERIAL)
-def _fov_cell(A, k, Rs, kt, half, ch, sh, alpha0, d1, d2):
-    """Value and gradient ``(v, gx, gy, gh)`` of a 2-D sigmoid_fov at offset ``(d1, d2)``.
-
-    As :meth:`SigmoidFOV.value_grad`: ``alpha = |wrap(atan2(d2, d1) - theta)|``, here the
-    angle of the offset turned by ``-theta`` (``ch, sh``: cos and sin theta); at the agent's
-    own position (rho = 0) the reference's ``alpha0 = |wrap(-theta)|``.
-    """
-    rho = math.sqrt(d1 * d1 + d2 * d2)
+def _fov_terms(A, k, Rs, kt, half, d1, d2, rho, alpha, sgn):
+    """Value and gradient ``(v, gx, gy, gh)`` of a 2-D sigmoid_fov at offset ``(d1, d2)`` from
+    the agent, ``rho`` its norm, ``alpha`` the angle to the heading and ``sgn`` the sign of
+    beta (0 where alpha is not differentiable), as :meth:`SigmoidFOV.value_grad`."""
     s, sm = _expit_pair(k * (Rs - rho))
     ds = -k * s * sm
     ir = 1.0 / rho if rho > 0.0 else 0.0
     u1 = d1 * ir
     u2 = d2 * ir
-    cross = d2 * ch - d1 * sh
-    alpha = _angle(abs(cross), d1 * ch + d2 * sh) if rho > 0.0 else alpha0
-    # sign of beta, 0 where the angle is not differentiable (alpha = 0 or pi, rho = 0)
-    sgn = 1.0 if cross > 0.0 else (-1.0 if cross < 0.0 else 0.0)
-    sgn = sgn if (alpha < math.pi and rho > 0.0) else 0.0
     sa, sam = _expit_pair(kt * (half - alpha))
     dsa = -kt * sa * sam
     cr = -ds * sa
@@ -149,6 +140,41 @@ def _fov_cell(A, k, Rs, kt, half, ch, sh, alpha0, d1, d2):
             A * s * dsa * -sgn)
 
 
+@nb.njit(inline="always", **_SERIAL)
+def _fov_cell(A, k, Rs, kt, half, ch, sh, d1, d2):
+    """:func:`_fov_terms` with alpha the angle of the offset turned by ``-theta`` (``ch, sh``:
+    cos and sin theta), the arctangent inline."""
+    rho = math.sqrt(d1 * d1 + d2 * d2)
+    cross = d2 * ch - d1 * sh
+    alpha = _angle(abs(cross), d1 * ch + d2 * sh)
+    sgn = 1.0 if cross > 0.0 else (-1.0 if cross < 0.0 else 0.0)
+    sgn = sgn if (alpha < math.pi and rho > 0.0) else 0.0
+    return _fov_terms(A, k, Rs, kt, half, d1, d2, rho, alpha, sgn)
+
+
+@nb.njit(**_SERIAL)
+def _fov_cell_reference(A, k, Rs, kt, half, theta, d1, d2):
+    """:func:`_fov_terms` with the angle computed as :meth:`SigmoidFOV.value_grad` does,
+    ``|wrap(atan2(d2, d1) - theta)|``: on the heading's axis (alpha = 0 or pi within rounding)
+    the sign of beta, hence which one-sided derivative the subgradient takes, is decided by
+    that rounding (``wrap`` turns |beta| < 2.2e-16 into 0); at rho = 0 alpha is ``|wrap(-theta)|``."""
+    rho = math.sqrt(d1 * d1 + d2 * d2)
+    beta = _wrap(math.atan2(d2, d1) - theta)
+    alpha = abs(beta)
+    sgn = 0.0
+    if rho > 0.0 and alpha < math.pi:
+        if beta > 0.0:
+            sgn = 1.0
+        elif beta < 0.0:
+            sgn = -1.0
+    return _fov_terms(A, k, Rs, kt, half, d1, d2, rho, alpha, sgn)
+
+
+#: cells with ``|cross| <= _AXIS * (|d1| + |d2|)`` (within 1e-12 rad of the heading's axis, or
+#: the agent's own cell) take the reference's angle (:func:`_fov_cell_reference`)
+_AXIS = 1e-12
+
+
 @nb.njit(**_SERIAL)
 def _fov_row2(v, g1, g2, gh, b0, par, st, q1, lo2, step2):
     """2-D sigmoid_fov on cells ``b0 + c`` of a row (``v`` and the gradient slices from 0)."""
@@ -156,12 +182,17 @@ def _fov_row2(v, g1, g2, gh, b0, par, st, q1, lo2, step2):
     kt, half = par.angular_steepness, 0.5 * par.fov
     ch = math.cos(st[3])
     sh = math.sin(st[3])
-    alpha0 = abs(_wrap(-st[3]))
     d1 = q1 - st[1]
     y = st[2]
     for c in range(v.shape[0]):
         d2 = (lo2 + (b0 + c + 0.5) * step2) - y
-        v[c], g1[c], g2[c], gh[c] = _fov_cell(A, k, Rs, kt, half, ch, sh, alpha0, d1, d2)
+        v[c], g1[c], g2[c], gh[c] = _fov_cell(A, k, Rs, kt, half, ch, sh, d1, d2)
+    # the few cells on the axis again, with the reference's angle (a second loop: the
+    # first one has no branch and vectorises)
+    for c in range(v.shape[0]):
+        d2 = (lo2 + (b0 + c + 0.5) * step2) - y
+        if abs(d2 * ch - d1 * sh) <= _AXIS * (abs(d1) + abs(d2)):
+            v[c], g1[c], g2[c], gh[c] = _fov_cell_reference(A, k, Rs, kt, half, st[3], d1, d2)
 
 
 @nb.njit(**_SERIAL)
