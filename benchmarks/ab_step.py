@@ -93,7 +93,8 @@ def main(argv=None):
                   f"wall {np.round(r['wall_ms'], 2).tolist()}", file=sys.stderr, flush=True)
     med = {k: float(np.median([x for r in v for x in r["cpu_ms"]])) for k, v in res.items()}
     wmed = {k: float(np.median([x for r in v for x in r["wall_ms"]])) for k, v in res.items()}
-    print(json.dumps({"scenario": a.scenario, "descriptors": a.descriptors, "median_cpu_ms": med, "median_wall_ms": wmed,
+    print(json.dumps({"scenario": a.scenario, "descriptors": a.descriptors,
+                      "median_cpu_ms": med, "median_wall_ms": wmed,
                       "cpu_ratio_base_over_this": med["base"] / med["this"],
                       "threads": os.environ.get("NUMBA_NUM_THREADS", "default")}))
 
