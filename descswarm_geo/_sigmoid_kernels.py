@@ -157,7 +157,8 @@ def _fov_cell_reference(A, k, Rs, kt, half, theta, d1, d2):
     """:func:`_fov_terms` with the angle computed as :meth:`SigmoidFOV.value_grad` does,
     ``|wrap(atan2(d2, d1) - theta)|``: on the heading's axis (alpha = 0 or pi within rounding)
     the sign of beta, hence which one-sided derivative the subgradient takes, is decided by
-    that rounding (``wrap`` turns |beta| < 2.2e-16 into 0); at rho = 0 alpha is ``|wrap(-theta)|``."""
+    that rounding (``wrap`` turns |beta| < 2.2e-16 into 0); at rho = 0 alpha is
+    ``|wrap(-theta)|``."""
     rho = math.sqrt(d1 * d1 + d2 * d2)
     beta = _wrap(math.atan2(d2, d1) - theta)
     alpha = abs(beta)
