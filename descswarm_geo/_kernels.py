@@ -43,6 +43,13 @@ from ._field_kernels import (
     runs_reset,
 )
 from ._kernel_args import _PARALLEL, _SERIAL
+from ._sigmoid_kernels import sigmoid_row
+
+#: sha256 (first 16 hex digits) of _sigmoid_kernels.py, whose functions window_pass inlines.
+#: numba keys a cached kernel on the text of its own file only: a change there must change
+#: this file too, or processes would load a window_pass built from the old callees
+#: (tests/test_kernel_cache.py checks it)
+SIGMOID_KERNELS_SHA256 = "d9c332c0221df084"
 from .descriptors import KIND_FOV, KIND_GAUSSIAN, KIND_SIGMOID
 
 __all__ = [
@@ -71,119 +78,6 @@ ACC_CELLS = 1 << 18
 #: consecutive rows a chunk processes before moving on (locality of the per-row table
 #: reads); blocks are dealt to the chunks in turn (load balance)
 ROW_BLOCK = 32
-
-# ------------------------------------------------------------ descriptors
-@nb.njit(**_SERIAL)
-def _expit_pair(z):
-    """``(sig(z), sig(-z))`` from one exponential, without overflow."""
-    if z >= 0.0:
-        ez = math.exp(-z)
-        inv = 1.0 / (1.0 + ez)
-        return inv, ez * inv
-    ez = math.exp(z)
-    inv = 1.0 / (1.0 + ez)
-    return ez * inv, inv
-
-
-@nb.njit(**_SERIAL)
-def _wrap(a):
-    """Wrap to (-pi, pi] as :func:`descswarm_geo.descriptors.wrap_angle`."""
-    w = (a + math.pi) % (2.0 * math.pi) - math.pi
-    if w == -math.pi:
-        return math.pi
-    return w
-
-
-@nb.njit(**_SERIAL)
-def _fov_angle(st, d0, d1, d2, rho, dim):
-    """Angle alpha between delta and the heading, and its derivatives.
-
-    Returns ``(alpha, da0, da1, da2, dah)``: d alpha / d position (3-axis
-    layout) and d alpha / d heading, with the subgradient conventions of
-    :meth:`descswarm_geo.descriptors.SigmoidFOV.value_grad`.
-    """
-    heading = st[3]
-    pos = rho > 0.0
-    safe = rho if pos else 1.0
-    if dim == 2:
-        beta = _wrap(math.atan2(d2, d1) - heading)
-        alpha = abs(beta)
-        sgn = 0.0
-        if pos and alpha < math.pi:
-            if beta > 0.0:
-                sgn = 1.0
-            elif beta < 0.0:
-                sgn = -1.0
-        r2 = safe * safe
-        return alpha, 0.0, sgn * d2 / r2, -sgn * d1 / r2, -sgn
-    ch = math.cos(heading)
-    sh = math.sin(heading)
-    c = (d0 * ch + d1 * sh) / safe
-    if c > 1.0:
-        c = 1.0
-    elif c < -1.0:
-        c = -1.0
-    alpha = math.acos(c) if pos else 0.0
-    sin_a = math.sqrt(max(0.0, 1.0 - c * c))
-    inv = 1.0 / sin_a if (pos and sin_a > 1e-12) else 0.0
-    k = c / (safe * safe)
-    da0 = inv * (ch / safe - k * d0)
-    da1 = inv * (sh / safe - k * d1)
-    da2 = inv * (0.0 - k * d2)
-    dah = -inv * (d0 * (-sh) + d1 * ch) / safe
-    return alpha, da0, da1, da2, dah
-
-
-@nb.njit(**_SERIAL)
-def _value(kind, par, st, q0, q1, q2, dim):
-    """Descriptor value at cell centre q (sigmoid and sigmoid_fov; ``par`` a KERNEL_PARAMS record)."""
-    d0 = q0 - st[0] if dim == 3 else 0.0
-    d1 = q1 - st[1]
-    d2 = q2 - st[2]
-    rho = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-    s, _ = _expit_pair(par.steepness * (par.range - rho))
-    if kind == KIND_SIGMOID:
-        return par.peak * s
-    alpha, _a0, _a1, _a2, _ah = _fov_angle(st, d0, d1, d2, rho, dim)
-    sa, _ = _expit_pair(par.angular_steepness * (0.5 * par.fov - alpha))
-    return par.peak * s * sa
-
-
-@nb.njit(**_SERIAL)
-def _grad(kind, par, st, q0, q1, q2, dim):
-    """State gradient ``(g0, g1, g2, gh)`` in the 3-axis layout (sigmoid kinds, ``par`` a record)."""
-    d0 = q0 - st[0] if dim == 3 else 0.0
-    d1 = q1 - st[1]
-    d2 = q2 - st[2]
-    rho = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-    k = par.steepness
-    s, sm = _expit_pair(k * (par.range - rho))
-    ds = -k * s * sm
-    if rho > 0.0:
-        u0 = d0 / rho
-        u1 = d1 / rho
-        u2 = d2 / rho
-    else:
-        u0 = 0.0
-        u1 = 0.0
-        u2 = 0.0
-    A = par.peak
-    if kind == KIND_SIGMOID:
-        c = -A * ds
-        return c * u0, c * u1, c * u2, 0.0
-    alpha, da0, da1, da2, dah = _fov_angle(st, d0, d1, d2, rho, dim)
-    kt = par.angular_steepness
-    sa, sam = _expit_pair(kt * (0.5 * par.fov - alpha))
-    dsa = -kt * sa * sam
-    cr = -ds * sa
-    ca = s * dsa
-    return (
-        A * (cr * u0 + ca * da0),
-        A * (cr * u1 + ca * da1),
-        A * (cr * u2 + ca * da2),
-        A * s * dsa * dah,
-    )
-
 
 @nb.njit(**_SERIAL)
 def gaussian_args(agents, states, lo, hi, table_offset, layout, arg, dtab):
@@ -481,11 +375,12 @@ def _flush(U, ch, P, slot, used, nused, eag, nlo, nhi, noff, tab_new, dtab_new, 
     return 0
 
 
-@nb.njit(**_SERIAL)
-def _add_values(bs, b0, sg, kd, pv, stv, q0, q1, lo2, step2, dim):
-    for c in range(bs.shape[0]):
-        q2 = lo2 + (b0 + c + 0.5) * step2
-        bs[c] += sg * _value(kd, pv, stv, q0, q1, q2, dim)
+@nb.njit(inline="always", **_SERIAL)
+def _box_row(lo, hi, s, a0, a1):
+    """Offset of row ``(a0, a1)``'s cell 0 in entry ``s``'s box ``[lo, hi)``, C order."""
+    return ((a0 - lo[s, 0]) * (hi[s, 1] - lo[s, 1]) + (a1 - lo[s, 1])) * (hi[s, 2] - lo[s, 2]) - lo[
+        s, 2
+    ]
 
 
 @nb.njit(inline="always", **_SERIAL)
@@ -590,8 +485,10 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
     # seg: the entries crossing each row
     rows, ptr, seg, maxcount = row_lists.rows, row_lists.ptr, row_lists.entries, row_lists.maxcount
     eag = entry_agent
-    # o*: old side, n*: new side (lo, hi boxes; off table offsets; st states; tab tables)
+    # o*: old side, n*: new side (lo, hi boxes; off table offsets; st states; tab tables;
+    # voff, vals: the sigmoid entries' values on their boxes)
     olo, ohi, ooff, ost, tab_old = old.lo, old.hi, old.table_offset, old.state, old.table
+    ovoff, ovals, nvoff, nvals = old.value_offset, old.values, new.value_offset, new.values
     nlo, nhi, noff, nst, tab_new, dtab_new = (
         new.lo,
         new.hi,
@@ -611,8 +508,11 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
     E = olo.shape[0]
     ncomp = 3 if dim == 3 else 2
     w2 = 1
+    wsig = 0  # widest new box of a sigmoid entry (its row of gradients)
     for s in range(E):
         w2 = max(w2, nhi[s, 2] - nlo[s, 2])
+        if kind[eag[s]] != KIND_GAUSSIAN:
+            wsig = max(wsig, nhi[s, 2] - nlo[s, 2])
     for ch in prange(nchunk):
         buf = np.empty(n2)
         mc = max(maxcount, 1)
@@ -622,6 +522,8 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
         os1 = np.empty(mc, np.int64)
         ns0 = np.empty(mc, np.int64)
         ns1 = np.empty(mc, np.int64)
+        # per entry of the row (sigmoid kinds), the gradient on its new run
+        grads = np.empty((mc if wsig > 0 else 1, 4, max(wsig, 1)))
         # change of sum f sigma per column (axis 2), over this chunk's rows in order; summed
         # over the columns [clo, chi) it touched at the end
         jcol = np.zeros(n2)
@@ -675,10 +577,10 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
             # (1) coverage change
             for t in range(p0, ptr[j + 1]):
                 s = seg[t]
-                if skip[s]:
-                    continue
                 u = t - p0
                 i = eag[s]
+                if skip[s] and kind[i] == KIND_GAUSSIAN:
+                    continue
                 ob0 = os0[u]
                 ob1 = os1[u]
                 nb0 = ns0[u]
@@ -707,14 +609,15 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
                     no = noff[s, 2] - nlo[s, 2]
                     _gauss_move(buf, tab_old, oo, ob0, ob1, po, tab_new, no, nb0, nb1, pn)
                 else:
-                    kd = kind[i]
-                    pv = par[i]
-                    if ino:
-                        _add_values(
-                            buf[ob0:ob1], ob0, -1.0, kd, pv, ost[s], q0, q1, lo2, step2, dim
-                        )
+                    # sigmoid kinds: the old values are those the previous call stored
+                    if ino and not skip[s]:
+                        vo = ovoff[s] + _box_row(olo, ohi, s, a0, a1)
+                        for c in range(ob0, ob1):
+                            buf[c] -= ovals[vo + c]
                     if inn:
-                        _add_values(buf[nb0:nb1], nb0, 1.0, kd, pv, nst[s], q0, q1, lo2, step2, dim)
+                        vn = nvoff[s] + _box_row(nlo, nhi, s, a0, a1)
+                        sigmoid_row(buf, nvals, vn, grads[u], nb0, nb1, not skip[s], kind[i],
+                                    par[i], nst[s], q0, q1, lo2, step2, dim)
             # (2) D, e, J and w on the union
             for k in range(ns):
                 c0 = base + sp0[k]
@@ -776,31 +679,25 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
                         _axpy(P[sl * 2][c0:c1], ws, pre * dtab_new[k1])
                         _axpy(P[sl * 2 + 1][c0:c1], ws, pre)
                 else:
-                    stv = nst[s]
-                    pv = par[i]
-                    kd = kind[i]
-                    g0 = 0.0
+                    gu = grads[u]
+                    ws = buf[b0:b1]
+                    if dim == 3:
+                        g0 = 0.0
+                        for c in range(ws.shape[0]):
+                            g0 += ws[c] * gu[0, c]
+                        U[ch, i, 0] += g0
                     g1 = 0.0
                     g2 = 0.0
                     gh = 0.0
-                    ws = buf[b0:b1]
                     for c in range(ws.shape[0]):
                         wv = ws[c]
-                        q2 = lo2 + (b0 + c + 0.5) * step2
-                        r0, r1_, r2, rh = _grad(kd, pv, stv, q0, q1, q2, dim)
-                        g0 += wv * r0
-                        g1 += wv * r1_
-                        g2 += wv * r2
-                        gh += wv * rh
-                    if dim == 3:
-                        U[ch, i, 0] += g0
-                        U[ch, i, 1] += g1
-                        U[ch, i, 2] += g2
-                        U[ch, i, 3] += gh
-                    else:
-                        U[ch, i, 0] += g1
-                        U[ch, i, 1] += g2
-                        U[ch, i, 2] += gh
+                        g1 += wv * gu[1, c]
+                        g2 += wv * gu[2, c]
+                        gh += wv * gu[3, c]
+                    a = 1 if dim == 3 else 0  # state index of axis 1
+                    U[ch, i, a] += g1
+                    U[ch, i, a + 1] += g2
+                    U[ch, i, a + 2] += gh
         if nused > 0:
             _flush(U, ch, P, slot, used, nused, eag, nlo, nhi, noff, tab_new, dtab_new, dim)
         jacc = 0.0
