@@ -159,7 +159,8 @@ def obstacle_update(masks, krows, dH, cells, dobs):
 
 @nb.njit(**_SERIAL)
 def obstacle_exact(masks, H, dobs, obstacle_cells, ds, e):
-    """Exact ``d_obs = masks^T H`` (eq. 8) and ``e = ds - d_obs`` on the obstacle cells (no coverage yet)."""
+    """Exact ``d_obs = masks^T H`` (eq. 8) and ``e = ds - d_obs`` on the obstacle cells (no
+    coverage yet)."""
     indptr, indices = masks.indptr, masks.indices
     cells = obstacle_cells
     for t in range(cells.shape[0]):

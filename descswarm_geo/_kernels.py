@@ -203,7 +203,8 @@ def build_rows(olo, ohi, nlo, nhi, order, n0, n1):
 
 @nb.njit(inline="always", **_SERIAL)
 def _sort_merge(sp0, sp1, ns):
-    """Sort runs ``[sp0, sp1)`` by start (insertion sort: the lists come nearly sorted), merge them."""
+    """Sort runs ``[sp0, sp1)`` by start (insertion sort: the lists come nearly sorted), merge
+    them."""
     for i in range(1, ns):
         a = sp0[i]
         b = sp1[i]
@@ -308,7 +309,8 @@ def _dot2(w, tab, dtab):
 
 @nb.njit(inline="always", **_SERIAL)
 def _row_update(e, obst, imp, has_imp, gfree, gobs, buf, jcol):
-    """``e -= dv`` on one run (slices, ``dv = buf``); add the change of f*sigma to ``jcol`` cell by cell
+    """``e -= dv`` on one run (slices, ``dv = buf``); add the change of f*sigma to ``jcol``
+    cell by cell
     (no sum across cells, so the loop vectorises without reassociation), leave w in buf."""
     if has_imp:
         for c in range(buf.shape[0]):
@@ -337,7 +339,8 @@ def _row_update(e, obst, imp, has_imp, gfree, gobs, buf, jcol):
 
 @nb.njit(inline="always", **_SERIAL)
 def _most_entries(ch, nchunk, mine, nrows, ptr, seg, mark):
-    """Most entries crossing the rows of one of chunk ``ch``'s blocks (``mark``: (E,) of -1, restored)."""
+    """Most entries crossing the rows of one of chunk ``ch``'s blocks (``mark``: (E,) of -1,
+    restored)."""
     most = 0
     for bb in range(mine):
         n = 0
@@ -395,7 +398,8 @@ def _in_rows(lo, hi, s, a0, a1):
 # r^2 - d^2 became one fused multiply-add that drops cells exactly on the circle
 @nb.njit(cache=True, fastmath=False, error_model="numpy", nogil=True)
 def _span(st, r, a0, a1, b0, b1, lo3, step3, dim):
-    """Cells ``[c0, c1)`` of row ``(a0, a1)`` within ``r`` of the agent at ``st``, inside ``[b0, b1)``."""
+    """Cells ``[c0, c1)`` of row ``(a0, a1)`` within ``r`` of the agent at ``st``, inside
+    ``[b0, b1)``."""
     rem = r * r
     if dim == 3:
         d = (lo3[0] + (a0 + 0.5) * step3[0]) - st[0]
@@ -432,7 +436,8 @@ def _entry_span(lo, hi, st, s, r, a0, a1, lo3, step3, dim, sp0, sp1, ns):
 
 @nb.njit(inline="always", **_SERIAL)
 def _gauss_move(buf, tab_old, oo, ob0, ob1, po, tab_new, no, nb0, nb1, pn):
-    """``buf += pn t_new - po t_old`` on the old span ``[ob0, ob1)`` and the new one (either may be empty)."""
+    """``buf += pn t_new - po t_old`` on the old span ``[ob0, ob1)`` and the new one (either
+    may be empty)."""
     c0 = max(ob0, nb0)
     c1 = min(ob1, nb1)
     if ob1 > ob0 and nb1 > nb0 and c0 < c1:
