@@ -62,8 +62,10 @@ MAX_WORK_PER_STEP = 10**10
 FIELDS_PER_CELL = 16
 #: float64 arrays of shape (T, N, n) a run records: p, u_task, u_obs, u_ca, u
 RECORDED_PER_AGENT = 5
-#: float64 arrays of shape (T,) a run records: t, J_df, J_ca, J, switched_off
-RECORDED_PER_STEP = 5
+#: float64 arrays of shape (T, N) a run records when some agent is a unicycle: v, omega
+RECORDED_PER_AGENT_SCALAR = 2
+#: float64 arrays of shape (T,) a run records: t, J_df, J_obs, J_ca, J, switched_off
+RECORDED_PER_STEP = 6
 #: bytes per agent of a random placement: the accepted positions, their k-d tree and the
 #: state rows built from them (the candidate batches are bounded, :data:`PLACEMENT_BATCH`)
 PLACEMENT_BYTES_PER_AGENT_AXIS = 64
@@ -203,9 +205,13 @@ def grid_bytes(cells: int) -> int:
 
 def record_bytes(n_agents: int, n_state: int, steps: int, n_detected: int = 0) -> int:
     """Bytes of the arrays a run of ``steps`` steps records (``docs/outputs.md``): five
-    ``(T, N, n)`` arrays, five ``(T,)`` ones and, with detection, ``detected`` ``(T, K)``."""
+    ``(T, N, n)`` arrays, two ``(T, N)`` ones (``v``, ``omega``: counted whatever the agents'
+    kinematics, an upper bound), six ``(T,)`` ones and, with detection, ``detected`` ``(T, K)``."""
     T = int(steps) + 1
-    per_state = RECORDED_PER_AGENT * int(n_agents) * int(n_state) + RECORDED_PER_STEP
+    N = int(n_agents)
+    per_state = (
+        RECORDED_PER_AGENT * N * int(n_state) + RECORDED_PER_AGENT_SCALAR * N + RECORDED_PER_STEP
+    )
     return 8 * T * (per_state + int(n_detected))
 
 

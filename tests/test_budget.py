@@ -192,8 +192,8 @@ def test_available_memory_respects_the_address_space_limit():
 
 
 def test_records_are_agents_times_steps():
-    assert budget.record_bytes(10, 3, 99) == 8 * 100 * (5 * 10 * 3 + 5)
-    assert budget.record_bytes(10, 3, 99, n_detected=7) == 8 * 100 * (5 * 10 * 3 + 5 + 7)
+    assert budget.record_bytes(10, 3, 99) == 8 * 100 * (5 * 10 * 3 + 2 * 10 + 6)
+    assert budget.record_bytes(10, 3, 99, n_detected=7) == 8 * 100 * (5 * 10 * 3 + 2 * 10 + 6 + 7)
 
 
 def test_work_per_step_above_the_cap_warns(tmp_path):
