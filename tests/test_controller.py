@@ -75,6 +75,8 @@ def _controller(kind, *, obstacle=True, collision=None, descs=DESCS, grid=GRID, 
 # inside the capped law's dead band (0.3, 0.897] m of the first disc, and nearer r for eq. 9
 @example(states=[(7.8, 4.0, 0.5), (3.1, 6.2, 1.0), (10.3, 5.5, -2.0)])
 @example(states=[(6.0, 5.62, 0.0), (9.5, 3.3, 2.0), (2.0, 2.0, 0.0)])
+# a cell 1e-6..1e-5 m from the clipped weight's kink: a step of 1e-5 straddled it
+@example(states=[(0.5, 0.5, 0.0), (4.86, 1.76, 0.0), (3.51, 4.86, 0.0)])
 def test_task_and_obstacle_terms_are_minus_grad_Jdf(law, kind, states):
     """u_task + u_obs = -dJ_df/dp by central differences (eq. 10), heading included."""
     # the field-of-view descriptor is discontinuous at rho = 0 (the angle is
@@ -89,7 +91,10 @@ def test_task_and_obstacle_terms_are_minus_grad_Jdf(law, kind, states):
         assume(np.all(np.abs(d - 0.8972) > 1e-3))
     dstar = np.ones(GRID.size)
     t = c.evaluate(p, dstar)
-    num = -fd_grad(lambda q: c.evaluate(q, dstar).J_df, p)
+    # J_df has kinks (the clipped weight at e = -floor, the capped law at its cap) on sets of
+    # measure zero; a central difference straddles one with a chance proportional to its step,
+    # so take a small step (the rounding error of J_df / eps stays ~1e-7 here)
+    num = -fd_grad(lambda q: c.evaluate(q, dstar).J_df, p, eps=1e-6)
     scale = max(1.0, np.abs(num).max())
     assert np.allclose(t.u_task + t.u_obs, num, atol=2e-5 * scale, rtol=1e-4)
 
