@@ -676,14 +676,16 @@ def dimension_rules(m):
     """The rules that depend on the domain's dimension (and on a domain being given at all)."""
     # an occupancy / movingai raster gives the domain and its resolution; a GeoJSON plan its
     # projected extent plus a margin and a resolution (mapfile.plan_domain, plan_resolution)
-    raster = any(o.kind in ("occupancy", "movingai", "geojson") for o in m.obstacles)
-    if m.domain.bounds is None and not raster:
+    extent = any(o.kind in ("occupancy", "movingai", "geojson") for o in m.obstacles)
+    # only a raster has unknown cells, so only a raster gives the area `free`
+    raster = any(o.kind in ("occupancy", "movingai") for o in m.obstacles)
+    if m.domain.bounds is None and not extent:
         raise fail(
             "missing required key (only maps with an occupancy, movingai or geojson obstacle "
             "take the domain from the map's extent)",
             ("domain", "bounds"),
         )
-    if m.domain.resolution is None and not raster:
+    if m.domain.resolution is None and not extent:
         raise fail("missing required key", ("domain", "resolution"))
     if m.domain.area is None:
         m.domain.area = "free" if raster else "all"
