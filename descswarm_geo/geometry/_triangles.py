@@ -254,9 +254,9 @@ class Crossings:
     def __init__(self, triangles: np.ndarray, tol: float):
         self.tol = tol
         tri = triangles
-        self.a = tri[:, 0]
+        self.a = np.ascontiguousarray(tri[:, 0])
         self.tmin, self.tmax = tri.min(axis=1), tri.max(axis=1)
-        self.start = tri[:, :, :2]  # (F, 3, 2): A, B, C
+        self.start = np.ascontiguousarray(tri[:, :, :2])  # (F, 3, 2): A, B, C
         self.edge = np.roll(tri, -1, axis=1)[:, :, :2] - self.start  # AB, BC, CA
         self.length = np.sqrt(np.einsum("fei,fei->fe", self.edge, self.edge))
         normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
@@ -284,6 +284,52 @@ class Crossings:
     def height(self, p: np.ndarray, t: np.ndarray) -> np.ndarray:
         """Signed distance ``(n,)`` of points ``p (n, 3)`` above the planes of triangles ``t``."""
         return np.einsum("ni,ni->n", self.up[t], p - self.a[t])
+
+    def counts(self, p: np.ndarray):
+        """Crossings of the upward rays from local points ``p (n, 3)``, by the numba kernel.
+
+        Returns
+        -------
+        wind : ndarray of shape (n,), int64
+            Oriented count (``zsign``) of the triangles crossed above the
+            point by more than ``tol``.
+        on : ndarray of shape (n,), bool
+            A crossed triangle's plane passes within ``tol`` of the point.
+        ambiguous : ndarray of shape (n,), bool
+            The ray passes within ``tol`` of a projected edge or vertex of a
+            candidate triangle (its count is not to be trusted).
+        """
+        from ._bvh import ray_counts
+
+        p = np.ascontiguousarray(p, dtype=float)
+        n = len(p)
+        wind = np.zeros(n, dtype=np.int64)
+        on = np.zeros(n, dtype=bool)
+        ambiguous = np.zeros(n, dtype=bool)
+        if n == 0:
+            return wind, on, ambiguous
+        if self._index is None:
+            self._build_index()
+        lo, h, shape, indptr, tris = self._index
+        ray_counts(p, lo, float(h), shape, indptr, tris, self.start, self.edge, self.length,
+                   self.zsign, self.up, self.a, float(self.tol), wind, on, ambiguous)
+        return wind, on, ambiguous
+
+    def counts_naive(self, p: np.ndarray):
+        """:meth:`counts` in vectorised NumPy (the reference the kernel is tested against)."""
+        n = len(p)
+        wind = np.zeros(n, dtype=np.int64)
+        on = np.zeros(n, dtype=bool)
+        ambiguous = np.zeros(n, dtype=bool)
+        for ray, t in self.candidates(p[:, :2]):
+            near, cross = self.edge_test(p[ray, :2], t)
+            ambiguous[ray[near]] = True
+            ray, t = ray[cross], t[cross]
+            h = self.height(p[ray], t)
+            on[ray[np.abs(h) <= self.tol]] = True
+            below = h < -self.tol  # the triangle is crossed above the point
+            np.add.at(wind, ray[below], self.zsign[t[below]])
+        return wind, on, ambiguous
 
     def _build_index(self):
         tol = self.tol

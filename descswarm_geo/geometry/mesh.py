@@ -377,6 +377,7 @@ class MeshObstacles(ObstacleSet):
         self._tol = _REL_TOL * size + _ULP_TOL * magnitude  # metres
         self._tol_local = self._tol / self._unit
         self._bvh = [None] * K
+        self._fcl = [None] * K
         self._exact = [None] * K
         self._crossings = [None] * K
         self._query = None
@@ -410,7 +411,7 @@ class MeshObstacles(ObstacleSet):
     # ------------------------------------------------------------ FCL layer
     def _fcl_mesh(self, k: int):
         """(geometry, object) of mesh k, built on first use, identity transform."""
-        if self._bvh[k] is None:
+        if self._fcl[k] is None:
             m = self._meshes[k]
             geom = fcl.BVHModel()
             geom.beginModel(len(m.vertices), len(m.faces))
@@ -419,8 +420,8 @@ class MeshObstacles(ObstacleSet):
             geom.endModel()
             # local coordinates in the BVH, identity pose: FCL reports mesh
             # points in the mesh's frame, which is then our local frame
-            self._bvh[k] = (geom, fcl.CollisionObject(geom, fcl.Transform()))
-        return self._bvh[k]
+            self._fcl[k] = (geom, fcl.CollisionObject(geom, fcl.Transform()))
+        return self._fcl[k]
 
     def _to_local(self, k: int, p: np.ndarray) -> np.ndarray:
         """World points ``(n, 3)`` in mesh k's local frame."""
@@ -438,9 +439,24 @@ class MeshObstacles(ObstacleSet):
             self._query = fcl.CollisionObject(fcl.Sphere(0.0), fcl.Transform())
         return self._query
 
+    def _tree(self, k: int):
+        """The BVH of mesh k (:class:`._bvh.TriangleBVH`), built on first use and kept."""
+        if self._bvh[k] is None:
+            from ._bvh import TriangleBVH
+
+            self._bvh[k] = TriangleBVH(self._triangles[k])
+        return self._bvh[k]
+
     def _closest(self, k: int, points: np.ndarray):
         """Nearest surface points ``(n, 3)`` and unsigned distances ``(n,)`` to mesh k, all
-        local."""
+        local: the exact minimum over every triangle, by the mesh's BVH."""
+        if len(points) == 0:
+            return np.full((0, 3), np.nan), np.full(0, np.nan)
+        c, d, _ = self._tree(k).nearest(points)
+        return c, d
+
+    def _closest_fcl(self, k: int, points: np.ndarray):
+        """:meth:`_closest` by FCL, with the exact recheck near the surface (the reference)."""
         n = len(points)
         c = np.full((n, 3), np.nan)
         d = np.full(n, np.nan)
@@ -518,17 +534,7 @@ class MeshObstacles(ObstacleSet):
             return np.zeros(0, dtype=bool)
         cr = self._crossing(k)
         tol = cr.tol
-        wind = np.zeros(n, dtype=np.int64)
-        on = np.zeros(n, dtype=bool)
-        ambiguous = np.zeros(n, dtype=bool)
-        for ray, t in cr.candidates(p[:, :2]):
-            near, cross = cr.edge_test(p[ray, :2], t)
-            ambiguous[ray[near]] = True
-            ray, t = ray[cross], t[cross]
-            h = cr.height(p[ray], t)
-            on[ray[np.abs(h) <= tol]] = True
-            below = h < -tol  # the triangle is crossed above the point
-            np.add.at(wind, ray[below], cr.zsign[t[below]])
+        wind, on, ambiguous = cr.counts(p)
         # a grazing ray may miss or double a crossing: its count is not used
         out = on | (~ambiguous & (wind != 0))
         redo = np.flatnonzero(ambiguous & ~on)

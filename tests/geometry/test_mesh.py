@@ -491,15 +491,23 @@ def _point_query(p, radius=0.0):
 REQUEST = fcl.DistanceRequest(enable_nearest_points=True)
 
 
+def _via_fcl(obs, points, k=0):
+    """Unsigned nearest points and distances (metres) of mesh k by the FCL reference path
+    (``MeshObstacles._closest_fcl``; ``nearest`` uses the BVH of ``geometry/_bvh.py``)."""
+    c, d = obs._closest_fcl(k, obs._to_local(k, points))
+    return c * obs._unit[k] + obs._origin[k], d * obs._unit[k]
+
+
 def test_fcl_trap_reused_distance_result_is_stale(monkeypatch):
-    """A reused DistanceResult keeps the first (smaller) minimum; mesh.py uses fresh ones."""
+    """A reused DistanceResult keeps the first (smaller) minimum; mesh.py's FCL reference path
+    uses fresh ones."""
     _, obj = _fcl_mesh(unit_box())
     result = fcl.DistanceResult()
     fcl.distance(_point_query([0.5, 0.5, 1.1]), obj, REQUEST, result)
     fcl.distance(_point_query([0.5, 0.5, 4.0]), obj, REQUEST, result)
     if not np.isclose(result.min_distance, 0.1):
         pytest.skip("this python-fcl no longer keeps a stale minimum")
-    # the same near-then-far sequence through the backend, answered by FCL alone
+    # the same near-then-far sequence through the reference path, answered by FCL alone
     # (a stale result would only be rescued by the exact fallback)
     calls = []
     exact = MeshObstacles._exact_closest
@@ -507,12 +515,16 @@ def test_fcl_trap_reused_distance_result_is_stale(monkeypatch):
     obs = MeshObstacles([unit_box()])
     z = np.array([1.1, 1.5, 2.0, 4.0, 1.05])
     xy = np.array([[0.5, 0.5], [0.25, 0.75], [0.125, 0.5], [0.875, 0.375], [0.625, 0.25]])
+    c, d = _via_fcl(obs, np.column_stack([xy, z]))
+    assert np.abs(d - (z - 1.0)).max() < 1e-15
+    assert np.abs(c - np.column_stack([xy, np.ones(5)])).max() < 1e-15
+    assert calls == [], "FCL answers were discarded for points far from the surface"
+    _via_fcl(obs, np.array([[0.5, 0.5, 1.0]]))
+    assert len(calls) == 1, "a touching query must use the exact fallback"
+    # and the BVH path agrees
     res = obs.nearest(np.column_stack([xy, z]), within=np.inf)
     assert np.abs(res.distance - (z - 1.0)).max() < 1e-15
     assert np.abs(res.point - np.column_stack([xy, np.ones(5)])).max() < 1e-15
-    assert calls == [], "FCL answers were discarded for points far from the surface"
-    obs.nearest(np.array([[0.5, 0.5, 1.0]]), within=1.0)
-    assert len(calls) == 1, "a touching query must use the exact fallback"
 
 
 def test_fcl_trap_nearest_points_in_local_frame():
@@ -528,6 +540,9 @@ def test_fcl_trap_nearest_points_in_local_frame():
     pts = np.array([[100.5, -49.5, 22.0], [103.0, -49.2, 20.4], [100.5, -49.5, 20.5]])
     res = check_against_oracle(obs, [far], pts, 5.0)
     assert np.allclose(res.point[0], [100.5, -49.5, 21.0], atol=1e-12)
+    c, d = _via_fcl(obs, pts)  # the third point, the box's centre, has six nearest points
+    assert np.abs(c[:2] - res.point[:2]).max() <= 1e-12
+    assert np.abs(d - np.abs(res.distance)).max() <= 1e-12
     assert np.all(obs._fcl_mesh(0)[1].getTranslation() == 0)
 
 
@@ -549,7 +564,8 @@ def test_fcl_trap_nearest_points_not_in_argument_order():
 
 def test_fcl_trap_touching_and_penetrating_queries():
     """On the surface FCL returns distance 0 with garbage points (and a penetrating sphere
-    a zero or denormal distance); mesh.py recomputes those exactly."""
+    a zero or denormal distance); mesh.py's FCL reference path recomputes those exactly, and
+    the BVH path gives the same answers."""
     geom, obj = _fcl_mesh(unit_box())
     on = np.array([1.0, 0.5, 0.5])
     result = fcl.DistanceResult()
@@ -572,6 +588,10 @@ def test_fcl_trap_touching_and_penetrating_queries():
         [0.98, 0.3, 0.2],              # inside, 0.02 from the face
     ])
     res = obs.nearest(pts, within=1.0)
+    c, d = _via_fcl(obs, pts)
+    assert np.abs(c - res.point).max() <= 1e-15
+    tol = obs._tol[0]
+    assert np.all(d[:4] <= tol) and np.abs(d[4:] - np.abs(res.distance[4:])).max() <= 1e-15
     assert res.agent.tolist() == list(range(len(pts)))
     assert res.distance[:4].tolist() == [0.0, 0.0, 0.0, 0.0]
     assert abs(res.distance[4] + 3e-8) < 1e-15 and abs(res.distance[5] - 4e-7) < 1e-15
