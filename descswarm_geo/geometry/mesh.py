@@ -1,4 +1,4 @@
-"""3-D obstacles from triangle meshes (trimesh + python-fcl).
+"""3-D obstacles from triangle meshes (trimesh; a numba BVH, python-fcl as its reference).
 
 Each obstacle is a :class:`trimesh.Trimesh` whose vertices have been merged by
 position.  A *solid* obstacle (the default) must be watertight and
@@ -15,11 +15,17 @@ to its coordinates (a millimetre CAD mesh, a building 1000 km away).
 
 How each query is answered, and which library convention is converted:
 
-* **Nearest points** c_i^k and unsigned distances come from FCL distance
-  queries of a radius-0 sphere against a BVH of the (local) mesh.  The
-  binding has traps, each handled here (and covered by a test):
+* **Nearest points** c_i^k and unsigned distances: one bounding-volume
+  hierarchy per mesh over its local triangles (:class:`._bvh.TriangleBVH`,
+  built on first use and kept), queried for all points in one numba call; the
+  closest point of each candidate triangle is computed relative to the query,
+  so the result is the exact minimum over every triangle, also on and next to
+  the surface.  The earlier path, FCL distance queries of a radius-0 sphere
+  with an exact recheck near the surface, stays as the reference
+  (``_closest_fcl``, tested against the BVH); its binding's traps are handled
+  there and covered by tests:
 
-  - nearest points come back in the *mesh's frame*: the BVH holds the local
+  - nearest points come back in the *mesh's frame*: the FCL model holds the local
     coordinates at the identity transform, and queries are moved into it;
   - a reused ``fcl.DistanceResult`` only ever lowers ``min_distance`` and keeps
     the old points (a stale minimum): every query gets a fresh result;
@@ -28,18 +34,19 @@ How each query is answered, and which library convention is converted:
   - touching or penetrating queries return distance 0 (or a denormal) with
     garbage points: results closer than ``1e-6 * unit`` to the surface, or
     inconsistent ones, are recomputed exactly by a scan of the candidate
-    triangles (:class:`._triangles.NearestFaces`: the true minimum over every
-    triangle that can be nearest, in coordinates relative to the query);
+    triangles (:class:`._triangles.NearestFaces`);
   - ``DistanceRequest.gjk_solver_type`` is silently ignored by the binding (it
     is passed positionally into FCL's ``rel_err`` slot), so it is never set;
   - a new ``fcl.CollisionObject`` leaks a few dozen bytes in the binding, so one
     query object per obstacle set is moved with ``setTranslation``.
 
-* **Sign** (FCL distances are unsigned): the generalized winding number
-  ``w(p) = (1/4 pi) sum_f Omega_f(p)`` (Van Oosterom-Strackee solid angles),
-  exact for a closed surface away from it; ``|w| > 1/2`` means inside.  Only
-  points inside the obstacle's bounding box are tested; all others are
-  outside.
+* **Sign**: the oriented crossing count of the upward z ray (the mask's
+  rule below; a numba kernel, :func:`._bvh.ray_counts`), with rays that pass
+  within ``tol`` of a projected edge or vertex decided by the generalized
+  winding number ``w(p) = (1/4 pi) sum_f Omega_f(p)`` (Van Oosterom-Strackee
+  solid angles), exact for a closed surface away from it; ``|w| > 1/2`` means
+  inside.  Only points inside the obstacle's bounding box are tested; all
+  others are outside.
 * **On the surface**: points within ``tol = 1e-12 * size + 4 eps * max
   |coordinate|`` of a surface (``size`` the mesh's largest side, ``eps`` the
   float64 machine epsilon: a relative part and a few ulps of the coordinates
@@ -52,8 +59,8 @@ How each query is answered, and which library convention is converted:
   over-fills.
 
 Sign convention, as everywhere in descswarm_geo: signed distance > 0 outside,
-0 on the boundary, < 0 inside.  The objects keep per-instance FCL state and
-are not thread safe.
+0 on the boundary, < 0 inside.  The objects keep per-instance state (the BVHs,
+built on first use; FCL objects for the reference path) and are not thread safe.
 """
 
 from __future__ import annotations
