@@ -46,6 +46,8 @@ class TriangleBVH:
         The triangles in tree order.
     lo, hi : ndarray of shape (2 L, 3)
         Node boxes (row 0 unused).
+    tri_lo, tri_hi : ndarray of shape (F, 3)
+        Boxes of the sorted triangles.
     start : ndarray of shape (L + 1,)
         First sorted triangle of each leaf.
     """
@@ -68,10 +70,12 @@ class TriangleBVH:
             perm = perm[np.lexsort((c[np.arange(F), axis[seg]], seg))]
         self.order = perm
         self.triangles = np.ascontiguousarray(tri[perm])
+        self.tri_lo = np.ascontiguousarray(self.triangles.min(axis=1))
+        self.tri_hi = np.ascontiguousarray(self.triangles.max(axis=1))
         lo = np.full((2 * L, 3), np.inf)
         hi = np.full((2 * L, 3), -np.inf)
-        lo[L:] = np.minimum.reduceat(self.triangles.min(axis=1), start[:-1], axis=0)
-        hi[L:] = np.maximum.reduceat(self.triangles.max(axis=1), start[:-1], axis=0)
+        lo[L:] = np.minimum.reduceat(self.tri_lo, start[:-1], axis=0)
+        hi[L:] = np.maximum.reduceat(self.tri_hi, start[:-1], axis=0)
         for level in range(depth - 1, -1, -1):
             i = np.arange(1 << level, 2 << level)
             lo[i] = np.minimum(lo[2 * i], lo[2 * i + 1])
@@ -86,13 +90,14 @@ class TriangleBVH:
         d2 = np.empty(n)
         face = np.empty(n, dtype=np.int64)
         if n:
-            nearest_faces(q, self.triangles, self.lo, self.hi, self.start, c, d2, face)
+            nearest_faces(q, self.triangles, self.tri_lo, self.tri_hi, self.lo, self.hi,
+                          self.start, c, d2, face)
         return c, np.sqrt(d2), self.order[face]
 
 
 @nb.njit(**_JIT)
 def _box_d2(lo, hi, node, px, py, pz):
-    """Squared distance from a point to a node's box (0 inside)."""
+    """Squared distance from a point to box ``node`` of ``lo, hi`` (0 inside)."""
     gx = max(lo[node, 0] - px, px - hi[node, 0], 0.0)
     gy = max(lo[node, 1] - py, py - hi[node, 1], 0.0)
     gz = max(lo[node, 2] - pz, pz - hi[node, 2], 0.0)
@@ -143,29 +148,33 @@ def _closest_relative(ax, ay, az, bx, by, bz, cx, cy, cz):
 
 
 @nb.njit(**_JIT)
-def nearest_faces(points, triangles, lo, hi, start, out_point, out_d2, out_face):
+def nearest_faces(points, triangles, tri_lo, tri_hi, lo, hi, start, out_point, out_d2, out_face):
     """Exact nearest points of ``points (n, 3)`` on a :class:`TriangleBVH`'s triangles.
 
     Fills ``out_point (n, 3)``, ``out_d2 (n,)`` (squared distances) and
-    ``out_face (n,)`` (sorted triangle index).  A subtree is skipped only when
-    its box is farther than the best distance so far, so the result is the
-    minimum over every triangle (the first one found among equally near ones).
+    ``out_face (n,)`` (sorted triangle index).  A subtree or a triangle is
+    skipped only when its box is farther than the best distance so far, so the
+    result is the minimum over every triangle (the first one found among
+    equally near ones).
     """
     leaves = len(start) - 1
-    stack = np.empty(128, dtype=np.int64)
+    stack = np.empty(128, dtype=np.int64)  # nodes to visit, and their box distances
+    stack_d2 = np.empty(128)
     for i in range(len(points)):
         px, py, pz = points[i, 0], points[i, 1], points[i, 2]
         best, bx, by, bz, bf = np.inf, np.nan, np.nan, np.nan, -1
-        stack[0] = 1
+        stack[0], stack_d2[0] = 1, 0.0
         top = 1
         while top > 0:
             top -= 1
             node = stack[top]
-            if _box_d2(lo, hi, node, px, py, pz) > best:
+            if stack_d2[top] > best:
                 continue
             if node >= leaves:
                 leaf = node - leaves
                 for t in range(start[leaf], start[leaf + 1]):
+                    if _box_d2(tri_lo, tri_hi, t, px, py, pz) > best:
+                        continue
                     rx, ry, rz, d2 = _closest_relative(
                         triangles[t, 0, 0] - px, triangles[t, 0, 1] - py, triangles[t, 0, 2] - pz,
                         triangles[t, 1, 0] - px, triangles[t, 1, 1] - py, triangles[t, 1, 2] - pz,
@@ -177,12 +186,16 @@ def nearest_faces(points, triangles, lo, hi, start, out_point, out_d2, out_face)
             left, right = 2 * node, 2 * node + 1
             dl = _box_d2(lo, hi, left, px, py, pz)
             dr = _box_d2(lo, hi, right, px, py, pz)
-            near, far, dfar = (left, right, dr) if dl <= dr else (right, left, dl)
-            if dfar <= best:
-                stack[top] = far
+            if dl <= dr:
+                near, far, d_near, d_far = left, right, dl, dr
+            else:
+                near, far, d_near, d_far = right, left, dr, dl
+            if d_far <= best:  # pushed first, so visited after the nearer child
+                stack[top], stack_d2[top] = far, d_far
                 top += 1
-            stack[top] = near
-            top += 1
+            if d_near <= best:
+                stack[top], stack_d2[top] = near, d_near
+                top += 1
         out_point[i, 0], out_point[i, 1], out_point[i, 2] = bx, by, bz
         out_d2[i] = best
         out_face[i] = bf
