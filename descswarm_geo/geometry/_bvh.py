@@ -50,6 +50,13 @@ class TriangleBVH:
         Boxes of the sorted triangles.
     start : ndarray of shape (L + 1,)
         First sorted triangle of each leaf.
+
+    Examples
+    --------
+    >>> tri = np.array([[[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 0, 1], [1, 0, 1], [0, 1, 1]]])
+    >>> c, d, face = TriangleBVH(tri).nearest(np.array([[0.25, 0.25, 0.75]]))
+    >>> c.tolist(), d.tolist(), face.tolist()
+    ([[0.25, 0.25, 1.0]], [0.25], [1])
     """
 
     def __init__(self, triangles: np.ndarray):
