@@ -63,6 +63,7 @@ from .fileio import (
 )
 from .frames import GRID_KEYS, grid_arrays, grid_from_arrays
 from .plotting import MissionView, animate_mission, frame_steps, plot_cost, plot_mission
+from .plotting.view import POSE_FIELDS
 
 __all__ = [
     "RUN_FILES",
@@ -232,6 +233,9 @@ def trajectory_arrays(result) -> dict:
     for key in _OPTIONAL_KEYS:
         if getattr(result, key) is not None:
             arrays[key] = getattr(result, key)
+    pose = getattr(result, "obstacle_pose", None)  # moving obstacles: (T, K, m + 1)
+    if pose is not None:
+        arrays["obstacle_pose"] = pose
     arrays.update(grid_arrays(result.scenario.grid))
     return arrays
 
@@ -451,7 +455,8 @@ def check_arrays(file, arrays):
     """Refuse arrays that no run writes.
 
     ``t`` (T,) and ``p`` (T, N, 3 or 4), finite, time ordered; ``v`` and ``omega``, when
-    there, (T, N) floats."""
+    there, (T, N) floats; ``obstacle_pose``, when there, finite floats (T, K, 3) in 2-D
+    (dx, dy, yaw) and (T, K, 4) in 3-D (dx, dy, dz, yaw)."""
     missing = [k for k in ("t", "p") if k not in arrays]
     if missing:
         raise MapError(f"{file}: expected arrays t and p, got {sorted(arrays)}")
@@ -474,6 +479,29 @@ def check_arrays(file, arrays):
                     f"{file}: {key}: expected floats of shape {p.shape[:2]} (T, N), "
                     f"got {a.dtype} {a.shape}"
                 )
+    if "obstacle_pose" in arrays:  # (T, K, m + 1): the pose of every obstacle at every step
+        _check_obstacle_pose(file, arrays["obstacle_pose"], p.shape[0], p.shape[2] - 1)
+
+
+def _check_obstacle_pose(file, pose, T, m, K=None):
+    """Refuse an ``obstacle_pose`` that is not ``(T, K, m + 1)`` finite floats."""
+    a = np.asarray(pose)
+    fields = POSE_FIELDS[m]
+    want_k = "K" if K is None else str(K)
+    if (
+        a.ndim != 3
+        or a.shape[0] != T
+        or a.shape[2] != m + 1
+        or (K is not None and a.shape[1] != K)
+        or not np.issubdtype(a.dtype, np.floating)
+    ):
+        which = "" if K is None else ", one per obstacle of the map in resolved.yaml"
+        raise MapError(
+            f"{file}: obstacle_pose: expected floats of shape (T, {want_k}, {m + 1}) with "
+            f"T = {T} steps and ({fields}) per obstacle{which}, got {a.dtype} {a.shape}"
+        )
+    if not np.all(np.isfinite(a)):
+        raise MapError(f"{file}: obstacle_pose: expected finite poses, got NaN or infinity")
 
 
 class _Unreadable(Exception):
@@ -610,6 +638,7 @@ def mission_view(scenario, arrays, *, known=None) -> MissionView:
         detected=arrays.get("detected"),
         area=sc.area_mask,
         headings=None if arrays.get("v") is None else np.isfinite(np.asarray(arrays["v"])[0]),
+        obstacle_pose=arrays.get("obstacle_pose"),
     )
 
 
@@ -617,7 +646,9 @@ def replot(run_dir, *, animate=False) -> list:
     """Redraw ``mission.png`` and ``cost.png`` (and ``mission.gif``) of a run from its saved files.
 
     This is ``descswarm plot RUN_DIR``.  The map is rebuilt from
-    ``resolved.yaml``; the simulation is not run again.
+    ``resolved.yaml``; the simulation is not run again.  Moving obstacles are
+    the map's geometry moved by the ``obstacle_pose`` of ``trajectory.npz``
+    (one pose per obstacle of the map, in map order, at every step).
 
     Returns
     -------
@@ -638,6 +669,10 @@ def replot(run_dir, *, animate=False) -> list:
             raise MapError(
                 f"{npz}: {key}: expected shape ({p.shape[0]},), got {run.arrays[key].shape}"
             )
+    if "obstacle_pose" in run.arrays:
+        _check_obstacle_pose(
+            npz, run.arrays["obstacle_pose"], p.shape[0], sc.grid.dim, len(sc.obstacles)
+        )
     for key in ("final_dstar", "final_coverage"):
         if key in run.arrays and run.arrays[key].shape != (sc.grid.size,):
             raise MapError(

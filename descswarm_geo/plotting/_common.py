@@ -148,6 +148,32 @@ def _planar_geoms(obstacles):
     return tuple(geoms)
 
 
+def _posed_geoms(view, geoms, step, which=None):
+    """The 2-D regions ``geoms`` (one per obstacle) at recorded step ``step``.
+
+    The moving obstacles (``view.moving``) at their pose, the others as in the
+    map; with ``which`` (indices), only those obstacles, in that order.
+    """
+    idx = range(len(geoms)) if which is None else which
+    moving = view.moving
+    if not moving.any():
+        return tuple(geoms[k] for k in idx)
+    from .poses import posed_geometry
+
+    pose, ref = view.obstacle_pose[step], view.obstacle_ref
+    return tuple(
+        posed_geometry(geoms[k], pose[k], ref[k]) if moving[k] else geoms[k] for k in idx
+    )
+
+
+def _obstacle_tracks(view):
+    """The moving obstacles' indices ``(M,)`` and reference point paths ``(T, M, m)``."""
+    k = np.flatnonzero(view.moving)
+    if k.size == 0:
+        return k, np.zeros((view.t.shape[0], 0, view.dim))
+    return k, view.obstacle_ref[k][None, :, :] + view.obstacle_pose[:, k, : view.dim]
+
+
 def _limits(view):
     pos = view.p[:, :, : view.dim].reshape(-1, view.dim)
     lo = np.minimum(view.grid.lo, pos.min(axis=0))

@@ -1,4 +1,7 @@
-"""A GIF of the agents moving with their trails, obstacles turning green as they are detected."""
+"""A GIF of the agents moving with their trails, obstacles turning green as they are detected.
+
+Moving obstacles are drawn at their recorded pose in every frame.
+"""
 
 from __future__ import annotations
 
@@ -16,8 +19,9 @@ from ._common import (
     _limits,
     _map_figsize,
     _planar_geoms,
+    _posed_geoms,
 )
-from .three_d import _mesh_collection, _set_3d_limits
+from .three_d import _decimated, _mesh_collection, _posed_triangles, _set_3d_limits
 from .view import DETECTED_COLOR, OBSTACLE_COLOR, UNDETECTED_COLOR
 
 __all__ = ["animate_mission", "frame_steps"]
@@ -67,7 +71,8 @@ def animate_mission(view, path, *, frames=60, fps=10, known_history=None, known_
 
     At most ``frames`` steps, evenly spread over the mission, are drawn.
     With ``known_history`` (2-D), obstacles start red and their known parts
-    turn green as they are detected; without it obstacles stay grey.  The
+    turn green as they are detected; without it obstacles stay grey.  Moving
+    obstacles (``view.obstacle_pose``) are drawn at their pose in each frame.  The
     title shows the time and, when ``view.detected`` is given, the detected
     fraction (mean over obstacles).
 
@@ -136,7 +141,14 @@ def _title(view, s):
 def _animation_2d(fig, view, hist, hist_steps):
     ax = fig.add_subplot()
     geoms = _planar_geoms(view.obstacles)
-    _add_polygons(ax, geoms, UNDETECTED_COLOR if hist is not None else OBSTACLE_COLOR)
+    fill = UNDETECTED_COLOR if hist is not None else OBSTACLE_COLOR
+    moving = view.moving
+    if len(geoms) and moving.any():  # the static ones once, the moving ones in every frame
+        _add_polygons(ax, [g for g, m in zip(geoms, moving) if not m], fill)
+        movers = np.flatnonzero(moving)
+    else:
+        _add_polygons(ax, geoms, fill)
+        movers = None
     lo, hi = _limits(view)
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])
@@ -149,9 +161,15 @@ def _animation_2d(fig, view, hist, hist_steps):
     heads = ax.scatter(
         view.p[0, :, 0], view.p[0, :, 1], s=28, c=colors, edgecolors="k", linewidths=0.6, zorder=4
     )
-    state = {"known": None, "entry": None, "foot": None}
+    state = {"known": None, "entry": None, "foot": None, "moving": None}
 
     def update(s):
+        if movers is not None:
+            if state["moving"] is not None:
+                state["moving"].remove()
+            state["moving"] = _add_polygons(ax, _posed_geoms(view, geoms, s, movers), fill)
+            if state["moving"] is not None:
+                state["moving"].set_gid("moving_obstacles")
         if hist is not None:
             entry = int(np.searchsorted(hist_steps, s, side="right")) - 1
             if entry != state["entry"]:
@@ -178,9 +196,18 @@ def _animation_2d(fig, view, hist, hist_steps):
 
 def _animation_3d(fig, view):
     ax = fig.add_subplot(projection="3d")
-    coll = _mesh_collection(view, 1500)
+    moving = view.moving
+    coll = _mesh_collection(view, 1500, which=~moving if moving.any() else None)
     if coll is not None:
         ax.add_collection3d(coll)
+    movers = None
+    if moving.any():  # the moving meshes' triangles, moved in every frame
+        tris, owner = _decimated(view, 1500)
+        sel = moving[owner]
+        tris, owner = tris[sel], owner[sel]
+        movers = _mesh_collection(view, 1500, step=0, which=moving)
+        movers.set_gid("moving_obstacles")
+        ax.add_collection3d(movers)
     _set_3d_limits(ax, view)
     n = view.n_agents
     colors = _agent_colors(n)
@@ -188,6 +215,8 @@ def _animation_3d(fig, view):
     heads = [ax.plot([], [], [], "o", ms=5, mfc=colors[i], mec="k", mew=0.6)[0] for i in range(n)]
 
     def update(s):
+        if movers is not None:
+            movers.set_verts(_posed_triangles(view, tris, owner, s))
         for i in range(n):
             trails[i].set_data_3d(
                 view.p[: s + 1, i, 0], view.p[: s + 1, i, 1], view.p[: s + 1, i, 2]

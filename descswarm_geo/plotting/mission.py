@@ -15,7 +15,10 @@ from ._common import (
     _legend,
     _limits,
     _map_figsize,
+    _obstacle_tracks,
     _planar_geoms,
+    _polygon_path,
+    _posed_geoms,
     _proxy,
 )
 from .three_d import _draw_3d
@@ -58,6 +61,11 @@ def draw_mission(ax, view, *, background="auto"):
     occupancy map) are drawn light grey and hatched over the background, under
     the obstacles; the artist's gid is ``"outside_area"``.
 
+    Moving obstacles (``view.obstacle_pose``) are filled at their final pose
+    with the others (gid ``"obstacles"``), outlined dashed at their first
+    recorded pose (gid ``"obstacle_start"``), and the path of each one's
+    reference point is a thin line (gid ``"obstacle_path"``).
+
     Artists carry labels (obstacles, agents, start, end, footprint) so that
     ``ax.legend()`` describes the figure; :func:`mission_figure` adds the
     legend, the colorbar and the title.
@@ -84,13 +92,22 @@ def draw_mission(ax, view, *, background="auto"):
         _draw_outside_area(ax, view)
     geoms = _planar_geoms(view.obstacles)
     if len(geoms):
+        final = _posed_geoms(view, geoms, -1)  # the moving obstacles at their final pose
         if view.known is None:
-            _add_polygons(ax, geoms, OBSTACLE_COLOR, label="obstacle")
+            fill = OBSTACLE_COLOR
+            patch = _add_polygons(ax, final, fill, label="obstacle")
         else:
-            _add_polygons(ax, geoms, UNDETECTED_COLOR, label="undetected obstacle")
+            fill = UNDETECTED_COLOR
+            patch = _add_polygons(ax, final, fill, label="undetected obstacle")
             known = _add_polygons(ax, view.known, DETECTED_COLOR, label="detected", zorder=1.1)
             if known is None:
                 _proxy(ax, "detected", color=DETECTED_COLOR, lw=6)
+            else:
+                known.set_gid("known")
+        if patch is not None:
+            patch.set_gid("obstacles")
+        if view.moving.any():
+            _draw_moving_2d(ax, view, geoms, fill)
     _draw_agents_2d(ax, view)
     lo, hi = _limits(view)
     ax.set_xlim(lo[0], hi[0])
@@ -99,6 +116,29 @@ def draw_mission(ax, view, *, background="auto"):
     ax.set_xlabel(f"x [{view.units}]")
     ax.set_ylabel(f"y [{view.units}]")
     return image
+
+
+def _draw_moving_2d(ax, view, geoms, fill):
+    """The moving obstacles' start pose (outlined) and their reference points' paths.
+
+    The start outline's gid is ``"obstacle_start"``, each path's ``"obstacle_path"``;
+    the final pose is filled with the other obstacles.
+    """
+    from matplotlib.colors import to_rgb
+    from matplotlib.patches import PathPatch
+
+    which, tracks = _obstacle_tracks(view)
+    edge = tuple(0.6 * c for c in to_rgb(fill))
+    path = _polygon_path(_posed_geoms(view, geoms, 0, which))
+    if path is not None:
+        start = PathPatch(path, facecolor="none", edgecolor=fill, linestyle="--", linewidth=0.9,
+                          alpha=0.8, zorder=1.05, label="moving obstacle at start")
+        start.set_gid("obstacle_start")
+        ax.add_patch(start)
+    for j in range(which.size):
+        (line,) = ax.plot(tracks[:, j, 0], tracks[:, j, 1], color=edge, lw=0.8, zorder=1.2,
+                          label="moving obstacle path" if j == 0 else None)
+        line.set_gid("obstacle_path")
 
 
 def _draw_outside_area(ax, view):

@@ -1,11 +1,14 @@
-"""3-D missions: the obstacle meshes (decimated, tinted by detection) and the trajectories."""
+"""3-D missions: the obstacle meshes (decimated, tinted by detection) and the trajectories.
+
+Moving obstacles are drawn at their final pose with the paths of their reference points.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
 from ..errors import ConfigError
-from ._common import _agent_colors, _limits, _proxy
+from ._common import _agent_colors, _limits, _obstacle_tracks, _proxy
 from .view import _AGENT_COLORS, DETECTED_COLOR, MAX_MESH_FACES, OBSTACLE_COLOR, UNDETECTED_COLOR
 
 
@@ -46,11 +49,11 @@ def _face_budget(counts, budget):
     return keep
 
 
-def _mesh_collection(view, max_faces):
-    """A Poly3DCollection of the obstacle triangles, at most ``max_faces`` of them."""
-    from matplotlib.colors import to_rgba
-    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+def _decimated(view, max_faces):
+    """The drawn triangles ``(F, 3, 3)`` of the map meshes and their owners ``(F,)``, or None.
 
+    At most ``max_faces`` of them (:func:`_face_budget`), at the map pose.
+    """
     meshes = _meshes(view.obstacles)
     if not meshes:
         return None
@@ -61,20 +64,60 @@ def _mesh_collection(view, max_faces):
         rows = np.unique(np.linspace(0, f.shape[0] - 1, n).round().astype(np.int64)) if n else []
         tris.append(v[f[rows]].reshape(-1, 3, 3))
         owner.append(np.full(len(rows), k))
-    tris, owner = np.concatenate(tris), np.concatenate(owner)
+    return np.concatenate(tris), np.concatenate(owner)
+
+
+def _posed_triangles(view, tris, owner, step):
+    """``tris`` with each moving obstacle's triangles moved to its pose at ``step``."""
+    moving = view.moving
+    if not moving.any():
+        return tris
+    from .poses import transform_points
+
+    out = tris.copy()
+    for k in np.flatnonzero(moving):
+        sel = owner == k
+        pts = transform_points(tris[sel].reshape(-1, 3), view.obstacle_pose[step, k],
+                               view.obstacle_ref[k])
+        out[sel] = pts.reshape(-1, 3, 3)
+    return out
+
+
+def _mesh_collection(view, max_faces, *, step=-1, which=None):
+    """A Poly3DCollection of the obstacle triangles, at most ``max_faces`` of them.
+
+    Moving obstacles are drawn at their pose at recorded step ``step``; ``which``
+    (a ``(K,)`` bool mask) keeps only those obstacles (None when it keeps none).
+    """
+    from matplotlib.colors import to_rgba
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    drawn = _decimated(view, max_faces)
+    if drawn is None:
+        return None
+    tris, owner = drawn
+    K = len(view.obstacles)
+    if which is not None:
+        sel = np.asarray(which)[owner]
+        if not sel.any():
+            return None
+        tris, owner = tris[sel], owner[sel]
+    tris = _posed_triangles(view, tris, owner, step)
     if view.detected is not None:
         frac = np.clip(view.detected[-1], 0.0, 1.0)
         red, green = np.array(to_rgba(UNDETECTED_COLOR)), np.array(to_rgba(DETECTED_COLOR))
         colors = (1 - frac)[:, None] * red + frac[:, None] * green
     else:
-        colors = np.tile(to_rgba(OBSTACLE_COLOR), (len(meshes), 1))
+        colors = np.tile(to_rgba(OBSTACLE_COLOR), (K, 1))
     face = colors[owner]
     face[:, 3] = 0.45
     kw = {"facecolors": face, "edgecolors": (0.19, 0.19, 0.19, 0.25), "linewidths": 0.2}
     try:
-        return Poly3DCollection(tris, shade=True, **kw)
+        coll = Poly3DCollection(tris, shade=True, **kw)
     except TypeError:  # matplotlib < 3.7 has no shading
-        return Poly3DCollection(tris, **kw)
+        coll = Poly3DCollection(tris, **kw)
+    coll.set_gid("obstacles")
+    return coll
 
 
 def _draw_3d(ax, view, *, max_faces=MAX_MESH_FACES):
@@ -86,6 +129,11 @@ def _draw_3d(ax, view, *, max_faces=MAX_MESH_FACES):
             _proxy(ax, "detected", color=DETECTED_COLOR, lw=6)
         else:
             _proxy(ax, "obstacle", color=OBSTACLE_COLOR, lw=6)
+    _, tracks = _obstacle_tracks(view)
+    for j in range(tracks.shape[1]):
+        (line,) = ax.plot(tracks[:, j, 0], tracks[:, j, 1], tracks[:, j, 2], color="0.25",
+                          lw=0.8, label="moving obstacle path" if j == 0 else None)
+        line.set_gid("obstacle_path")
     n = view.n_agents
     colors = _agent_colors(n)
     labelled = n <= len(_AGENT_COLORS)

@@ -21,6 +21,7 @@ __all__ = [
     "DETECTED_COLOR",
     "MAX_MESH_FACES",
     "OBSTACLE_COLOR",
+    "POSE_FIELDS",
     "UNDETECTED_COLOR",
     "MissionView",
 ]
@@ -37,6 +38,9 @@ AREA_OUTSIDE_COLOR = "#e3e3e3"
 AREA_HATCH_COLOR = "#a8a8a8"
 #: 3-D meshes with more triangles than this are decimated before drawing
 MAX_MESH_FACES = 5000
+
+#: the components of a pose, by the number of spatial axes
+POSE_FIELDS = {2: "dx, dy, yaw", 3: "dx, dy, dz, yaw"}
 
 # tab10 without red, green and grey, which mean "obstacle" here
 _AGENT_COLORS = ["#1f77b4", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#bcbd22", "#17becf"]
@@ -98,6 +102,15 @@ class MissionView:
     headings : ndarray of shape (N,) of bool, optional
         Agents whose heading is drawn along the path (small arrows every few
         steps; the unicycles, whose heading is their direction of motion).
+    obstacle_pose : ndarray of shape (T, K, m + 1), optional
+        The pose of each obstacle at each step, ``(dx, dy, yaw)`` in 2-D and
+        ``(dx, dy, dz, yaw)`` in 3-D (:mod:`.poses`): the map geometry
+        rotated by yaw about its reference point, then translated; zeros for
+        a static obstacle.  None: every obstacle is static.
+    obstacle_ref : ndarray of shape (K, m), optional
+        The reference point of each obstacle the rotation is about; default
+        :func:`~descswarm_geo.plotting.poses.reference_points` (the centroid of
+        the map geometry).  Used only with ``obstacle_pose``.
 
     Raises
     ------
@@ -124,6 +137,8 @@ class MissionView:
     units: str = "m"
     area: np.ndarray | None = None
     headings: np.ndarray | None = None
+    obstacle_pose: np.ndarray | None = None
+    obstacle_ref: np.ndarray | None = None
 
     def __post_init__(self):
         set_ = object.__setattr__
@@ -203,10 +218,45 @@ class MissionView:
                     f"got shape {flags.shape} of {flags.dtype}"
                 )
             set_(self, "headings", flags)
+        self._check_poses(T, K, m)
         if not isinstance(self.name, str):
             raise ConfigError(
                 f"MissionView.name: expected a string, got {type(self.name).__name__}"
             )
+
+    def _check_poses(self, T, K, m):
+        set_ = object.__setattr__
+        if self.obstacle_pose is None:
+            set_(self, "obstacle_ref", None)
+            return
+        pose = np.asarray(self.obstacle_pose, dtype=float)
+        if pose.shape != (T, K, m + 1):
+            raise ConfigError(
+                f"MissionView.obstacle_pose: expected shape (T, K, {m + 1}) = {(T, K, m + 1)} "
+                f"({POSE_FIELDS[m]} of each of the K = {K} obstacles at each of the T = {T} "
+                f"steps), got {pose.shape}"
+            )
+        if not np.all(np.isfinite(pose)):
+            raise ConfigError("MissionView.obstacle_pose: poses must be finite")
+        set_(self, "obstacle_pose", pose)
+        if self.obstacle_ref is None:
+            from .poses import reference_points
+
+            set_(self, "obstacle_ref", reference_points(self.obstacles))
+        ref = _array("obstacle_ref", self.obstacle_ref, 2, (K, m))
+        if not np.all(np.isfinite(ref)):
+            raise ConfigError("MissionView.obstacle_ref: reference points must be finite")
+        set_(self, "obstacle_ref", ref)
+
+    @property
+    def moving(self) -> np.ndarray:
+        """Which obstacles move, ``(K,)`` bool (all False without ``obstacle_pose``)."""
+        if self.obstacle_pose is None:
+            K = 0 if self.obstacles is None else len(self.obstacles)
+            return np.zeros(K, dtype=bool)
+        from .poses import moving_obstacles
+
+        return moving_obstacles(self.obstacle_pose)
 
     @property
     def dim(self) -> int:
