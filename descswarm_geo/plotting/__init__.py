@@ -14,6 +14,8 @@ detection record.  Nothing here reads a run directory or a map file:
   :mod:`.cost`).
 * :func:`animate_mission` -- a GIF of the agents moving, with trails
   (:mod:`.animation`).
+* :func:`posed_geometry` -- an obstacle's map geometry at a recorded pose
+  (moving obstacles, ``obstacle_pose``; :mod:`.poses`).
 
 matplotlib is imported inside the functions, never at import time.  Figures
 are :class:`matplotlib.figure.Figure` objects on an Agg canvas that are never
@@ -33,6 +35,7 @@ Examples
 from .animation import animate_mission, frame_steps
 from .cost import cost_figure, plot_cost
 from .mission import draw_mission, mission_figure, plot_mission
+from .poses import posed_geometry, reference_points
 from .view import DETECTED_COLOR, MAX_MESH_FACES, OBSTACLE_COLOR, UNDETECTED_COLOR, MissionView
 
 __all__ = [
@@ -48,4 +51,6 @@ __all__ = [
     "mission_figure",
     "plot_cost",
     "plot_mission",
+    "posed_geometry",
+    "reference_points",
 ]
