@@ -271,7 +271,9 @@ def plot_mission(view, path, *, background="auto", dpi=120):
     3-D: the obstacle meshes (decimated above :data:`MAX_MESH_FACES`
     triangles; tinted from red to green by the final detected fraction when
     ``view.detected`` is given), trajectories, a circle at the start and a
-    square at the end.
+    square at the end.  Moving obstacles (``view.obstacle_pose``) at their
+    final pose with the path of their reference point, and in 2-D their first
+    pose outlined (:func:`draw_mission`).
 
     Parameters
     ----------
