@@ -19,7 +19,8 @@ without a change here:
 * :data:`GRID_FIELDS` are flat ``(G,)`` grid fields, reshaped with the
   grid's shape (axis order ``"ij"``: the flat index is the C-order ravel of
   ``(i_x, i_y[, i_z])``);
-* :data:`PER_OBSTACLE` arrays are ``(T, K)``, one column per obstacle;
+* :data:`PER_OBSTACLE` arrays are ``(T, K)``, one column per obstacle, or
+  ``(T, K, 3 or 4)`` (``obstacle_pose``: dx, dy [, dz], yaw per obstacle);
 * :data:`GRID_KEYS` describe the grid (:func:`grid_arrays`) and are not data.
 """
 
@@ -56,8 +57,11 @@ GRID_KEYS = (
 AXIS_ORDER = "ij"
 #: flat ``(G,)`` fields on the grid
 GRID_FIELDS = ("final_dstar", "final_coverage", "task_state")
-#: ``(T, K)`` arrays with one column per obstacle, not per agent
-PER_OBSTACLE = ("detected",)
+#: ``(T, K)`` arrays with one column per obstacle, not per agent, and the moving obstacles'
+#: poses ``(T, K, 3)`` in 2-D, ``(T, K, 4)`` in 3-D (never read as agent arrays when K == N)
+PER_OBSTACLE = ("detected", "obstacle_pose")
+#: the components of an ``obstacle_pose`` row, by its length
+_POSE_PARTS = {3: ("dx", "dy", "yaw"), 4: ("dx", "dy", "dz", "yaw")}
 _AXES = ("x", "y", "z")
 
 
@@ -303,6 +307,10 @@ def to_xarray(arrays, *, grid=None, file="trajectory.npz"):
         elif key in PER_OBSTACLE and a.ndim == 2 and a.shape[0] == T:
             coords.setdefault("obstacle", ("obstacle", np.arange(a.shape[1], dtype=np.int64)))
             data[key] = ("time", "obstacle"), a
+        elif key in PER_OBSTACLE and a.ndim == 3 and a.shape[0] == T and a.shape[2] in _POSE_PARTS:
+            coords.setdefault("obstacle", ("obstacle", np.arange(a.shape[1], dtype=np.int64)))
+            coords.setdefault("pose", ("pose", list(_POSE_PARTS[a.shape[2]])))
+            data[key] = ("time", "obstacle", "pose"), a
         elif a.shape == (T, N, n):
             for c, name in enumerate(names):
                 data[f"{key}_{name}"] = ("time", "agent"), a[:, :, c]

@@ -123,6 +123,23 @@ def test_per_agent_arrays_are_picked_by_shape():
     assert np.array_equal(ds["detected"].values, arrays["detected"])
 
 
+def test_obstacle_poses_stay_per_obstacle_when_k_equals_n():
+    """``obstacle_pose`` (T, K, 3) has the shape of an agent array when K == N: it is not one."""
+    T, N = 3, 2
+    rng = np.random.default_rng(1)
+    arrays = {
+        "t": np.array([0.0, 0.1, 0.2]),
+        "p": rng.normal(size=(T, N, 3)),
+        "obstacle_pose": rng.normal(size=(T, N, 3)),
+    }
+    df = to_dataframe(arrays)
+    assert not [c for c in df.columns if c.startswith("obstacle_pose")]
+    ds = to_xarray(arrays)
+    assert ds["obstacle_pose"].dims == ("time", "obstacle", "pose")
+    assert ds["pose"].values.tolist() == ["dx", "dy", "yaw"]
+    assert np.array_equal(ds["obstacle_pose"].values, arrays["obstacle_pose"])
+
+
 def test_old_npz_without_grid_keys_still_loads(run_dir, tmp_path):
     old = tmp_path / "old"
     shutil.copytree(run_dir, old)
