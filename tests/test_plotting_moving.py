@@ -124,6 +124,12 @@ def test_reference_points_are_the_map_centroids():
     obs = PolygonObstacles([STATIC, MOVER])
     assert np.allclose(reference_points(obs), [[2.0, 2.0], [14.0, 5.0]])
     assert reference_points(None).shape == (0, 2)
+    pytest.importorskip("trimesh")
+    from descswarm_geo.geometry import mesh
+
+    solids = mesh.MeshObstacles([mesh.box(np.array([1.0, 2, 3]), np.array([3.0, 6, 4])),
+                                 mesh.sphere(np.array([5.0, 5, 2]), 1.5)])
+    assert np.allclose(reference_points(solids), [[2.0, 4.0, 3.5], [5.0, 5.0, 2.0]], atol=1e-9)
 
 
 # ------------------------------------------------------------------ mission.png
