@@ -103,6 +103,10 @@ def test_task_and_obstacle_terms_are_minus_grad_Jdf(law, kind, states):
 def test_collision_term_is_minus_alpha_grad_Jca(states):
     """u_ca = -alpha dJ_ca/dp (eqs. 19-21)."""
     p = np.array(states)
+    # f jumps to M at x = r and x = d (eq. 20): no derivative there, and a central difference
+    # straddling the jump is huge (found: a pair exactly 6.0 = d apart)
+    x = np.linalg.norm(p[:, None, :2] - p[None, :, :2], axis=-1)
+    assume(np.all((np.abs(x - 0.3) > 1e-3) & (np.abs(x - 6.0) > 1e-3)))
     col = CollisionTerm(omega=2.0, r=0.3, R=1.0, D=3.0, d=6.0, M=100.0)
     c = Controller(GRID, [Gaussian(sigma=1.0)] * 4, beta=0.5, collision=col)
     u, _ = c.collision_terms(p[:, :2])
