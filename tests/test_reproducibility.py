@@ -5,13 +5,17 @@ arrays whether numba compiled the kernels in the running process or loaded
 them from its cache, and whatever the number of numba threads.  Each check
 runs the command line in fresh processes; they share one numba cache
 directory, empty at the start of this module, so that only the first process
-compiles (about a minute) and every later one loads the kernels from it.
+compiles (minutes) and every later one loads the kernels from it.  The first
+process starts when the suite's tests are collected (tests/conftest.py), so
+that it compiles beside the other tests instead of before these.
 """
 
 import json
 import os
+import shutil
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -49,8 +53,8 @@ with open(f"{out}/kernel_stats.json", "w") as fh:
 """
 
 
-def _run_maps(out, cache, threads):
-    """Run :data:`MAPS` in a new process with ``NUMBA_CACHE_DIR=cache``; the kernel statistics."""
+def _start_maps(out, cache, threads):
+    """Start running :data:`MAPS` in a new process with ``NUMBA_CACHE_DIR=cache``."""
     env = {
         **os.environ,
         "NUMBA_CACHE_DIR": str(cache),
@@ -59,25 +63,63 @@ def _run_maps(out, cache, threads):
     }
     maps = [[name, str(ROOT / path), steps] for name, path, steps in MAPS]
     out.mkdir(parents=True, exist_ok=True)
-    proc = subprocess.run(
+    return subprocess.Popen(
         [sys.executable, "-c", DRIVER, str(out), json.dumps(maps)],
-        check=False,
         env=env,
-        capture_output=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
         text=True,
         cwd=str(out.parent),
     )
-    assert proc.returncode == 0, proc.stderr[-3000:]
+
+
+def _finish_maps(proc, out):
+    """Wait for a run of :func:`_start_maps`; the kernel statistics."""
+    _, err = proc.communicate()
+    assert proc.returncode == 0, err[-3000:]
     return json.loads((out / "kernel_stats.json").read_text())
 
 
-@pytest.fixture(scope="module")
-def cache(tmp_path_factory):
-    """An empty numba cache directory, filled by a first run that compiles every kernel it uses."""
-    base = tmp_path_factory.mktemp("repro")
+def _run_maps(out, cache, threads):
+    """Run :data:`MAPS` in a new process with ``NUMBA_CACHE_DIR=cache``; the kernel statistics."""
+    return _finish_maps(_start_maps(out, cache, threads), out)
+
+
+# The first run compiles every kernel (minutes on CI's 2 cores) on one core.  conftest.py calls
+# start_in_background() once the tests are collected, if any test of this module is selected,
+# so that it runs beside the rest of the suite; the fixture below waits for it.
+_background = {}
+
+
+def start_in_background():
+    """Start the compiling run (idempotent): a new empty cache directory, the first process."""
+    if _background:
+        return
+    base = Path(tempfile.mkdtemp(prefix="descswarm-repro-"))
     cache = base / "numba-cache"
     cache.mkdir()
-    stats = _run_maps(base / "compiled", cache, threads=2)
+    proc = _start_maps(base / "compiled", cache, threads=2)
+    _background.update(base=base, cache=cache, proc=proc)
+
+
+def stop_background():
+    """Kill a compiling run nobody waited for, and remove its files (end of the session)."""
+    proc = _background.pop("proc", None)
+    if proc is not None and proc.poll() is None:
+        proc.kill()
+        proc.communicate()
+    base = _background.pop("base", None)
+    _background.clear()
+    if base is not None:
+        shutil.rmtree(base, ignore_errors=True)
+
+
+@pytest.fixture(scope="module")
+def cache():
+    """An empty numba cache directory, filled by a first run that compiles every kernel it uses."""
+    start_in_background()
+    base, cache = _background["base"], _background["cache"]
+    stats = _finish_maps(_background["proc"], base / "compiled")
     return base, cache, stats
 
 
