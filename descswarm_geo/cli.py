@@ -81,7 +81,8 @@ def _compile_kernels(quiet):
         return
     if not quiet:
         print(
-            "descswarm: compiling the fast path's kernels, once per machine (about 30 s) ...",
+            "descswarm: compiling the fast path's kernels, once per machine and version (a few "
+            "minutes on 2 cores; `descswarm warm-up` does it ahead) ...",
             file=sys.stderr,
             flush=True,
         )
@@ -89,6 +90,23 @@ def _compile_kernels(quiet):
     warm_up()
     if not quiet:
         print(f"descswarm: compiled in {time.perf_counter() - t0:.0f} s", file=sys.stderr)
+
+
+def _cmd_warm_up(args):
+    """Compile (or load) every kernel now: for a Dockerfile or a CI cache step."""
+    import os
+
+    from .bench import warm_up
+    from .fast import kernels_cached
+
+    before = kernels_cached()
+    t0 = time.perf_counter()
+    warm_up()
+    took = time.perf_counter() - t0
+    where = os.environ.get("NUMBA_CACHE_DIR") or "the package's __pycache__ folders"
+    state = "were already cached; loaded" if before else "compiled and cached"
+    print(f"descswarm: the fast path's kernels {state} in {took:.1f} s (numba cache: {where})")
+    return 0
 
 
 def _out_dir(args, name):
@@ -528,6 +546,16 @@ def build_parser():
     )
     s.add_argument("--out", metavar="FILE", help="write it to this file instead of stdout")
     s.set_defaults(func=_cmd_schema)
+
+    w = _command(
+        sub,
+        "warm-up",
+        "compile the fast path's kernels into numba's cache now, so that the first mission "
+        "does not wait for them",
+        "descswarm warm-up",
+        "NUMBA_CACHE_DIR=/cache descswarm warm-up   (a Docker layer or a CI cache folder)",
+    )
+    w.set_defaults(func=_cmd_warm_up)
 
     b = _command(
         sub,

@@ -449,7 +449,7 @@ def kernels_cached():
     """Whether numba's cache already holds every kernel (True, False, or None: cannot tell).
 
     False means that the next mission in a new process compiles them first
-    (about 30 s, once per machine and version); the command line says so
+    (minutes on 2 cores, once per machine and version); the command line says so
     before it does.
     """
     import os

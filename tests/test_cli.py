@@ -42,7 +42,7 @@ def test_run_writes_outputs_and_summary(quick_map, tmp_path, capsys):
 
 
 def test_run_says_when_it_compiles_the_kernels_first(quick_map, tmp_path, capsys, monkeypatch):
-    """Without numba's cache the first run compiles (~30 s): it says so before, not inside the
+    """Without numba's cache the first run compiles (minutes): it says so before, not inside the
     bar."""
     from descswarm_geo import bench, fast
 
@@ -62,6 +62,21 @@ def test_run_says_when_it_compiles_the_kernels_first(quick_map, tmp_path, capsys
         == 0
     )
     assert calls == ["warm_up"] and "compiling" not in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("cached", [False, True])
+def test_warm_up_compiles_or_loads_the_kernels_and_says_which(cached, capsys, monkeypatch):
+    from descswarm_geo import bench, fast
+
+    calls = []
+    monkeypatch.setattr(fast, "kernels_cached", lambda: cached)
+    monkeypatch.setattr(bench, "warm_up", lambda: calls.append("warm_up"))
+    monkeypatch.setenv("NUMBA_CACHE_DIR", "/some/cache")
+    assert main(["warm-up"]) == 0
+    out = capsys.readouterr().out
+    assert calls == ["warm_up"]
+    assert ("already cached; loaded" if cached else "compiled and cached") in out
+    assert "numba cache: /some/cache" in out
 
 
 def test_kernels_cached_sees_an_empty_cache(tmp_path):
