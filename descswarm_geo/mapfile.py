@@ -40,6 +40,8 @@ class _Ctx:
     def __init__(self, file):
         self.file = file
         self.rasters = {}  # obstacle path -> RasterMap
+        self.motions = None  # the obstacles' pose laws (geometry.motion), None: all static
+        self.entry_motion = {}  # obstacle entry index -> its pose law
 
     def fail(self, path, msg):
         raise MapError(f"{self.file}: {path}: {msg}" if path else f"{self.file}: {msg}")
@@ -211,7 +213,7 @@ def _obstacles(ctx, spec, dim, rasters=None):
 
     The raster maps read on the way are appended to ``rasters`` (if given).
     """
-    geoms, names, entry_of, known, solid = [], [], [], [], []
+    geoms, names, entry_of, known, solid, motion = [], [], [], [], [], []
     for i, entry in enumerate(spec.obstacles):
         path = f"obstacles[{i}]"
         kind, name = entry.kind, entry.name
@@ -266,6 +268,7 @@ def _obstacles(ctx, spec, dim, rasters=None):
             entry_of.append(i)
             known.append(entry.known)
             solid.append(getattr(entry, "solid", True))
+            motion.append(getattr(entry, "motion", None))
     if dim == 2:
         _check_geometry(ctx, geoms)
     try:
@@ -286,7 +289,40 @@ def _obstacles(ctx, spec, dim, rasters=None):
         if index < len(entry_of):
             where = f"obstacles[{entry_of[index]}]"
         ctx.fail(where, msg)
+    ctx.motions = _motions(spec, geoms, motion, dim)
+    if ctx.motions is not None:
+        ctx.entry_motion = {i: law for i, law in zip(entry_of, ctx.motions) if law is not None}
     return obs, known
+
+
+def _at_start(obstacles, motions):
+    """The obstacles at their poses at t = 0 (where the agents must start clear of them)."""
+    from .geometry.moving import MovingObstacles
+
+    return MovingObstacles(obstacles, motions, t=0.0)
+
+
+def _motions(spec, geoms, motion, dim):
+    """The pose law of each obstacle (None for a static one), or None when nothing moves.
+
+    The reference point is the entry's ``reference``, else the centroid of the
+    geometry as the map gives it (the volume centroid of a solid mesh).
+    """
+    from .spec.motion import build_motion
+
+    if all(mo is None for mo in motion):
+        return None
+    laws = []
+    for g, mo in zip(geoms, motion):
+        if mo is None:
+            laws.append(None)
+            continue
+        if dim == 2:
+            ref = np.asarray(g.centroid.coords[0], dtype=float)
+        else:
+            ref = np.asarray(g.center_mass if g.is_watertight else g.centroid, dtype=float)
+        laws.append(build_motion(mo, ref, dim))
+    return tuple(laws)
 
 
 def _check_geometry(ctx, polygons):
@@ -635,7 +671,7 @@ def load_map(path, overrides=None, *, seed=None, check_memory=True):
             ctx,
             spec,
             grid,
-            obstacles,
+            obstacles if ctx.motions is None else _at_start(obstacles, ctx.motions),
             obstacle_term.r if obstacle_term is not None else 0.0,
             collision_term.r if collision_term is not None else 0.0,
             area,
@@ -656,8 +692,9 @@ def load_map(path, overrides=None, *, seed=None, check_memory=True):
             simulation=settings,
             name=spec.name,
             source=str(path),
-            resolved=_resolved(spec, lo, hi, res),
+            resolved=_resolved(spec, lo, hi, res, ctx.entry_motion),
             area=area,
+            motion=ctx.motions,
             kinematics=None if all(m.kind == "single_integrator" for m in models) else models,
         )
     except (MapError, ResourceError):
@@ -666,15 +703,18 @@ def load_map(path, overrides=None, *, seed=None, check_memory=True):
         raise MapError(f"{file}: {exc}") from None
 
 
-def _resolved(spec, lo, hi, resolution) -> dict:
+def _resolved(spec, lo, hi, resolution, motions=None) -> dict:
     """What ``resolved.yaml`` records: the checked map, with the derived values made explicit.
 
-    The domain taken from a raster is written out, and the collision gain
-    alpha = omega * beta (eq. 21) when the map leaves it null.
+    The domain taken from a raster is written out, the collision gain
+    alpha = omega * beta (eq. 21) when the map leaves it null, and the
+    reference point of each moving obstacle (``motions``: entry index -> law).
     """
     out = spec.model_dump()
     out["domain"].update(bounds=[lo.tolist(), hi.tolist()], resolution=float(resolution))
     col = out["controller"]["collision"]
     if col is not None and col["alpha"] is None:
         col["alpha"] = col["omega"] * out["controller"]["beta"]
+    for i, law in (motions or {}).items():  # the reference points used
+        out["obstacles"][i]["motion"]["reference"] = law.reference.tolist()
     return out

@@ -108,6 +108,11 @@ class Scenario:
     kinematics : sequence of SingleIntegrator or Unicycle, length N, or None
         Each agent's model (:mod:`descswarm_geo.kinematics`); None: all single
         integrators, the paper's model.
+    motion : sequence of Motion or None, length K, or None
+        The pose law of each obstacle (:mod:`descswarm_geo.geometry.motion`; None
+        for a static one); None: no obstacle moves.  ``obstacles`` is then the
+        geometry at the map pose, and the simulation moves it
+        (:class:`~descswarm_geo.geometry.moving.MovingObstacles`).
     """
 
     grid: object
@@ -129,6 +134,7 @@ class Scenario:
     area: object = None
     area_mask: np.ndarray | None = field(default=None, init=False, repr=False)
     kinematics: tuple | None = None
+    motion: tuple | None = None
 
     def __post_init__(self):
         from .budget import check, grid_bytes
@@ -156,6 +162,13 @@ class Scenario:
         self.known = np.asarray(self.known, dtype=bool)
         if self.known.shape != (K,):
             raise ConfigError(f"known: expected {K} flags, got {self.known.shape}")
+        if self.motion is not None:
+            self.motion = tuple(self.motion)
+            if len(self.motion) != K:
+                raise ConfigError(f"motion: expected {K} entries (one per obstacle), "
+                                  f"got {len(self.motion)}")
+            if all(law is None for law in self.motion):
+                self.motion = None
         if self.area is not None:
             mask = np.asarray(self.area.contains(self.grid.centres()), dtype=bool)
             if mask.shape != (self.grid.size,):
@@ -168,6 +181,19 @@ class Scenario:
     @property
     def dim(self) -> int:
         return self.grid.dim
+
+    @property
+    def moving(self) -> bool:
+        """True when some obstacle moves."""
+        return self.motion is not None
+
+    def obstacles_at(self, t=0.0):
+        """The true obstacles at time ``t`` (a MovingObstacles when some move)."""
+        if self.motion is None:
+            return self.obstacles
+        from .geometry.moving import MovingObstacles
+
+        return MovingObstacles(self.obstacles, self.motion, t=t)
 
     @property
     def n_agents(self) -> int:

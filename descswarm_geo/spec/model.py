@@ -64,6 +64,7 @@ from ._types import (
     section,
     show,
 )
+from .motion import Motion, motion_rules
 
 __all__ = ["VERSION", "FixedAgent", "MapSpec", "RandomGroup"]
 
@@ -169,19 +170,25 @@ class _Obstacle(Spec):
     )
 
 
-class PolygonObstacle(_Obstacle, PolygonShape):
+class _Movable(_Obstacle):
+    motion: Motion | None = key(
+        None, "how the obstacle moves: velocity, waypoints or keyframes (default: it does not)"
+    )
+
+
+class PolygonObstacle(_Movable, PolygonShape):
     pass
 
 
-class CircleObstacle(_Obstacle, CircleShape):
+class CircleObstacle(_Movable, CircleShape):
     pass
 
 
-class BoxObstacle(_Obstacle, BoxShape):
+class BoxObstacle(_Movable, BoxShape):
     pass
 
 
-class SphereObstacle(_Obstacle, SphereShape):
+class SphereObstacle(_Movable, SphereShape):
     pass
 
 
@@ -229,7 +236,7 @@ class MovingaiObstacle(_Obstacle, _Movingai):
     pass
 
 
-class MeshObstacle(_Obstacle, _Mesh):
+class MeshObstacle(_Movable, _Mesh):
     pass
 
 
@@ -717,6 +724,7 @@ def dimension_rules(m):
             )
         if o.kind == "box":
             box(o.box, ("obstacles", i))
+        motion_rules(getattr(o, "motion", None), dim, ("obstacles", i, "motion"))
     regions = REGIONS_2D if dim == 2 else REGIONS_3D
 
     def region(r, where):

@@ -1,0 +1,344 @@
+r"""Obstacles that move: :class:`MovingObstacles`, an obstacle set at a time t.
+
+The geometry is built once, at the map pose.  A query at time t moves the
+*query points* into each moving obstacle's map frame
+(:func:`~.motion.world_to_body`), asks the static backend (shapely in 2-D,
+FCL in 3-D) and moves the nearest points back, so a step costs a rigid
+transform of the points near each moving obstacle, never a rebuilt polygon,
+BVH or tree.  Distances are invariant under the rigid transform.
+
+Masks are kept per grid and updated as the obstacles move: each moving
+obstacle's cells are recomputed on the cells of its bounding box at the new
+pose (the cell centres moved into its frame and tested there, the same closed-
+region test as the backend's ``contains``), and :meth:`MovingObstacles.mask_changes`
+says which cells entered or left each footprint, so the controller updates
+its grid state on those cells only (``docs/moving-obstacles.md``).
+
+Examples
+--------
+>>> from descswarm_geo.geometry.planar import PolygonObstacles, box
+>>> from descswarm_geo.geometry.motion import ConstantVelocity
+>>> static = PolygonObstacles([box([0, 0], [1, 1]), box([5, 0], [6, 1])], ["cart", "wall"])
+>>> law = ConstantVelocity(np.array([0.5, 0.5]), velocity=np.array([1.0, 0.0]))
+>>> obs = MovingObstacles(static, [law, None])
+>>> obs.set_time(2.0)
+>>> obs.signed_distance(np.array([[1.5, 0.5], [4.0, 0.5]])).tolist()
+[-0.5, 1.0]
+>>> obs.poses().tolist()
+[[2.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
+"""
+
+from __future__ import annotations
+
+import weakref
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import ConfigError
+from .base import NearestPoints, ObstacleSet, empty_nearest, subset_indices
+from .motion import Motion, body_to_world, world_to_body
+
+__all__ = ["MaskChange", "MovingObstacles", "posed_bounds"]
+
+
+def posed_bounds(lo, hi, ref, pose) -> np.ndarray:
+    """World box ``(2, m)`` that holds the box ``[lo, hi]`` moved by ``pose``."""
+    m = lo.shape[0]
+    corners = np.array(np.meshgrid(*[[lo[a], hi[a]] for a in range(m)], indexing="ij"))
+    corners = corners.reshape(m, -1).T
+    w = body_to_world(corners, ref, pose)
+    return np.stack([w.min(axis=0), w.max(axis=0)])
+
+
+@dataclass(frozen=True, eq=False)
+class MaskChange:
+    """What one move did to the masks on a grid.
+
+    Attributes
+    ----------
+    masks : scipy.sparse.csr_array of shape (K, G)
+        The masks at the new time.
+    rows : ndarray of shape (C,), int
+        The obstacles whose footprint changed.
+    entered, left : list of ndarray of int, length C
+        Flat cells that entered / left the footprint of each of ``rows``.
+    """
+
+    masks: object
+    rows: np.ndarray
+    entered: list
+    left: list
+
+    @property
+    def cells(self) -> np.ndarray:
+        """Every cell whose mask entry changed, sorted, unique ``(n,)``."""
+        parts = self.entered + self.left
+        if not parts:
+            return np.zeros(0, dtype=np.int64)
+        return np.unique(np.concatenate(parts)).astype(np.int64)
+
+
+class _GridState:
+    """The masks of one grid: static rows once, each moving obstacle's current cells."""
+
+    def __init__(self, static_rows, moving_cells):
+        self.static_rows = static_rows  # list of (n,) int per obstacle (empty for moving ones)
+        self.moving_cells = moving_cells  # dict k -> (n,) int, sorted
+        self.t = None
+
+
+class MovingObstacles(ObstacleSet):
+    """K obstacles, some of which move by a pose law; every query is at the current time.
+
+    Parameters
+    ----------
+    static : ObstacleSet
+        The K obstacles at their map pose (:class:`~.planar.PolygonObstacles`
+        or :class:`~.mesh.MeshObstacles`; any set with ``subset``).
+    motions : sequence of Motion or None, length K
+        The pose law of each obstacle (None: it does not move).
+    t : float, optional
+        The initial time (default 0).
+
+    Notes
+    -----
+    Nearest points, signed distances and containment are those of the same
+    geometry built at the pose (to rounding of the transform); masks are
+    rasterised at the cell centres as the backends do.  :meth:`subset` keeps
+    the laws and the time.  The current poses are :meth:`poses`.
+    """
+
+    def __init__(self, static: ObstacleSet, motions, *, t: float = 0.0):
+        motions = list(motions)
+        if len(motions) != len(static):
+            raise ConfigError(
+                f"motions: expected {len(static)} entries (one per obstacle), got {len(motions)}"
+            )
+        for k, law in enumerate(motions):
+            if law is not None and (not isinstance(law, Motion) or law.dim != static.dim):
+                raise ConfigError(
+                    f"motions[{k}]: expected a {static.dim}-D Motion or None, got {law!r}"
+                )
+        self.dim = static.dim
+        self.static = static
+        self.motions = tuple(motions)
+        self.moving = np.array([k for k, law in enumerate(motions) if law is not None],
+                               dtype=np.intp)
+        self.still = np.array([k for k, law in enumerate(motions) if law is None], dtype=np.intp)
+        self._still_set = static.subset(self.still) if self.still.size else None
+        self._single = {int(k): static.subset([int(k)]) for k in self.moving}
+        b = static.bounds() if len(static) else np.zeros((0, 2, self.dim))
+        self._body_bounds = b
+        self._ref = {int(k): motions[k].reference for k in self.moving}
+        # radius of a ball about the reference point that holds the obstacle (for the culls)
+        self._radius = {}
+        for k in self.moving:
+            lo, hi, ref = b[k, 0], b[k, 1], self._ref[int(k)]
+            far = np.maximum(np.abs(lo - ref), np.abs(hi - ref))
+            self._radius[int(k)] = float(np.linalg.norm(far))
+        self._grids = weakref.WeakKeyDictionary()
+        self.t = None
+        self.set_time(t)
+
+    # ------------------------------------------------------------- time
+    def set_time(self, t: float):
+        """Move every obstacle to its pose at time ``t``."""
+        t = float(t)
+        if not np.isfinite(t):
+            raise ConfigError(f"t: must be finite, got {t}")
+        self.t = t
+        self._poses = self.poses_at(t)
+
+    def poses_at(self, t) -> np.ndarray:
+        """Poses ``(K, m + 1)`` at time ``t`` (zeros for the static obstacles)."""
+        out = np.zeros((len(self.static), self.dim + 1))
+        for k in self.moving:
+            out[k] = self.motions[k].pose(t)
+        return out
+
+    def poses(self) -> np.ndarray:
+        """The current poses ``(K, m + 1)``: ``(dx, dy(, dz), yaw)`` per obstacle."""
+        return self._poses.copy()
+
+    def speed_bound(self, k: int, distance: float = 0.0) -> float:
+        """Bound of the speed of obstacle k's points within ``distance`` of its box."""
+        law = self.motions[k]
+        if law is None:
+            return 0.0
+        return law.speed_bound() + law.yaw_rate_bound() * (self._radius[int(k)] + distance)
+
+    @property
+    def names(self) -> tuple:
+        return self.static.names
+
+    def __repr__(self) -> str:
+        return (f"MovingObstacles(K={len(self)}, moving={self.moving.tolist()}, "
+                f"t={self.t:g})")
+
+    # ------------------------------------------------------------ queries
+    def _candidates(self, k, p, reach, pose):
+        """Rows of ``p`` that can lie within ``reach`` of moving obstacle k at ``pose``."""
+        centre = self._ref[k] + pose[: self.dim]
+        gap = np.linalg.norm(p - centre, axis=1) - self._radius[k]
+        return np.flatnonzero(gap < reach)
+
+    def _moving_parts(self, p, R, poses):
+        parts = []
+        for k in self.moving:
+            k = int(k)
+            sel = self._candidates(k, p, R, poses[k]) if np.isfinite(R) else np.arange(len(p))
+            if not sel.size:
+                continue
+            q = world_to_body(p[sel], self._ref[k], poses[k])
+            r = self._single[k].nearest(q, within=R)
+            if len(r):
+                c = body_to_world(r.point, self._ref[k], poses[k])
+                parts.append((sel[r.agent], np.full(len(r), k, dtype=np.intp), c, r.distance))
+        return parts
+
+    def nearest(self, points, *, within: float, poses=None) -> NearestPoints:
+        """Nearest points c_i^k(t) and signed distances of the pairs within ``within``.
+
+        As :meth:`ObstacleSet.nearest`, at the current time (or at ``poses``
+        ``(K, m + 1)`` when given).
+        """
+        p = np.asarray(points, dtype=float).reshape(-1, self.dim)
+        R = float(within)
+        if not R > 0:
+            raise ConfigError(f"within: must be > 0, got {within}")
+        if len(p) == 0 or len(self) == 0:
+            return empty_nearest(self.dim)
+        poses = self._poses if poses is None else poses
+        parts = []
+        if self._still_set is not None:
+            r = self._still_set.nearest(p, within=R)
+            if len(r):
+                parts.append((r.agent, self.still[r.obstacle], r.point, r.distance))
+        parts += self._moving_parts(p, R, poses)
+        if not parts:
+            return empty_nearest(self.dim)
+        agent, obstacle, point, distance = (np.concatenate(x) for x in zip(*parts))
+        order = np.lexsort((obstacle, agent))
+        return NearestPoints(agent[order].astype(np.intp), obstacle[order].astype(np.intp),
+                             point[order], distance[order])
+
+    def signed_distance(self, points, *, poses=None) -> np.ndarray:
+        """Signed distance ``(N,)`` to the nearest obstacle at the current time (or ``poses``)."""
+        p = np.asarray(points, dtype=float).reshape(-1, self.dim)
+        out = np.full(len(p), np.inf)
+        if len(p) == 0 or len(self) == 0:
+            return out
+        poses = self._poses if poses is None else poses
+        if self._still_set is not None:
+            out = self._still_set.signed_distance(p)
+        for k in self.moving:
+            k = int(k)
+            # only points that could be nearer to k than to what was found so far
+            sel = np.flatnonzero(
+                np.linalg.norm(p - (self._ref[k] + poses[k][: self.dim]), axis=1)
+                - self._radius[k] < out
+            )
+            if sel.size:
+                q = world_to_body(p[sel], self._ref[k], poses[k])
+                out[sel] = np.minimum(out[sel], self._single[k].signed_distance(q))
+        return out
+
+    def contains(self, points, *, poses=None) -> np.ndarray:
+        """``(N,)`` bool: the point lies in the closed region of some obstacle now."""
+        p = np.asarray(points, dtype=float).reshape(-1, self.dim)
+        out = np.zeros(len(p), dtype=bool)
+        if len(p) == 0 or len(self) == 0:
+            return out
+        poses = self._poses if poses is None else poses
+        if self._still_set is not None:
+            out |= self._still_set.contains(p)
+        for k in self.moving:
+            k = int(k)
+            sel = self._candidates(k, p, 1e-9 * (1.0 + self._radius[k]), poses[k])
+            sel = sel[~out[sel]]
+            if sel.size:
+                q = world_to_body(p[sel], self._ref[k], poses[k])
+                out[sel] = self._single[k].contains(q)
+        return out
+
+    # -------------------------------------------------------------- masks
+    def _cells_at(self, k, grid, pose):
+        """Flat cells ``(n,)`` (sorted) whose centre lies in moving obstacle k at ``pose``."""
+        b = self._body_bounds[k]
+        box = posed_bounds(b[0], b[1], self._ref[k], pose)
+        pad = 1e-6 * np.asarray(grid.step)
+        win = grid.box(*grid.index_range(box[0] - pad, box[1] + pad))
+        if win.size == 0:
+            return np.zeros(0, dtype=np.int64)
+        q = world_to_body(win.points, self._ref[k], pose)
+        hit = self._single[k].contains(q)
+        return np.sort(np.asarray(win.index, dtype=np.int64)[hit])
+
+    def _grid_state(self, grid):
+        st = self._grids.get(grid)
+        if st is None:
+            K = len(self)
+            rows = [np.zeros(0, dtype=np.int64)] * K
+            if self._still_set is not None:
+                M = self._still_set.masks(grid).tocsr()
+                for j, k in enumerate(self.still):
+                    rows[k] = np.asarray(M.indices[M.indptr[j]:M.indptr[j + 1]], dtype=np.int64)
+            st = _GridState(rows, {})
+            self._grids[grid] = st
+        return st
+
+    def _assemble(self, grid, st):
+        import scipy.sparse as sp
+
+        rows = [st.moving_cells[int(k)] if int(k) in st.moving_cells else st.static_rows[k]
+                for k in range(len(self))]
+        counts = np.array([r.size for r in rows], dtype=np.int64)
+        indices = np.concatenate(rows) if rows else np.zeros(0, dtype=np.int64)
+        indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+        return sp.csr_array((np.ones(indices.size), indices, indptr),
+                            shape=(len(self), grid.size))
+
+    def mask_changes(self, grid) -> MaskChange:
+        """Masks at the current time and the cells that entered / left each footprint.
+
+        The first call on a grid reports every moving obstacle's cells as
+        entered.  The work is the cells of each moving obstacle's box at its
+        new pose.
+        """
+        st = self._grid_state(grid)
+        rows, entered, left = [], [], []
+        if st.t != self.t:
+            for k in self.moving:
+                k = int(k)
+                new = self._cells_at(k, grid, self._poses[k])
+                old = st.moving_cells.get(k, np.zeros(0, dtype=np.int64))
+                if new.size == old.size and np.array_equal(new, old):
+                    continue
+                rows.append(k)
+                entered.append(np.setdiff1d(new, old, assume_unique=True))
+                left.append(np.setdiff1d(old, new, assume_unique=True))
+                st.moving_cells[k] = new
+            st.t = self.t
+        return MaskChange(self._assemble(grid, st), np.array(rows, dtype=np.int64), entered, left)
+
+    def masks(self, grid):
+        """Masks Q_obs^k(t) ``(K, G)`` at the current time (see :meth:`mask_changes`)."""
+        return self.mask_changes(grid).masks
+
+    def measures(self) -> np.ndarray:
+        """Area / volume of each obstacle ``(K,)`` (a rigid motion keeps it)."""
+        return self.static.measures()
+
+    def bounds(self) -> np.ndarray:
+        """``(K, 2, m)`` boxes at the current poses."""
+        b = self._body_bounds.copy()
+        for k in self.moving:
+            b[k] = posed_bounds(b[k, 0], b[k, 1], self._ref[int(k)], self._poses[k])
+        return b
+
+    def subset(self, indices) -> MovingObstacles:
+        """The obstacles at ``indices``, with their laws, at the current time."""
+        idx = subset_indices(indices, len(self))
+        return MovingObstacles(self.static.subset(idx), [self.motions[i] for i in idx], t=self.t)
+
