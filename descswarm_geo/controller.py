@@ -604,6 +604,41 @@ class Controller:
         self.free = ~on_obstacle
         g_free, g_obstacle = clip_levels(self.weight.kind, self.weight.floor)
         self.g = np.where(on_obstacle, g_obstacle, g_free)
+        self._cover = None  # obstacles per cell, counted when an obstacle first moves
+
+    def move_obstacles(self, change) -> np.ndarray:
+        """The known obstacles moved: take their new masks, updated on the changed cells only.
+
+        Parameters
+        ----------
+        change : MaskChange
+            From :meth:`MovingObstacles.mask_changes
+            <descswarm_geo.geometry.moving.MovingObstacles.mask_changes>`: the
+            masks Q_obs^k(t) now and, per obstacle that moved, the cells that
+            entered and left its footprint.  The obstacle set itself (already at
+            the new time) stays the one :meth:`set_obstacles` gave.
+
+        Returns
+        -------
+        ndarray of int
+            The cells whose obstacle flag (d* = 0 there, the clip level) may have
+            changed, sorted and unique.
+        """
+        if self._cover is None:
+            G = self.grid.size
+            self._cover = np.bincount(self.masks.indices, minlength=G).astype(np.int64)
+        self.masks = sp.csr_array(change.masks)
+        self._mask_cells = np.diff(self.masks.indptr)
+        for cells_in, cells_out in zip(change.entered, change.left):
+            self._cover[cells_in] += 1
+            self._cover[cells_out] -= 1
+        cells = change.cells
+        on = self._cover[cells] > 0
+        self.on_obstacle[cells] = on
+        self.free[cells] = ~on
+        g_free, g_obstacle = clip_levels(self.weight.kind, self.weight.floor)
+        self.g[cells] = np.where(on, g_obstacle, g_free)
+        return cells
 
     # ------------------------------------------------------------- pieces
     def _check_states(self, states):

@@ -169,7 +169,61 @@ class FastController(Controller):
         self._masks = Masks(np.ascontiguousarray(self.masks.indptr, dtype=np.int64),
                                        np.ascontiguousarray(self.masks.indices, dtype=np.int64))
         self._obstacle_cells = np.flatnonzero(self.on_obstacle).astype(np.int64)
+        self._moved = []  # obstacle moves not yet applied to the grid state
         self._valid = False
+
+    def move_obstacles(self, change):
+        """The known obstacles moved (see :meth:`Controller.move_obstacles`).
+
+        The grid state follows on the changed cells only: ``d_obs`` there gains
+        or loses the barrier sum H_k (of the last call) of each obstacle that
+        entered or left them, with J; d* becomes 0 or the task's value there at
+        the next :meth:`evaluate`, which adds the cells to ``changed``.
+        """
+        if not self._valid:  # the next call starts from scratch
+            cells = super().move_obstacles(change)
+        else:
+            cells = change.cells
+            e, imp = self._e, self._imp
+            g_free, g_obstacle = self._clip_free, self._clip_obstacle
+            fo = np.maximum(e[cells], np.where(self.on_obstacle[cells], g_obstacle, g_free))
+            super().move_obstacles(change)
+            dobs = self._dobs
+            before = dobs[cells]
+            for k, cells_in, cells_out in zip(change.rows, change.entered, change.left):
+                h = self._H[k]
+                if h != 0.0:
+                    dobs[cells_in] += h
+                    dobs[cells_out] -= h
+            left = cells[~self.on_obstacle[cells]]
+            dobs[left] = 0.0  # no obstacle there now: exactly 0, not a difference of sums
+            e[cells] -= dobs[cells] - before
+            fn = np.maximum(e[cells], np.where(self.on_obstacle[cells], g_obstacle, g_free))
+            w = imp[cells] if self._has_imp else 1.0
+            self._J += float(np.sum((fn * fn - fo * fo) * w))
+            self._moved.append(cells)
+        self._masks = Masks(np.ascontiguousarray(self.masks.indptr, dtype=np.int64),
+                            np.ascontiguousarray(self.masks.indices, dtype=np.int64))
+        self._obstacle_cells = None  # counted again when a restart needs them
+        return cells
+
+    def _moved_region(self, region):
+        """``region`` (None: everywhere) with the cells the obstacles moved over added."""
+        if not self._moved or region is None:
+            return region
+        G = self.grid.size
+        extra = Region.from_indices(G, np.concatenate(self._moved))
+        if region.starts.size == 0 or extra.starts.size == 0:
+            return extra if region.starts.size == 0 else region
+        starts = np.concatenate([region.starts, extra.starts])
+        stops = np.concatenate([region.stops, extra.stops])
+        order = np.argsort(starts, kind="stable")
+        starts, stops = starts[order], stops[order]
+        reach = np.maximum.accumulate(stops)
+        new = np.concatenate([[True], starts[1:] > reach[:-1]])
+        first = np.flatnonzero(new)
+        last = np.concatenate([first[1:], [starts.size]]) - 1
+        return Region(G, starts[first], reach[last])
 
     def _cells(self):
         """The kernels' view of the grid fields (error, obstacle flags, importance, clip levels)."""
@@ -261,6 +315,8 @@ class FastController(Controller):
                 starts, stops = part.pieces()
                 if starts.size:
                     k.runs_reset(starts, stops, self._ds, self._e, self._dobs, NCHUNK)
+        if self._obstacle_cells is None:
+            self._obstacle_cells = np.flatnonzero(self.on_obstacle).astype(np.int64)
         k.obstacle_exact(self._masks, H, self._dobs, self._obstacle_cells, self._ds, self._e)
         N = st3.shape[0]
         none = np.zeros_like(lo)
@@ -354,7 +410,8 @@ class FastController(Controller):
         dstar = np.asarray(dstar, dtype=float)
         if dstar.shape != (G,):
             raise ConfigError(f"dstar: expected shape ({G},), got {dstar.shape}")
-        region = _as_region(changed, G)
+        region = self._moved_region(_as_region(changed, G))
+        self._moved = []
         m, n = self.m, self.n
         positions = p[:, :m]
         st3 = self._states3(p)

@@ -58,6 +58,8 @@ AXIS_ORDER = "ij"
 GRID_FIELDS = ("final_dstar", "final_coverage", "task_state")
 #: ``(T, K)`` arrays with one column per obstacle, not per agent
 PER_OBSTACLE = ("detected",)
+#: ``(T, K, m + 1)`` poses of the obstacles (moving obstacles), not per agent
+POSES = ("obstacle_pose",)
 _AXES = ("x", "y", "z")
 
 
@@ -219,7 +221,8 @@ def to_dataframe(arrays):
     for c, name in enumerate(names):
         cols[name] = p[:, :, c].reshape(-1)
     for key, value in arrays.items():
-        if key in ("t", "p") or key in GRID_KEYS or key in GRID_FIELDS or key in PER_OBSTACLE:
+        if (key in ("t", "p") or key in GRID_KEYS or key in GRID_FIELDS or key in PER_OBSTACLE
+                or key in POSES):
             continue
         a = np.asarray(value)
         if a.shape == (T, N, n):
@@ -300,6 +303,9 @@ def to_xarray(arrays, *, grid=None, file="trajectory.npz"):
                     )
                 a = a.reshape(grid.shape)
             data[key] = (axes if a.ndim == len(axes) else _generic(key, a)), a
+        elif key in POSES and a.ndim == 3 and a.shape[0] == T:
+            coords.setdefault("obstacle", ("obstacle", np.arange(a.shape[1], dtype=np.int64)))
+            data[key] = ("time", "obstacle", "pose"), a
         elif key in PER_OBSTACLE and a.ndim == 2 and a.shape[0] == T:
             coords.setdefault("obstacle", ("obstacle", np.arange(a.shape[1], dtype=np.int64)))
             data[key] = ("time", "obstacle"), a

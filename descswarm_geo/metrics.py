@@ -136,6 +136,7 @@ def compute_metrics(
     wall_time_s,
     guard_interventions,
     deadlock,
+    unavoidable_contacts=0,
     deadlock_step,
     stopped,
     gain_warning=None,
@@ -149,7 +150,16 @@ def compute_metrics(
     pos = result.p[:, :, :m]
     flat = pos.reshape(-1, m)
     obstacles = sc.obstacles
-    if obstacles is not None and len(obstacles) and flat.shape[0]:
+    poses = getattr(result, "obstacle_pose", None)
+    if poses is not None and sc.moving and flat.shape[0]:
+        # moving obstacles: each state against the obstacles where they were at its time
+        moved = sc.obstacles_at(0.0)
+        min_obstacle, collisions = math.inf, 0
+        for k in range(T):
+            moved.set_poses(poses[k])
+            lo_k, hit = obstacle_clearance(moved, pos[k], sc.grid)
+            min_obstacle, collisions = min(min_obstacle, lo_k), collisions + hit
+    elif obstacles is not None and len(obstacles) and flat.shape[0]:
         min_obstacle, collisions = obstacle_clearance(obstacles, flat, sc.grid)
     else:
         min_obstacle, collisions = math.inf, 0
@@ -168,6 +178,9 @@ def compute_metrics(
         "min_pair_distance": _num(lo),
         "max_pair_distance": _num(hi) if N > 1 else None,
         "guard_interventions": int(guard_interventions),
+        # agent-steps at which a moving obstacle came within r of an agent that could not get
+        # away at its top speed (docs/moving-obstacles.md)
+        "unavoidable_contacts": int(unavoidable_contacts),
         # the run-time form of finding 2 (docs/theory.md): recorded states at which some
         # (agent, obstacle) pair within R had a non-zero barrier slope but u_obs = 0, because the
         # weight clipped f_e to 0 on every cell of that obstacle, and those pairs summed over states

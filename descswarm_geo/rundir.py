@@ -85,7 +85,8 @@ __all__ = [
 TRAJECTORY_KEYS = ("t", "p", "u_task", "u_obs", "u_ca", "u", "J_df", "J_ca", "J")
 #: arrays a run records only in some missions (detection on, effective tasks, unicycles, ...);
 #: J_obs (the part of J_df on obstacle cells) is in every run since it was added, not in older ones
-_OPTIONAL_KEYS = ("v", "omega", "detected", "task_state", "final_dstar", "final_coverage", "J_obs")
+_OPTIONAL_KEYS = ("v", "omega", "detected", "task_state", "final_dstar", "final_coverage", "J_obs",
+                  "obstacle_pose")
 #: every file a run directory may hold, in the order :func:`save_run` writes them
 RUN_FILES = ("trajectory.npz", "metrics.json", "resolved.yaml", "known.json", "mission.png",
              "cost.png", "mission.gif")

@@ -42,6 +42,7 @@ from scipy.spatial import cKDTree
 from .cost_parts import obstacle_cost
 from .descriptors import wrap_angle
 from .errors import ConfigError, DivergenceError
+from .geometry.moving import MovingObstacles
 from .kinematics import Kinematics
 from .limits import MAX_REACH
 from .progress import Progress
@@ -79,6 +80,9 @@ class Result:
         before it was recorded.
     detected : ndarray of shape (T, K) or None
         Known fraction of each obstacle (detection on).
+    obstacle_pose : ndarray of shape (T, K, m + 1) or None
+        ``(dx, dy(, dz), yaw)`` of each of the map's K obstacles at each state
+        (zeros for the static ones); None when no obstacle moves.
     task_state : ndarray of shape (G,) or None
         Final accumulated coverage Z (effective / dynamic tasks).
     metrics : dict
@@ -110,6 +114,9 @@ class Result:
     sensor: object = None
     v: np.ndarray | None = None
     omega: np.ndarray | None = None
+    #: (T, K, m + 1) pose of each obstacle of the map at each recorded state (some obstacle
+    #: moves), else None
+    obstacle_pose: np.ndarray | None = None
 
     @property
     def steps(self) -> int:
@@ -196,6 +203,8 @@ class Simulation:
         self.grid = sc.grid
         self.m = sc.grid.dim
         self.sensor = sensor
+        # the true obstacles at the current time (None: none moves)
+        self.obstacles = sc.obstacles_at(0.0) if sc.moving else None
         if sensor is None and sc.sensing.detection:
             from .sensing import make_sensor
 
@@ -211,6 +220,7 @@ class Simulation:
         self.t = 0.0
         self.k = 0
         self.guard_interventions = 0
+        self.unavoidable_contacts = 0
         self._max_speed_seen = 0.0
         self._still_steps = 0
         self._terms = self._evaluate()
@@ -220,11 +230,23 @@ class Simulation:
         sc = self.scenario
         if self.sensor is not None:
             return self.sensor.known_obstacles()
-        if sc.obstacles is None or len(sc.obstacles) == 0:
-            return sc.obstacles
+        obstacles = sc.obstacles if self.obstacles is None else self.obstacles
+        if obstacles is None or len(obstacles) == 0:
+            return obstacles
         if np.all(sc.known):
-            return sc.obstacles
-        return sc.obstacles.subset(np.flatnonzero(sc.known))
+            return obstacles
+        return obstacles.subset(np.flatnonzero(sc.known))
+
+    def _move_obstacles(self):
+        """Bring the obstacles to the current time; the controller's masks follow."""
+        if self.obstacles is None:
+            return
+        self.obstacles.set_time(self.t)
+        known = self.controller.obstacles
+        if isinstance(known, MovingObstacles):
+            if known is not self.obstacles:
+                known.set_time(self.t)
+            self.controller.move_obstacles(known.mask_changes(self.grid))
 
     @property
     def controller(self):
@@ -270,23 +292,26 @@ class Simulation:
             floor[inside] = np.minimum(r, known.signed_distance(base[inside]))
         return floor
 
-    def _obstacle_violations(self, pos, floor):
-        """Candidates ``pos`` closer to a known obstacle than their agents' ``floor``."""
+    def _obstacle_violations(self, pos, floor, poses=None):
+        """Candidates ``pos`` closer to a known obstacle than their agents' ``floor``.
+
+        ``poses``: the moving obstacles' poses to test at (default: now)."""
         sc = self.scenario
         known = self.controller.obstacles
         r = sc.obstacle_term.r
+        at = {} if poses is None else {"poses": poses}
         if r <= 0:
-            return known.signed_distance(pos) < floor
+            return known.signed_distance(pos, **at) < floor
         bad = np.zeros(pos.shape[0], dtype=bool)
         # signed_distance(pos) < r, i.e. some pair with signed distance < r: the same test on the
         # pairs within r only (a range query instead of every agent's nearest)
-        near = np.unique(known.nearest(pos, within=r).agent)
+        near = np.unique(known.nearest(pos, within=r, **at).agent)
         if near.size:
             full = floor[near] >= r
             bad[near[full]] = True
             rest = near[~full]
             if rest.size:
-                bad[rest] = known.signed_distance(pos[rest]) < floor[rest]
+                bad[rest] = known.signed_distance(pos[rest], **at) < floor[rest]
         return bad
 
     def _collision_pairs(self, base, reach):
@@ -351,6 +376,17 @@ class Simulation:
         halvings = np.zeros(N, dtype=int)
         base = self.state[:, :m]
         floor = self._obstacle_floor(base)
+        known = self.controller.obstacles
+        # moving obstacles: candidates are checked at t + dt, and swept over the step
+        moving = floor is not None and isinstance(known, MovingObstacles) and known.moving.size
+        poses_next, subs = None, []
+        if moving:
+            from .evasion import substeps
+
+            poses_next = known.poses_at(self.t + dt)
+            if sc.obstacle_term.r > 0:
+                reach = float(np.max(scale * np.linalg.norm(u[:, :m], axis=1))) * dt
+                subs = substeps(known, self.t, dt, reach, sc.obstacle_term.r)
         pairs, base_d2 = self._collision_pairs(base, dt * scale * np.linalg.norm(u[:, :m], axis=1))
         # An agent's candidate after h halvings is base + dt (scale0 2^-h) u (h <= 30, exact in
         # binary floating point), or base (h > 30): its obstacle-rule outcome depends on h only,
@@ -370,7 +406,11 @@ class Simulation:
             ok = hh < 32
             ii, hh = ii[ok], hh[ok]
             cand = move(ii, levels[ii, hh])
-            obstacle_bad[ii, hh] = self._obstacle_violations(cand, floor[ii])
+            bad = self._obstacle_violations(cand, floor[ii], poses_next)
+            for s, poses in subs:
+                mid = base[ii] + s * (cand - base[ii])
+                bad |= self._obstacle_violations(mid, floor[ii], poses)
+            obstacle_bad[ii, hh] = bad
             known_level[ii, hh] = True
 
         outcomes(np.flatnonzero(~known_level[:, 0]), 1)
@@ -381,7 +421,9 @@ class Simulation:
         stuck = np.flatnonzero(free & obstacle_bad[:, 0])
         if stuck.size:
             outcomes(stuck, 32)
-            h = np.argmax(~obstacle_bad[stuck], axis=1)  # level 31 (no move) always keeps it
+            # level 31 (no move) keeps it unless an obstacle moves into the agent
+            h = np.where(obstacle_bad[stuck].all(axis=1), 31,
+                         np.argmax(~obstacle_bad[stuck], axis=1))
             halvings[stuck] = h
             scale[stuck] = levels[stuck, h]
         idx = np.arange(N)
@@ -391,7 +433,10 @@ class Simulation:
             if need.size:
                 outcomes(need, 32)
             pos = move(idx, scale)
-            bad = obstacle_bad[idx, level] | self._collision_violations(pos, pairs, base_d2)
+            # standing still breaks the obstacle rule only when an obstacle moves into the agent:
+            # the escape below handles those
+            ob = obstacle_bad[idx, level] & (level < 31) if moving else obstacle_bad[idx, level]
+            bad = ob | self._collision_violations(pos, pairs, base_d2)
             if not np.any(bad):
                 break
             halvings[bad] += 1
@@ -402,7 +447,36 @@ class Simulation:
         self.guard_interventions += int(np.count_nonzero(changed))
         out = u.copy()
         out[:, :m] *= scale[:, None]
+        if moving:
+            level = np.minimum(halvings, 31)
+            cornered = np.flatnonzero((level == 31) & obstacle_bad[idx, 31])
+            if cornered.size:
+                self._escape(out, scale, cornered, base, floor, poses_next, subs)
         return self.kinematics.shorten(out, body, scale)
+
+    def _escape(self, out, scale, cornered, base, floor, poses_next, subs):
+        """Agents an obstacle moves into even if they stand still: move them away (``out``,
+        ``scale`` in place); count those that cannot keep the rule (unavoidable contacts)."""
+        from .evasion import escape_steps
+
+        sc, dt = self.scenario, self.settings.dt
+        r = sc.obstacle_term.r
+        vmax = self.settings.max_speed
+        if r > 0:  # top speed, and steps of at most r as everywhere in the guard
+            length = r if vmax is None else min(vmax * dt, r)
+        else:
+            length = 0.0 if vmax is None else vmax * dt
+        uni = np.zeros(out.shape[0], dtype=bool)
+        uni[self.kinematics.unicycle] = True
+        free = cornered[~uni[cornered]]  # a unicycle cannot step sideways: it stays
+        kept = np.zeros(0, dtype=bool)
+        if free.size and length > 0:
+            reach = sc.obstacle_term.R + length
+            steps, kept = escape_steps(self.controller.obstacles, base[free], floor[free],
+                                       poses_next, subs, length, within=reach)
+            out[free, : self.m] = steps / dt
+            scale[free] = 1.0
+        self.unavoidable_contacts += int(cornered.size - np.count_nonzero(kept))
 
     def applied_velocity(self, terms=None):
         """The velocity applied at the current state: cap, kinematics, then guard."""
@@ -449,6 +523,7 @@ class Simulation:
         self.task_state = self._path.target.state
         self.t += dt
         self.k += 1
+        self._move_obstacles()
         if self.sensor is not None and self.sensor.update(self.state):
             self.controller.set_obstacles(
                 self.sensor.known_obstacles(), masks=self.sensor.known_masks()
@@ -478,6 +553,7 @@ class Simulation:
         costs = {key: np.zeros(T) for key in ("J_df", "J_obs", "J_ca", "J")}
         t = np.zeros(T)
         detected = np.zeros((T, K)) if self.sensor is not None else None
+        poses = np.zeros((T, K, self.m + 1)) if self.obstacles is not None else None
         stop = self.settings.stop_when
         bar = Progress(steps, enabled=progress, label=self.scenario.name)
         wall0 = time.perf_counter()
@@ -509,6 +585,8 @@ class Simulation:
                 t[k] = self.t
                 if detected is not None:
                     detected[k] = self.sensor.fractions()
+                if poses is not None:
+                    poses[k] = self.obstacles.poses()
                 speed = float(np.max(np.linalg.norm(u[:, : self.m], axis=1))) if N else 0.0
                 self._max_speed_seen = max(self._max_speed_seen, speed)
                 still_tol = self.settings.deadlock_speed
@@ -578,6 +656,8 @@ class Simulation:
             known_geometry=None if self.sensor is None else self.sensor.known_geometry(),
             sensor=self.sensor,
         )
+        if poses is not None:
+            result.obstacle_pose = poses[:T].copy()
         if self.kinematics.any_unicycle:
             result.v, result.omega = speeds["v"][:T].copy(), speeds["omega"][:T].copy()
         from .metrics import compute_metrics
@@ -586,6 +666,7 @@ class Simulation:
             result,
             wall_time_s=wall,
             guard_interventions=self.guard_interventions,
+            unavoidable_contacts=self.unavoidable_contacts,
             deadlock=deadlock,
             deadlock_step=deadlock_step,
             stopped=stopped,

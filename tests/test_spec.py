@@ -171,7 +171,8 @@ def test_what_the_schema_rejects_the_loader_rejects(tmp_path_factory, data):
         (
             "obstacles[1].colour",
             1,
-            "obstacles[1].colour: unknown key; expected one of ['circle', 'known', 'motion', 'name']",
+            ("obstacles[1].colour: unknown key; expected one of "
+             "['circle', 'known', 'motion', 'name']"),
         ),
         (
             "agents[2].random.sweep_seed",

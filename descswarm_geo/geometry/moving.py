@@ -150,6 +150,16 @@ class MovingObstacles(ObstacleSet):
         self.t = t
         self._poses = self.poses_at(t)
 
+    def set_poses(self, poses):
+        """Put the obstacles at given poses ``(K, m + 1)`` (e.g. a run's recorded
+        ``obstacle_pose``); the time is then unknown (nan)."""
+        p = np.asarray(poses, dtype=float)
+        if p.shape != self._poses.shape or not np.all(np.isfinite(p)):
+            raise ConfigError(f"poses: expected finite numbers of shape {self._poses.shape}, "
+                              f"got {p.shape}")
+        self.t = float("nan")
+        self._poses = p.copy()
+
     def poses_at(self, t) -> np.ndarray:
         """Poses ``(K, m + 1)`` at time ``t`` (zeros for the static obstacles)."""
         out = np.zeros((len(self.static), self.dim + 1))
@@ -284,7 +294,9 @@ class MovingObstacles(ObstacleSet):
                 M = self._still_set.masks(grid).tocsr()
                 for j, k in enumerate(self.still):
                     rows[k] = np.asarray(M.indices[M.indptr[j]:M.indptr[j + 1]], dtype=np.int64)
-            st = _GridState(rows, {})
+            st = _GridState(rows, {int(k): self._cells_at(int(k), grid, self._poses[k])
+                                   for k in self.moving})
+            st.t = self.t
             self._grids[grid] = st
         return st
 
@@ -302,9 +314,10 @@ class MovingObstacles(ObstacleSet):
     def mask_changes(self, grid) -> MaskChange:
         """Masks at the current time and the cells that entered / left each footprint.
 
-        The first call on a grid reports every moving obstacle's cells as
-        entered.  The work is the cells of each moving obstacle's box at its
-        new pose.
+        Changes are counted from the time of the previous call on this grid
+        (the first call, or :meth:`masks`, on a grid starts it at the current
+        time).  The work is the cells of each moving obstacle's box at its new
+        pose.
         """
         st = self._grid_state(grid)
         rows, entered, left = [], [], []
@@ -323,8 +336,17 @@ class MovingObstacles(ObstacleSet):
         return MaskChange(self._assemble(grid, st), np.array(rows, dtype=np.int64), entered, left)
 
     def masks(self, grid):
-        """Masks Q_obs^k(t) ``(K, G)`` at the current time (see :meth:`mask_changes`)."""
-        return self.mask_changes(grid).masks
+        """Masks Q_obs^k(t) ``(K, G)`` at the current time.
+
+        Does not advance what :meth:`mask_changes` compares against, so any
+        caller may ask for them.
+        """
+        st = self._grid_state(grid)
+        if st.t == self.t:
+            return self._assemble(grid, st)
+        now = _GridState(st.static_rows, {int(k): self._cells_at(int(k), grid, self._poses[k])
+                                          for k in self.moving})
+        return self._assemble(grid, now)
 
     def measures(self) -> np.ndarray:
         """Area / volume of each obstacle ``(K,)`` (a rigid motion keeps it)."""
