@@ -209,7 +209,7 @@ class Simulation:
             from .sensing import make_sensor
 
             # history: the animation shows detection as it happened
-            self.sensor = make_sensor(sc, history=True)
+            self.sensor = make_sensor(sc, history=True, moving=self.obstacles)
         known = self._known_obstacles()
         # the one place the fast and the exact path are chosen (see _ExactPath, _FastPath)
         self._path = (_FastPath if fast else _ExactPath)(sc, known)
@@ -238,14 +238,10 @@ class Simulation:
         return obstacles.subset(np.flatnonzero(sc.known))
 
     def _move_obstacles(self):
-        """Bring the obstacles to the current time; the controller's masks follow."""
-        if self.obstacles is None:
-            return
-        self.obstacles.set_time(self.t)
+        """Bring the known obstacles to the current time; the controller's masks follow."""
         known = self.controller.obstacles
         if isinstance(known, MovingObstacles):
-            if known is not self.obstacles:
-                known.set_time(self.t)
+            known.set_time(self.t)
             self.controller.move_obstacles(known.mask_changes(self.grid))
 
     @property
@@ -523,11 +519,14 @@ class Simulation:
         self.task_state = self._path.target.state
         self.t += dt
         self.k += 1
-        self._move_obstacles()
+        if self.obstacles is not None:
+            self.obstacles.set_time(self.t)
         if self.sensor is not None and self.sensor.update(self.state):
             self.controller.set_obstacles(
                 self.sensor.known_obstacles(), masks=self.sensor.known_masks()
             )
+        else:
+            self._move_obstacles()
         self._terms = self._evaluate(changed)
         return self._terms
 

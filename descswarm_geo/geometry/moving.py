@@ -80,12 +80,12 @@ class MaskChange:
 
 
 class _GridState:
-    """The masks of one grid: static rows once, each moving obstacle's current cells."""
+    """The masks of one grid: static rows once, each moving obstacle's cells and their pose."""
 
-    def __init__(self, static_rows, moving_cells):
+    def __init__(self, static_rows, moving_cells, poses):
         self.static_rows = static_rows  # list of (n,) int per obstacle (empty for moving ones)
         self.moving_cells = moving_cells  # dict k -> (n,) int, sorted
-        self.t = None
+        self.poses = poses  # (K, m + 1): the poses the cells are for
 
 
 class MovingObstacles(ObstacleSet):
@@ -295,8 +295,7 @@ class MovingObstacles(ObstacleSet):
                 for j, k in enumerate(self.still):
                     rows[k] = np.asarray(M.indices[M.indptr[j]:M.indptr[j + 1]], dtype=np.int64)
             st = _GridState(rows, {int(k): self._cells_at(int(k), grid, self._poses[k])
-                                   for k in self.moving})
-            st.t = self.t
+                                   for k in self.moving}, self._poses.copy())
             self._grids[grid] = st
         return st
 
@@ -314,25 +313,26 @@ class MovingObstacles(ObstacleSet):
     def mask_changes(self, grid) -> MaskChange:
         """Masks at the current time and the cells that entered / left each footprint.
 
-        Changes are counted from the time of the previous call on this grid
-        (the first call, or :meth:`masks`, on a grid starts it at the current
-        time).  The work is the cells of each moving obstacle's box at its new
-        pose.
+        Changes are counted from the poses of the previous call on this grid
+        (the first call, or :meth:`masks`, on a grid starts at the current
+        poses); obstacles whose pose did not change are not looked at.  The
+        work is the cells of each moving obstacle's box at its new pose.
         """
         st = self._grid_state(grid)
         rows, entered, left = [], [], []
-        if st.t != self.t:
-            for k in self.moving:
-                k = int(k)
-                new = self._cells_at(k, grid, self._poses[k])
-                old = st.moving_cells.get(k, np.zeros(0, dtype=np.int64))
-                if new.size == old.size and np.array_equal(new, old):
-                    continue
-                rows.append(k)
-                entered.append(np.setdiff1d(new, old, assume_unique=True))
-                left.append(np.setdiff1d(old, new, assume_unique=True))
-                st.moving_cells[k] = new
-            st.t = self.t
+        for k in self.moving:
+            k = int(k)
+            if np.array_equal(st.poses[k], self._poses[k]):
+                continue
+            new = self._cells_at(k, grid, self._poses[k])
+            old = st.moving_cells[k]
+            st.poses[k] = self._poses[k]
+            if new.size == old.size and np.array_equal(new, old):
+                continue
+            rows.append(k)
+            entered.append(np.setdiff1d(new, old, assume_unique=True))
+            left.append(np.setdiff1d(old, new, assume_unique=True))
+            st.moving_cells[k] = new
         return MaskChange(self._assemble(grid, st), np.array(rows, dtype=np.int64), entered, left)
 
     def masks(self, grid):
@@ -342,10 +342,10 @@ class MovingObstacles(ObstacleSet):
         caller may ask for them.
         """
         st = self._grid_state(grid)
-        if st.t == self.t:
+        if np.array_equal(st.poses, self._poses):
             return self._assemble(grid, st)
         now = _GridState(st.static_rows, {int(k): self._cells_at(int(k), grid, self._poses[k])
-                                          for k in self.moving})
+                                          for k in self.moving}, self._poses)
         return self._assemble(grid, now)
 
     def measures(self) -> np.ndarray:

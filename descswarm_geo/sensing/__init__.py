@@ -36,12 +36,14 @@ from ..errors import ParameterWarning
 from ..geometry.known import KnownSurfaces
 from .base import Sensor, in_sensed_region, known_parts
 from .mesh import MeshSensor
+from .moving import MovingSensor
 from .planar import PlanarSensor
 from .visibility import sensed_region, visibility_polygon
 
 __all__ = [
     "KnownSurfaces",
     "MeshSensor",
+    "MovingSensor",
     "PlanarSensor",
     "Sensor",
     "in_sensed_region",
@@ -52,7 +54,7 @@ __all__ = [
 ]
 
 
-def make_sensor(scenario, *, history=False, **options) -> Sensor:
+def make_sensor(scenario, *, history=False, moving=None, **options) -> Sensor:
     """The sensor of a scenario, having sensed its initial states (step 0).
 
     Parameters
@@ -62,6 +64,10 @@ def make_sensor(scenario, *, history=False, **options) -> Sensor:
         occlusion), ``known`` and ``initial_states``.
     history : bool, optional
         Keep the history of changes (see :class:`PlanarSensor`).
+    moving : MovingObstacles, optional
+        The true obstacles when some move (default: the scenario's at t = 0):
+        the sensor is then a :class:`MovingSensor` that senses them at their
+        current time.
     **options
         Passed on: ``segments``, ``rays`` (2-D), ``max_edge`` (3-D).
 
@@ -88,6 +94,9 @@ def make_sensor(scenario, *, history=False, **options) -> Sensor:
 
             obstacles = MeshObstacles([])
     cls = PlanarSensor if sc.grid.dim == 2 else MeshSensor
+    if sc.moving:
+        cls = MovingSensor
+        obstacles = moving if moving is not None else sc.obstacles_at(0.0)
     sensor = cls(
         obstacles,
         sc.grid,
