@@ -345,3 +345,12 @@ def agent_walks(draw, *, steps=(3, 12), half_width=_PLANAR_HALF_WIDTH, max_step=
         x = min(half_width, max(-half_width, x + draw(_centimetres(-max_step, max_step))))
         y = min(half_width, max(-half_width, y + draw(_centimetres(-max_step, max_step))))
     return _np.array(rows, dtype=float)
+
+
+# ---- moving obstacles (poses)
+def obstacle_poses(dim):
+    """Poses ``(m + 1,)`` of a moving obstacle: a shift on a 0.01 m lattice in [-4, 4] m per
+    axis, then a yaw in whole degrees (radians)."""
+    shift = _centimetres(-4.0, 4.0)
+    yaw = _hyp.integers(-180, 180).map(lambda deg: _math.radians(deg))
+    return _hyp.tuples(*([shift] * dim), yaw).map(lambda v: _np.array(v, dtype=float))

@@ -353,7 +353,8 @@ class MovingObstacles(ObstacleSet):
         return self.static.measures()
 
     def bounds(self) -> np.ndarray:
-        """``(K, 2, m)`` boxes at the current poses."""
+        """``(K, 2, m)`` boxes that hold the obstacles at the current poses (the map box of a
+        moving obstacle, moved: exact without yaw, a little larger with it)."""
         b = self._body_bounds.copy()
         for k in self.moving:
             b[k] = posed_bounds(b[k, 0], b[k, 1], self._ref[int(k)], self._poses[k])
