@@ -6,6 +6,11 @@ Scenarios (issue 5); lengths are in metres, every 2-D map has 0.1 m cells:
     1024 x 1024 cells (102.4 m), 32 Gaussian agents with sigma = 2 % of the
     map width, 50 polygon obstacles (boxes, discs, convex polygons),
     collision term on, static task.
+``grid1024_moving``
+    ``grid1024`` with 10 of its 50 obstacles moving (issue 12): constant
+    velocity at half the agents' top speed in a random direction, turning at
+    0.2 rad/s.  Its step time is reported next to ``grid1024``'s (target:
+    within 1.5x).
 ``grid4096``
     4096 x 4096 cells (409.6 m), the same agents and obstacles (the
     ``grid1024`` map placed at the centre): the step must cost what the
@@ -91,13 +96,13 @@ __all__ = ["SCENARIOS", "TOLERANCE", "build", "largest_ros_map", "main", "run_sc
 
 #: relative agreement required between the fast and the naive path
 TOLERANCE = 1e-6
-SCENARIOS = ("grid1024", "grid4096", "agents1000", "mesh3d", "effective1024", "realmap",
-             "warehouse_fov")
+SCENARIOS = ("grid1024", "grid1024_moving", "grid4096", "agents1000", "mesh3d", "effective1024",
+             "realmap", "warehouse_fov")
 #: the scenarios built from a ROS map given with ``--realmap`` (skipped without it)
 MAP_SCENARIOS = ("realmap", "warehouse_fov")
 #: timed steps per scenario (``--steps`` overrides)
-_STEPS = {"grid1024": 300, "grid4096": 300, "agents1000": 30, "mesh3d": 150, "effective1024": 300,
-          "realmap": 200, "warehouse_fov": 100}
+_STEPS = {"grid1024": 300, "grid1024_moving": 300, "grid4096": 300, "agents1000": 30, "mesh3d": 150,
+          "effective1024": 300, "realmap": 200, "warehouse_fov": 100}
 _WARMUP = 5
 #: naive evaluations per scenario (the states checked): 2 = the first and the last timed
 #: state, 1 = the last one (agents1000: one naive evaluation takes about 9 minutes)
@@ -219,6 +224,8 @@ def build(name: str, *, quick: bool = False, realmap=None):
         from .errors import ConfigError
 
         raise ConfigError(f"scenario: expected one of {', '.join(SCENARIOS)}, got {name!r}")
+    if name == "grid1024_moving":
+        return _moving(build("grid1024", quick=quick), rng=np.random.default_rng(6))
     rng = np.random.default_rng(5)
     h = 0.1
     if name in ("grid1024", "grid4096", "effective1024", "agents1000"):
@@ -326,6 +333,26 @@ def build(name: str, *, quick: bool = False, realmap=None):
         simulation=SimulationSettings(dt=0.05, steps=10**6, max_speed=1.0, guard=True),
         name=name,
     )
+
+
+def _moving(sc, *, rng, every=5):
+    """``grid1024_moving``: the scenario ``sc`` with every ``every``-th obstacle (10 of 50)
+    moving at half the agents' top speed in a random direction, turning at 0.2 rad/s."""
+    import dataclasses
+
+    from .geometry.motion import ConstantVelocity
+
+    speed = 0.5 * sc.simulation.max_speed
+    laws = []
+    for k, g in enumerate(sc.obstacles.geoms):
+        if k % every:
+            laws.append(None)
+            continue
+        a = rng.uniform(0, 2 * np.pi)
+        ref = np.asarray(g.centroid.coords[0], dtype=float)
+        laws.append(ConstantVelocity(ref, velocity=speed * np.array([np.cos(a), np.sin(a)]),
+                                     yaw_rate=0.2 * (1 if k % 2 else -1)))
+    return dataclasses.replace(sc, motion=tuple(laws), name="grid1024_moving")
 
 
 def _raster_at(rm, mask, points):
@@ -471,6 +498,8 @@ def run_scenario(name: str, *, steps=None, quick=False, window_tol=None, progres
                 "state": sim.state.copy(),
                 "dstar": t.dstar.copy() if sc.task.stateful else None,
                 "pairs": len(t.pairs),
+                # moving obstacles: where they were (the naive path is checked there)
+                "poses": sim.obstacles.poses() if sim.obstacles is not None else None,
                 **{k: np.array(getattr(t, k)) for k in _TERMS},
             }
         )
@@ -509,6 +538,9 @@ def run_scenario(name: str, *, steps=None, quick=False, window_tol=None, progres
               f"{len(checks)} state(s) ...", file=sys.stderr, flush=True)
     t2 = time.perf_counter()
     for c in checks:
+        if c["poses"] is not None:
+            sim.controller.obstacles.set_poses(c["poses"])
+            naive.set_obstacles(sim.controller.obstacles)
         ref = naive.evaluate(c["state"], c["dstar"] if c["dstar"] is not None else static_dstar)
         for k in _TERMS:
             agreement[k] = max(agreement[k], _rel(c[k], getattr(ref, k)))
@@ -642,6 +674,9 @@ def check_targets(rows) -> list:
     for name, r in by.items():  # the runner's own work must not dominate a step
         share = r["run_overhead_ms_per_step"] / r["run_ms_per_step"]
         out.append((name, "run overhead share", "< 0.5", share, share < 0.5))
+    if "grid1024" in by and "grid1024_moving" in by:  # issue 12: moving obstacles cost
+        q = by["grid1024_moving"]["fast_ms_per_step"] / by["grid1024"]["fast_ms_per_step"]
+        out.append(("grid1024_moving", "step time / grid1024", "<= 1.5", q, q <= 1.5))
     if "grid1024" in by and "grid4096" in by:
         q = by["grid4096"]["fast_ms_per_step"] / by["grid1024"]["fast_ms_per_step"]
         out.append(("grid4096", "step time / grid1024", "<= 1.5", q, q <= 1.5))

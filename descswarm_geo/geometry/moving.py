@@ -45,8 +45,8 @@ __all__ = ["MaskChange", "MovingObstacles", "posed_bounds"]
 def posed_bounds(lo, hi, ref, pose) -> np.ndarray:
     """World box ``(2, m)`` that holds the box ``[lo, hi]`` moved by ``pose``."""
     m = lo.shape[0]
-    corners = np.array(np.meshgrid(*[[lo[a], hi[a]] for a in range(m)], indexing="ij"))
-    corners = corners.reshape(m, -1).T
+    bits = (np.arange(2**m)[:, None] >> np.arange(m)[None]) & 1
+    corners = np.where(bits == 1, hi[None], lo[None])
     w = body_to_world(corners, ref, pose)
     return np.stack([w.min(axis=0), w.max(axis=0)])
 
@@ -77,6 +77,67 @@ class MaskChange:
         if not parts:
             return np.zeros(0, dtype=np.int64)
         return np.unique(np.concatenate(parts)).astype(np.int64)
+
+
+def _edges(geom) -> np.ndarray:
+    """``(E, 2, 2)`` edges of every ring (exteriors and holes) of a polygonal region."""
+    import shapely
+
+    parts = []
+    for ring in shapely.get_rings(shapely.get_parts(geom)):
+        c = shapely.get_coordinates(ring)
+        parts.append(np.stack([c[:-1], c[1:]], axis=1))
+    return np.concatenate(parts) if parts else np.zeros((0, 2, 2))
+
+
+def scanline_cells(edges, grid, box) -> np.ndarray:
+    """Flat cells ``(n,)`` (sorted) whose centre lies in the region bounded by ``edges``.
+
+    Even-odd rule along each grid row of ``box`` ``(2, 2)``: a row's crossings
+    with the edges (half-open in y, so a vertex counts once) pair up into the
+    x-intervals inside, and the cells whose centre lies in an interval (ends
+    included) are in.  The work is rows times edges plus the cells returned,
+    not the cells of the box.  Centres exactly on a horizontal edge may fall
+    either way (the backends count the boundary in).
+    """
+    pad = 1e-6 * np.asarray(grid.step)
+    (i0, j0), (i1, j1) = grid.index_range(box[0] - pad, box[1] + pad)
+    if i1 <= i0 or j1 <= j0 or not len(edges):
+        return np.zeros(0, dtype=np.int64)
+    y = grid.lo[1] + (np.arange(j0, j1) + 0.5) * grid.step[1]
+    ya, yb = edges[:, 0, 1], edges[:, 1, 1]
+    xa, xb = edges[:, 0, 0], edges[:, 1, 0]
+    lo, hi = np.minimum(ya, yb), np.maximum(ya, yb)
+    cross = (y[:, None] >= lo[None]) & (y[:, None] < hi[None])  # (R, E)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        frac = (y[:, None] - ya[None]) / (yb - ya)[None]
+    x = np.where(cross, xa[None] + frac * (xb - xa)[None], np.inf)
+    x.sort(axis=1)
+    n = int(cross.sum(axis=1).max(initial=0))
+    x = x[:, : n - n % 2]
+    a, b = x[:, 0::2], x[:, 1::2]
+    ok = np.isfinite(a) & np.isfinite(b)
+    row, _ = np.nonzero(ok)
+    a, b = a[ok], b[ok]
+    start = np.clip(np.ceil((a - grid.lo[0]) / grid.step[0] - 0.5), i0, i1).astype(np.int64)
+    stop = np.clip(np.floor((b - grid.lo[0]) / grid.step[0] - 0.5) + 1, i0, i1).astype(np.int64)
+    stop = np.maximum(stop, start)
+    length = stop - start
+    total = int(length.sum())
+    if total == 0:
+        return np.zeros(0, dtype=np.int64)
+    owner = np.repeat(np.arange(length.size), length)
+    i = start[owner] + np.arange(total) - np.repeat(np.cumsum(length) - length, length)
+    j = j0 + row[owner]
+    return np.sort(i * grid.shape[1] + j)
+
+
+def _members(a, b):
+    """``(len(a),)`` bool: which of the sorted ``a`` are in the sorted ``b``."""
+    if b.size == 0:
+        return np.zeros(a.size, dtype=bool)
+    i = np.minimum(np.searchsorted(b, a), b.size - 1)
+    return b[i] == a
 
 
 class _GridState:
@@ -137,7 +198,12 @@ class MovingObstacles(ObstacleSet):
             lo, hi, ref = b[k, 0], b[k, 1], self._ref[int(k)]
             far = np.maximum(np.abs(lo - ref), np.abs(hi - ref))
             self._radius[int(k)] = float(np.linalg.norm(far))
+        self._ref_array = np.array([self._ref[int(k)] for k in self.moving]).reshape(-1, self.dim)
+        self._radius_array = np.array([self._radius[int(k)] for k in self.moving], dtype=float)
         self._grids = weakref.WeakKeyDictionary()
+        # 2-D: each moving obstacle's ring edges in its map frame (masks by scanline)
+        self._edges = {int(k): _edges(static.geoms[k]) for k in self.moving} \
+            if self.dim == 2 else {}
         self.t = None
         self.set_time(t)
 
@@ -193,11 +259,20 @@ class MovingObstacles(ObstacleSet):
         gap = np.linalg.norm(p - centre, axis=1) - self._radius[k]
         return np.flatnonzero(gap < reach)
 
+    def _near_moving(self, p, reach, poses):
+        """``(N, Km)`` bool: point i can lie within ``reach`` of moving obstacle j (all at once)."""
+        mv = self.moving
+        centre = self._ref_array + poses[mv, : self.dim]
+        diff = p[:, None, :] - centre[None]
+        gap = np.sqrt(np.einsum("nkd,nkd->nk", diff, diff)) - self._radius_array[None]
+        return gap < reach
+
     def _moving_parts(self, p, R, poses):
         parts = []
-        for k in self.moving:
+        near = self._near_moving(p, R, poses) if np.isfinite(R) else None
+        for j, k in enumerate(self.moving):
             k = int(k)
-            sel = self._candidates(k, p, R, poses[k]) if np.isfinite(R) else np.arange(len(p))
+            sel = np.flatnonzero(near[:, j]) if near is not None else np.arange(len(p))
             if not sel.size:
                 continue
             q = world_to_body(p[sel], self._ref[k], poses[k])
@@ -277,6 +352,10 @@ class MovingObstacles(ObstacleSet):
         """Flat cells ``(n,)`` (sorted) whose centre lies in moving obstacle k at ``pose``."""
         b = self._body_bounds[k]
         box = posed_bounds(b[0], b[1], self._ref[k], pose)
+        if self.dim == 2:
+            e = self._edges[k]
+            moved = body_to_world(e.reshape(-1, 2), self._ref[k], pose).reshape(e.shape)
+            return scanline_cells(moved, grid, box)
         pad = 1e-6 * np.asarray(grid.step)
         win = grid.box(*grid.index_range(box[0] - pad, box[1] + pad))
         if win.size == 0:
@@ -330,8 +409,8 @@ class MovingObstacles(ObstacleSet):
             if new.size == old.size and np.array_equal(new, old):
                 continue
             rows.append(k)
-            entered.append(np.setdiff1d(new, old, assume_unique=True))
-            left.append(np.setdiff1d(old, new, assume_unique=True))
+            entered.append(new[~_members(new, old)])
+            left.append(old[~_members(old, new)])
             st.moving_cells[k] = new
         return MaskChange(self._assemble(grid, st), np.array(rows, dtype=np.int64), entered, left)
 
