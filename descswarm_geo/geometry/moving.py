@@ -90,46 +90,78 @@ def _edges(geom) -> np.ndarray:
     return np.concatenate(parts) if parts else np.zeros((0, 2, 2))
 
 
-def scanline_cells(edges, grid, box) -> np.ndarray:
-    """Flat cells ``(n,)`` (sorted) whose centre lies in the region bounded by ``edges``.
+def scanline_cells(edges, grid) -> list:
+    """Flat cells (sorted) whose centre lies in each region bounded by ``edges``.
 
-    Even-odd rule along each grid row of ``box`` ``(2, 2)``: a row's crossings
-    with the edges (half-open in y, so a vertex counts once) pair up into the
-    x-intervals inside, and the cells whose centre lies in an interval (ends
-    included) are in.  The work is rows times edges plus the cells returned,
-    not the cells of the box.  Centres exactly on a horizontal edge may fall
-    either way (the backends count the boundary in).
+    See :func:`scanline_keys`; returns one array per region, list of length B.
     """
-    pad = 1e-6 * np.asarray(grid.step)
-    (i0, j0), (i1, j1) = grid.index_range(box[0] - pad, box[1] + pad)
-    if i1 <= i0 or j1 <= j0 or not len(edges):
-        return np.zeros(0, dtype=np.int64)
-    y = grid.lo[1] + (np.arange(j0, j1) + 0.5) * grid.step[1]
-    ya, yb = edges[:, 0, 1], edges[:, 1, 1]
-    xa, xb = edges[:, 0, 0], edges[:, 1, 0]
+    B = len(edges)
+    key = scanline_keys(edges, grid)
+    G = int(grid.size)
+    split = np.searchsorted(key, np.arange(1, B) * G)
+    return [part - k * G for k, part in enumerate(np.split(key, split))]
+
+
+def scanline_keys(edges, grid) -> np.ndarray:
+    """Cells whose centre lies in each region bounded by ``edges``, as sorted keys.
+
+    Parameters
+    ----------
+    edges : sequence of ndarray of shape (E_b, 2, 2), length B
+        The ring edges (exteriors and holes) of each region, world coordinates.
+    grid : Grid
+        A 2-D grid.
+
+    Returns
+    -------
+    ndarray of int64
+        ``b * G + c`` for every cell c in region b, sorted (so grouped by region).
+
+    Notes
+    -----
+    Even-odd rule along each grid row: every edge is crossed by the rows whose
+    centre height lies in its y-range (half-open, so a vertex counts once);
+    sorted by (region, row, x), each row's crossings pair up into the
+    x-intervals inside (a closed ring crosses a row an even number of times),
+    and the cells whose centre lies in an interval (ends included) are in.
+    The work is the (edge, row) crossings plus the cells returned, not the
+    cells of the regions' boxes.  Centres exactly on a horizontal edge may
+    fall either way (the backends count the boundary in).
+    """
+    empty = np.zeros(0, dtype=np.int64)
+    B = len(edges)
+    if B == 0 or not sum(len(e) for e in edges):
+        return empty
+    seg = np.concatenate([np.asarray(e, dtype=float).reshape(-1, 2, 2) for e in edges])
+    region = np.repeat(np.arange(B), [len(e) for e in edges])
+    glo, step = np.asarray(grid.lo, float), np.asarray(grid.step, float)
+    nx, ny = (int(v) for v in grid.shape)
+    xa, ya, xb, yb = seg[:, 0, 0], seg[:, 0, 1], seg[:, 1, 0], seg[:, 1, 1]
     lo, hi = np.minimum(ya, yb), np.maximum(ya, yb)
-    cross = (y[:, None] >= lo[None]) & (y[:, None] < hi[None])  # (R, E)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        frac = (y[:, None] - ya[None]) / (yb - ya)[None]
-    x = np.where(cross, xa[None] + frac * (xb - xa)[None], np.inf)
-    x.sort(axis=1)
-    n = int(cross.sum(axis=1).max(initial=0))
-    x = x[:, : n - n % 2]
-    a, b = x[:, 0::2], x[:, 1::2]
-    ok = np.isfinite(a) & np.isfinite(b)
-    row, _ = np.nonzero(ok)
-    a, b = a[ok], b[ok]
-    start = np.clip(np.ceil((a - grid.lo[0]) / grid.step[0] - 0.5), i0, i1).astype(np.int64)
-    stop = np.clip(np.floor((b - grid.lo[0]) / grid.step[0] - 0.5) + 1, i0, i1).astype(np.int64)
-    stop = np.maximum(stop, start)
-    length = stop - start
+    # candidate rows, one wider each way; the exact test below is on the rows' own centres
+    j0 = np.clip(np.ceil((lo - glo[1]) / step[1] - 0.5) - 1, 0, ny).astype(np.int64)
+    j1 = np.clip(np.ceil((hi - glo[1]) / step[1] - 0.5) + 1, 0, ny).astype(np.int64)
+    count = np.maximum(j1 - j0, 0)
+    e = np.repeat(np.arange(seg.shape[0]), count)
+    j = j0[e] + np.arange(e.size) - np.repeat(np.cumsum(count) - count, count)
+    y = glo[1] + (j + 0.5) * step[1]
+    hit = (y >= lo[e]) & (y < hi[e])
+    e, j, y = e[hit], j[hit], y[hit]
+    if not e.size:
+        return empty
+    x = xa[e] + (y - ya[e]) / (yb[e] - ya[e]) * (xb[e] - xa[e])
+    order = np.lexsort((x, j, region[e]))
+    x, j, own = x[order], j[order], region[e][order]
+    a, b, j, own = x[0::2], x[1::2], j[0::2], own[0::2]
+    i_lo = np.clip(np.ceil((a - glo[0]) / step[0] - 0.5), 0, nx).astype(np.int64)
+    i_hi = np.clip(np.floor((b - glo[0]) / step[0] - 0.5) + 1, 0, nx).astype(np.int64)
+    length = np.maximum(i_hi - i_lo, 0)
     total = int(length.sum())
     if total == 0:
-        return np.zeros(0, dtype=np.int64)
-    owner = np.repeat(np.arange(length.size), length)
-    i = start[owner] + np.arange(total) - np.repeat(np.cumsum(length) - length, length)
-    j = j0 + row[owner]
-    return np.sort(i * grid.shape[1] + j)
+        return empty
+    which = np.repeat(np.arange(length.size), length)
+    i = i_lo[which] + np.arange(total) - np.repeat(np.cumsum(length) - length, length)
+    return np.sort(own[which].astype(np.int64) * int(grid.size) + i * ny + j[which])
 
 
 def _members(a, b):
@@ -200,7 +232,10 @@ class MovingObstacles(ObstacleSet):
             self._radius[int(k)] = float(np.linalg.norm(far))
         self._ref_array = np.array([self._ref[int(k)] for k in self.moving]).reshape(-1, self.dim)
         self._radius_array = np.array([self._radius[int(k)] for k in self.moving], dtype=float)
+        # 2-D polygons: the moving obstacles' pairs in one vectorised call
+        self._pairwise = self.dim == 2 and hasattr(static, "pair_nearest")
         self._grids = weakref.WeakKeyDictionary()
+        self._ones = np.ones(0)
         # 2-D: each moving obstacle's ring edges in its map frame (masks by scanline)
         self._edges = {int(k): _edges(static.geoms[k]) for k in self.moving} \
             if self.dim == 2 else {}
@@ -260,15 +295,37 @@ class MovingObstacles(ObstacleSet):
         return np.flatnonzero(gap < reach)
 
     def _near_moving(self, p, reach, poses):
-        """``(N, Km)`` bool: point i can lie within ``reach`` of moving obstacle j (all at once)."""
+        """``(N, Km)`` bool: point i can lie within ``reach`` (a number, or ``(N, 1)``) of moving
+        obstacle j (all at once)."""
         mv = self.moving
         centre = self._ref_array + poses[mv, : self.dim]
         diff = p[:, None, :] - centre[None]
         gap = np.sqrt(np.einsum("nkd,nkd->nk", diff, diff)) - self._radius_array[None]
         return gap < reach
 
+    def _pairs_2d(self, p, near, poses):
+        """Nearest points (world) and signed distances of the (point, moving obstacle) pairs
+        ``near`` ``(N, Km)``, all in one shapely call (2-D)."""
+        i, j = np.nonzero(near)
+        k = self.moving[j]
+        ref = self._ref_array[j]
+        d, yaw = poses[k, :2], poses[k, 2]
+        c, s = np.cos(yaw), np.sin(yaw)
+        rel = p[i] - ref - d
+        q = np.column_stack([c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1]]) + ref
+        cb, dist = self.static.pair_nearest(q, k)
+        rb = cb - ref
+        cw = np.column_stack([c * rb[:, 0] - s * rb[:, 1], s * rb[:, 0] + c * rb[:, 1]]) + ref + d
+        return i, k, cw, dist
+
     def _moving_parts(self, p, R, poses):
         parts = []
+        if self._pairwise:
+            near = self._near_moving(p, R, poses) if np.isfinite(R) else \
+                np.ones((len(p), self.moving.size), dtype=bool)
+            i, k, c, d = self._pairs_2d(p, near, poses)
+            keep = d < R
+            return [(i[keep], k[keep].astype(np.intp), c[keep], d[keep])] if keep.any() else []
         near = self._near_moving(p, R, poses) if np.isfinite(R) else None
         for j, k in enumerate(self.moving):
             k = int(k)
@@ -317,6 +374,12 @@ class MovingObstacles(ObstacleSet):
         poses = self._poses if poses is None else poses
         if self._still_set is not None:
             out = self._still_set.signed_distance(p)
+        if self._pairwise:
+            # only pairs whose obstacle can be nearer than what was found so far
+            near = self._near_moving(p, out[:, None], poses)
+            i, _, _, d = self._pairs_2d(p, near, poses)
+            np.minimum.at(out, i, d)
+            return out
         for k in self.moving:
             k = int(k)
             # only points that could be nearer to k than to what was found so far
@@ -353,9 +416,7 @@ class MovingObstacles(ObstacleSet):
         b = self._body_bounds[k]
         box = posed_bounds(b[0], b[1], self._ref[k], pose)
         if self.dim == 2:
-            e = self._edges[k]
-            moved = body_to_world(e.reshape(-1, 2), self._ref[k], pose).reshape(e.shape)
-            return scanline_cells(moved, grid, box)
+            return self._cells_2d([k], grid, pose[None])[0]
         pad = 1e-6 * np.asarray(grid.step)
         win = grid.box(*grid.index_range(box[0] - pad, box[1] + pad))
         if win.size == 0:
@@ -363,6 +424,23 @@ class MovingObstacles(ObstacleSet):
         q = world_to_body(win.points, self._ref[k], pose)
         hit = self._single[k].contains(q)
         return np.sort(np.asarray(win.index, dtype=np.int64)[hit])
+
+    def _cells_2d(self, ks, grid, poses, *, keys=False):
+        """Cells of the 2-D moving obstacles ``ks`` at ``poses`` ``(len(ks), 3)``, one pass
+        (``keys``: as :func:`scanline_keys`, ``j G + c`` for the j-th of ``ks``)."""
+        e = [self._edges[k] for k in ks]
+        counts = np.array([len(x) for x in e])
+        pts = np.concatenate(e).reshape(-1, 2, 2)
+        who = np.repeat(np.arange(len(ks)), counts)
+        ref = np.array([self._ref[k] for k in ks])[who]
+        c, s = np.cos(poses[:, 2])[who], np.sin(poses[:, 2])[who]
+        rel = pts - ref[:, None]
+        moved = np.empty_like(pts)
+        moved[..., 0] = c[:, None] * rel[..., 0] - s[:, None] * rel[..., 1]
+        moved[..., 1] = s[:, None] * rel[..., 0] + c[:, None] * rel[..., 1]
+        moved += (ref + poses[who, :2])[:, None]
+        parts = np.split(moved, np.cumsum(counts)[:-1])
+        return (scanline_keys if keys else scanline_cells)(parts, grid)
 
     def _grid_state(self, grid):
         st = self._grids.get(grid)
@@ -386,7 +464,10 @@ class MovingObstacles(ObstacleSet):
         counts = np.array([r.size for r in rows], dtype=np.int64)
         indices = np.concatenate(rows) if rows else np.zeros(0, dtype=np.int64)
         indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
-        return sp.csr_array((np.ones(indices.size), indices, indptr),
+        if self._ones.size < indices.size:  # the values, all 1, kept between steps
+            self._ones = np.ones(2 * indices.size)
+            self._ones.flags.writeable = False
+        return sp.csr_array((self._ones[: indices.size], indices, indptr),
                             shape=(len(self), grid.size))
 
     def mask_changes(self, grid) -> MaskChange:
@@ -399,11 +480,12 @@ class MovingObstacles(ObstacleSet):
         """
         st = self._grid_state(grid)
         rows, entered, left = [], [], []
-        for k in self.moving:
-            k = int(k)
-            if np.array_equal(st.poses[k], self._poses[k]):
-                continue
-            new = self._cells_at(k, grid, self._poses[k])
+        moved = [int(k) for k in self.moving if not np.array_equal(st.poses[k], self._poses[k])]
+        if self.dim == 2 and moved:
+            return self._changes_2d(grid, st, moved)
+        cells = {k: self._cells_at(k, grid, self._poses[k]) for k in moved}
+        for k in moved:
+            new = cells[k]
             old = st.moving_cells[k]
             st.poses[k] = self._poses[k]
             if new.size == old.size and np.array_equal(new, old):
@@ -412,6 +494,27 @@ class MovingObstacles(ObstacleSet):
             entered.append(new[~_members(new, old)])
             left.append(old[~_members(old, new)])
             st.moving_cells[k] = new
+        return MaskChange(self._assemble(grid, st), np.array(rows, dtype=np.int64), entered, left)
+
+    def _changes_2d(self, grid, st, moved):
+        """:meth:`mask_changes` for 2-D obstacles: every moved obstacle in one pass."""
+        G = int(grid.size)
+        new = self._cells_2d(moved, grid, self._poses[moved], keys=True)
+        old = np.concatenate([st.moving_cells[k] + j * G for j, k in enumerate(moved)])
+        came = new[~_members(new, old)]
+        went = old[~_members(old, new)]
+        bounds = np.arange(1, len(moved)) * G
+        parts = np.split(new, np.searchsorted(new, bounds))
+        came = np.split(came, np.searchsorted(came, bounds))
+        went = np.split(went, np.searchsorted(went, bounds))
+        rows, entered, left = [], [], []
+        for j, k in enumerate(moved):
+            st.poses[k] = self._poses[k]
+            if came[j].size or went[j].size:
+                rows.append(k)
+                entered.append(came[j] - j * G)
+                left.append(went[j] - j * G)
+                st.moving_cells[k] = parts[j] - j * G
         return MaskChange(self._assemble(grid, st), np.array(rows, dtype=np.int64), entered, left)
 
     def masks(self, grid):

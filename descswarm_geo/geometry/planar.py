@@ -378,6 +378,36 @@ class PolygonObstacles(ObstacleSet):
         inside = shapely.contains_xy(self._geom_array[obstacle], p[:, 0], p[:, 1])
         return c, np.where(inside & (d > 0), -d, d)
 
+    def pair_nearest(self, points, obstacle):
+        """Nearest boundary points and signed distances of given (point, obstacle) pairs.
+
+        Parameters
+        ----------
+        points : ndarray of shape (P, 2)
+        obstacle : ndarray of shape (P,), int
+            The obstacle of each point.
+
+        Returns
+        -------
+        point : ndarray of shape (P, 2)
+        distance : ndarray of shape (P,)
+            As in :meth:`nearest`, without the range cull.
+
+        Examples
+        --------
+        >>> obs = PolygonObstacles([box([0, 0], [1, 1]), box([3, 0], [4, 1])])
+        >>> c, d = obs.pair_nearest(np.array([[2.0, 0.5], [2.0, 0.5]]), np.array([0, 1]))
+        >>> c.tolist(), d.tolist()
+        ([[1.0, 0.5], [3.0, 0.5]], [1.0, 1.0])
+        """
+        pts = _as_points(points)
+        k = np.asarray(obstacle, dtype=np.intp).reshape(-1)
+        if k.shape != (pts.shape[0],):
+            raise ConfigError(f"obstacle: expected {pts.shape[0]} indices, got {k.shape}")
+        if not pts.shape[0]:
+            return np.zeros((0, 2)), np.zeros(0)
+        return self._signed_pairs(pts, np.arange(pts.shape[0]), k)
+
     def nearest(self, points, *, within: float) -> NearestPoints:
         """Nearest boundary points c_i^k and signed distances of pairs closer than ``within``.
 
