@@ -121,6 +121,22 @@ def test_fig9_collision_avoidance_keeps_the_swarm_within_d():
     assert all(out["checks"].values())
 
 
+def test_moving_obstacles_no_contact_detection_and_J_split():
+    """examples/moving_obstacles.py, shortened (the cart reaches the agents' row, the crate is
+    seen): no state within r of an obstacle at its time, no unavoidable contact, the moving
+    obstacles detected, and per step only the obstacles' part of J's change is ever positive
+    (docs/theory.md, "Moving obstacles")."""
+    out = _example("moving_obstacles").main(
+        steps={"corridor_crossing": 100, "fig6_moving": 200}, split=True)
+    cc, fig6 = out["corridor_crossing"], out["fig6_moving"]
+    for row in (cc, fig6):
+        assert all(row["checks"].values()), row["checks"]
+        assert row["min_clearance"] >= row["r"]
+    assert cc["J_rises"] > 0 and cc["obstacle_part"]["rises"] > 0  # J is not monotone ...
+    assert cc["agent_part"]["max"] < 0  # ... but the agents' part never raises it
+    assert fig6["first_seen_s"][2] is not None and fig6["first_seen_s"][2] < 10.0  # the crate
+
+
 REAL = ("ros_house", "movingai_room", "geojson_floor", "mesh_room")
 
 

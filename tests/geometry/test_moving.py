@@ -45,7 +45,7 @@ def _masks_agree(moving, reference, grid, tol=1e-9):
 
 
 @settings(max_examples=25)
-@given(geom=st.star_polygons(max_radius=8.0), pose=st.obstacle_poses(2),
+@given(geom=st.polygons(), pose=st.obstacle_poses(2),
        points=st.planar_points(1, 20))
 def test_planar_moved_obstacle_is_the_geometry_built_at_the_pose(geom, pose, points):
     # eq. 8 at time t: nearest points, signed distances, containment and masks of a moved
