@@ -206,3 +206,37 @@ def test_rasters_take_no_motion():
                                                  "motion": {"velocity": [1, 0]}}})
     with pytest.raises(MapError, match=r"obstacles\[0\]"):
         validate(raw, file="m.yaml")
+
+
+THREE_D = {
+    "name": "m3",
+    "domain": {"bounds": [[0, 0, 0], [8, 8, 4]], "resolution": 0.5},
+    "obstacles": [
+        {"box": {"min": [1, 3, 1], "max": [2, 5, 3]},
+         "motion": {"velocity": [0.8, 0.0, 0.0], "yaw_rate": 0.3}},
+        {"sphere": {"center": [6, 6, 2], "radius": 0.8}},
+    ],
+    "agents": [
+        {"position": [4, 4, 2], "descriptor": {"type": "gaussian", "sigma": 1.0}},
+        {"position": [6, 2, 2], "descriptor": {"type": "gaussian", "sigma": 1.0}},
+    ],
+    "controller": {"obstacle": {"r": 0.3, "R": 1.5}},
+    "simulation": {"dt": 0.05, "steps": 30, "max_speed": 1.0},
+}
+
+
+def test_a_3d_moving_box_fast_and_exact_agree_and_poses_have_dz(tmp_path):
+    sc = scenario(tmp_path, THREE_D)
+    fast = Simulation(sc, fast=True).run(progress=False)
+    exact = Simulation(sc, fast=False).run(progress=False)
+    np.testing.assert_allclose(fast.p, exact.p, rtol=0, atol=1e-9)
+    assert fast.obstacle_pose.shape == (31, 2, 4)  # (dx, dy, dz, yaw)
+    np.testing.assert_allclose(fast.obstacle_pose[-1, 0], [0.8 * 1.5, 0, 0, 0.3 * 1.5])
+    assert fast.metrics["collisions"] == 0
+
+
+def test_3d_detection_of_moving_obstacles_is_refused_with_the_key():
+    raw = apply_overrides(THREE_D, {"sensing.detection": True})
+    with pytest.raises(MapError, match=r"^m\.yaml: sensing\.detection: detection of moving "
+                                       r"obstacles is implemented in 2-D only"):
+        validate(raw, file="m.yaml")
