@@ -452,7 +452,7 @@ def check_arrays(file, arrays):
     """Refuse arrays that no run writes.
 
     ``t`` (T,) and ``p`` (T, N, 3 or 4), finite, time ordered; ``v`` and ``omega``, when
-    there, (T, N) floats."""
+    there, (T, N) floats; ``obstacle_pose``, when there, (T, K, m + 1) finite floats."""
     missing = [k for k in ("t", "p") if k not in arrays]
     if missing:
         raise MapError(f"{file}: expected arrays t and p, got {sorted(arrays)}")
@@ -467,6 +467,15 @@ def check_arrays(file, arrays):
         raise MapError(f"{file}: t, p: expected at least one state, all finite")
     if np.any(t < 0) or np.any(np.diff(t) < 0):
         raise MapError(f"{file}: t: expected non-negative and non-decreasing times")
+    if "obstacle_pose" in arrays:  # moving obstacles: (T, K, m + 1) poses, finite
+        a = np.asarray(arrays["obstacle_pose"])
+        m = p.shape[2] - 1
+        if (a.ndim != 3 or a.shape[0] != p.shape[0] or a.shape[2] != m + 1
+                or not np.issubdtype(a.dtype, np.floating) or not np.all(np.isfinite(a))):
+            raise MapError(
+                f"{file}: obstacle_pose: expected finite floats of shape ({p.shape[0]}, K, "
+                f"{m + 1}) (T, K, m + 1), got {a.dtype} {a.shape}"
+            )
     for key in ("v", "omega"):  # a unicycle's speeds: (T, N), NaN for the other agents
         if key in arrays:
             a = np.asarray(arrays[key])

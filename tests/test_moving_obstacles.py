@@ -240,3 +240,14 @@ def test_3d_detection_of_moving_obstacles_is_refused_with_the_key():
     with pytest.raises(MapError, match=r"^m\.yaml: sensing\.detection: detection of moving "
                                        r"obstacles is implemented in 2-D only"):
         validate(raw, file="m.yaml")
+
+
+def test_a_damaged_obstacle_pose_is_refused(tmp_path):
+    sc = scenario(tmp_path, CROSSING, **{"simulation.steps": 2})
+    res = Simulation(sc).run(progress=False)
+    save_run(res, tmp_path / "run", plots=False)
+    arrays = dict(np.load(tmp_path / "run" / "trajectory.npz"))
+    arrays["obstacle_pose"] = arrays["obstacle_pose"][:, :, :2]
+    np.savez(tmp_path / "run" / "trajectory.npz", **arrays)
+    with pytest.raises(MapError, match=r"obstacle_pose: expected finite floats of shape \(3, K, 3"):
+        load_run(tmp_path / "run")
