@@ -22,7 +22,7 @@ Examples
 >>> law = ConstantVelocity(np.array([0.5, 0.5]), velocity=np.array([1.0, 0.0]))
 >>> obs = MovingObstacles(static, [law, None])
 >>> obs.set_time(2.0)
->>> obs.signed_distance(np.array([[1.5, 0.5], [4.0, 0.5]])).tolist()
+>>> obs.signed_distance(np.array([[2.5, 0.5], [4.0, 0.5]])).tolist()
 [-0.5, 1.0]
 >>> obs.poses().tolist()
 [[2.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
