@@ -213,6 +213,9 @@ def compute_metrics(
         area = sc.area_mask
         free = np.ones(sc.grid.size, dtype=bool) if area is None else area.copy()
         if obstacles is not None and len(obstacles):
+            if poses is not None and sc.moving:  # the obstacles where they are at the end
+                obstacles = sc.obstacles_at(0.0)
+                obstacles.set_poses(poses[-1])
             free[obstacles.masks(sc.grid).indices] = False
         ok = (result.task_state >= demand) & free
         metrics["coverage_fraction"] = float(ok.sum() / max(1, free.sum()))
