@@ -62,7 +62,14 @@ from .fileio import (
     write_yaml,
 )
 from .frames import GRID_KEYS, grid_arrays, grid_from_arrays
-from .plotting import MissionView, animate_mission, frame_steps, plot_cost, plot_mission
+from .plotting import (
+    MissionView,
+    animate_mission,
+    frame_steps,
+    plot_cost,
+    plot_mission,
+    reference_points,
+)
 from .plotting.view import POSE_FIELDS
 
 __all__ = [
@@ -86,7 +93,8 @@ __all__ = [
 TRAJECTORY_KEYS = ("t", "p", "u_task", "u_obs", "u_ca", "u", "J_df", "J_ca", "J")
 #: arrays a run records only in some missions (detection on, effective tasks, unicycles, ...);
 #: J_obs (the part of J_df on obstacle cells) is in every run since it was added, not in older ones
-_OPTIONAL_KEYS = ("v", "omega", "detected", "task_state", "final_dstar", "final_coverage", "J_obs")
+_OPTIONAL_KEYS = ("v", "omega", "detected", "task_state", "final_dstar", "final_coverage", "J_obs",
+                  "obstacle_pose")
 #: every file a run directory may hold, in the order :func:`save_run` writes them
 RUN_FILES = ("trajectory.npz", "metrics.json", "resolved.yaml", "known.json", "mission.png",
              "cost.png", "mission.gif")
@@ -620,6 +628,7 @@ def mission_view(scenario, arrays, *, known=None) -> MissionView:
     """
     sc = scenario
     return MissionView(
+        obstacle_ref=_obstacle_references(sc, arrays.get("obstacle_pose")),
         grid=sc.grid,
         obstacles=sc.obstacles,
         t=arrays["t"],
@@ -640,6 +649,18 @@ def mission_view(scenario, arrays, *, known=None) -> MissionView:
         headings=None if arrays.get("v") is None else np.isfinite(np.asarray(arrays["v"])[0]),
         obstacle_pose=arrays.get("obstacle_pose"),
     )
+
+
+def _obstacle_references(scenario, pose):
+    """The points the obstacles turn about (K, m): each moving obstacle's ``motion.reference``
+    (the one the simulation used), the map centroid for the others (their pose is zero)."""
+    if pose is None or scenario.motion is None:
+        return None
+    ref = np.array(reference_points(scenario.obstacles), dtype=float)
+    for k, law in enumerate(scenario.motion):
+        if law is not None:
+            ref[k] = law.reference
+    return ref
 
 
 def replot(run_dir, *, animate=False) -> list:
