@@ -358,3 +358,40 @@ def test_replot_refuses_non_finite_poses_and_cli_exits_2(moving_run, capsys):
     assert main(["plot", str(out)]) == 2
     err = capsys.readouterr().err
     assert "obstacle_pose: expected finite poses" in err and "Traceback" not in err
+
+
+def test_a_run_is_drawn_turned_about_its_motion_reference(tmp_path):
+    """The figures turn a moving obstacle about the ``motion.reference`` the simulation used
+    (here a corner of an L, 1.5 m from its centroid): the drawn outline at the last state lies
+    on the simulated obstacle's boundary at that time."""
+
+    from descswarm_geo.cli import main
+    from descswarm_geo.rundir import load_run, mission_view
+
+    spec = {
+        "version": 1,
+        "name": "l-turn",
+        "domain": {"bounds": [[0, 0], [12, 8]], "resolution": 0.25},
+        "obstacles": [{
+            "polygon": [[4, 3], [7, 3], [7, 4], [5, 4], [5, 6], [4, 6]],
+            "motion": {"velocity": [0.2, 0.1], "yaw_rate": 0.5, "reference": [4, 3]},
+        }],
+        "task": {"type": "static", "demand": 1.0},
+        "agents": [
+            {"position": [1, 1], "descriptor": {"type": "gaussian", "sigma": 1.0}},
+            {"position": [10, 7], "descriptor": {"type": "gaussian", "sigma": 1.0}},
+        ],
+        "simulation": {"dt": 0.05, "steps": 20, "max_speed": 1.5},
+    }
+    path = tmp_path / "l.yaml"
+    path.write_text(yaml.safe_dump(spec))
+    assert main(["run", str(path), "--out", str(tmp_path / "run"), "--quiet", "--no-plots"]) == 0
+    run = load_run(tmp_path / "run")
+    sc = run.scenario()
+    view = mission_view(sc, run.arrays)
+    last = len(run.arrays["t"]) - 1
+    assert view.obstacle_pose[last][0][2] == pytest.approx(0.5 * run.arrays["t"][last])
+    drawn = posed_geometry(sc.obstacles.geoms[0], view.obstacle_pose[last][0],
+                           view.obstacle_ref[0])
+    truth = sc.obstacles_at(float(run.arrays["t"][last]))
+    assert np.abs(truth.signed_distance(shapely.get_coordinates(drawn.exterior))).max() < 1e-9
