@@ -249,5 +249,7 @@ def test_a_damaged_obstacle_pose_is_refused(tmp_path):
     arrays = dict(np.load(tmp_path / "run" / "trajectory.npz"))
     arrays["obstacle_pose"] = arrays["obstacle_pose"][:, :, :2]
     np.savez(tmp_path / "run" / "trajectory.npz", **arrays)
-    with pytest.raises(MapError, match=r"obstacle_pose: expected finite floats of shape \(3, K, 3"):
+    with pytest.raises(
+        MapError, match=r"obstacle_pose: expected floats of shape \(T, K, 3\) with T = 3 steps"
+    ):
         load_run(tmp_path / "run")
