@@ -13,6 +13,7 @@ such scenario.  Prints medians and the ratio base / this tree::
         --realmap ../shared/data/realmaps --steps 20 --repeat 3
     NUMBA_NUM_THREADS=1 python benchmarks/ab_step.py warehouse_fov --base /work/main \
         --realmap ../shared/data/realmaps --descriptors other
+    python benchmarks/ab_step.py grid1024_moving --base-scenario grid1024   # one tree
 """
 
 import argparse
@@ -55,9 +56,9 @@ print(json.dumps({"tree": descswarm_geo.__file__, "cpu_ms": cpu, "wall_ms": wall
 """
 
 
-def _run(tree, a):
+def _run(tree, a, scenario):
     env = dict(os.environ, PYTHONPATH=str(tree))
-    cmd = [sys.executable, "-c", WORKER, str(HERE / "descswarm_geo" / "bench.py"), a.scenario,
+    cmd = [sys.executable, "-c", WORKER, str(HERE / "descswarm_geo" / "bench.py"), scenario,
            str(a.steps), str(a.blocks), str(a.realmap), a.descriptors]
     # cwd = the tree: ``python -c`` puts the working directory first on sys.path
     out = subprocess.run(cmd, env=env, cwd=str(tree), check=True, capture_output=True,
@@ -73,7 +74,11 @@ def main(argv=None):
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("scenario", help="a descswarm bench scenario name")
-    p.add_argument("--base", required=True, help="the other package tree (e.g. /work/main)")
+    p.add_argument("--base", default=str(HERE),
+                   help="the other package tree (e.g. /work/main; default: this one)")
+    p.add_argument("--base-scenario", default=None, metavar="NAME",
+                   help="run this scenario in the base tree instead (same tree, two scenarios: "
+                   "e.g. grid1024_moving against grid1024)")
     p.add_argument("--realmap", default=None, help="ROS map folder of the map scenarios")
     p.add_argument("--steps", type=int, default=20, help="steps per timed block")
     p.add_argument("--blocks", type=int, default=3, help="timed blocks per process")
@@ -85,15 +90,18 @@ def main(argv=None):
     if a.realmap is not None:
         a.realmap = Path(a.realmap).resolve()
     res = {"base": [], "this": []}
+    base_scenario = a.base_scenario or a.scenario
     for _ in range(a.repeat):
-        for key, tree in (("base", Path(a.base).resolve()), ("this", HERE)):
-            r = _run(tree, a)
+        for key, tree, name in (("base", Path(a.base).resolve(), base_scenario),
+                                ("this", HERE, a.scenario)):
+            r = _run(tree, a, name)
             res[key].append(r)
             print(f"{key}: cpu ms/step {np.round(r['cpu_ms'], 2).tolist()} "
                   f"wall {np.round(r['wall_ms'], 2).tolist()}", file=sys.stderr, flush=True)
     med = {k: float(np.median([x for r in v for x in r["cpu_ms"]])) for k, v in res.items()}
     wmed = {k: float(np.median([x for r in v for x in r["wall_ms"]])) for k, v in res.items()}
-    print(json.dumps({"scenario": a.scenario, "descriptors": a.descriptors,
+    print(json.dumps({"scenario": a.scenario, "base_scenario": base_scenario,
+                      "descriptors": a.descriptors,
                       "median_cpu_ms": med, "median_wall_ms": wmed,
                       "cpu_ratio_base_over_this": med["base"] / med["this"],
                       "threads": os.environ.get("NUMBA_NUM_THREADS", "default")}))
