@@ -14,7 +14,7 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..geometry.known import KnownSurfaces
-from .base import Sensor, in_sensed_region
+from .base import Sensor, check_states, in_sensed_region
 
 __all__ = ["MeshSensor"]
 
@@ -185,11 +185,12 @@ class MeshSensor(Sensor):
         out[idx[blocked]] = False
         return out
 
-    def _sense_all(self, p):
+    def _hits(self, p, *, unknown_only=True):
+        """Sub-faces and voxels that some agent at states ``p`` senses (lines of sight tested
+        when occlusion is on): ``(face candidates, face ok, cell candidates, cell ok)``, lists of
+        arrays; ``unknown_only`` skips what is known already."""
         import trimesh
 
-        K = self.K
-        changed = np.zeros(K, dtype=bool)
         face_cand, face_ok = [], []
         cell_cand, cell_ok = [], []
         ray_o, ray_t, ray_item = [], [], []  # occlusion: sample rays, item = (kind, candidate slot)
@@ -201,7 +202,8 @@ class MeshSensor(Sensor):
                 cand = np.asarray(
                     self._face_tree.query_ball_point(x, ls.radius + self._reach), dtype=np.int64
                 )
-                cand = cand[~self._face_known[cand]]
+                if unknown_only:
+                    cand = cand[~self._face_known[cand]]
                 if cand.size:
                     tri = self._tris[cand]
                     closest = trimesh.triangles.closest_point(
@@ -222,7 +224,8 @@ class MeshSensor(Sensor):
                     face_cand.append(cand)
             if self._cell_tree is not None:
                 cand = np.asarray(self._cell_tree.query_ball_point(x, ls.radius), dtype=np.int64)
-                cand = cand[~self._cell_known[cand]]
+                if unknown_only:
+                    cand = cand[~self._cell_known[cand]]
                 if cand.size:
                     inside = in_sensed_region(ls, s, self._cell_centre[cand])
                     if self.occlusion:
@@ -242,6 +245,25 @@ class MeshSensor(Sensor):
                 pos += len(o)
                 target = face_ok if kind == 0 else cell_ok
                 np.logical_or.at(target[slot], rows[v], True)
+        return face_cand, face_ok, cell_cand, cell_ok
+
+    def in_view(self, states) -> np.ndarray:
+        """``(K,)`` bool: some agent at ``states`` ``(N, 4)`` senses some sample (a sub-face's
+        vertex, centroid or nearest point, or a voxel centre) of each obstacle, known or not."""
+        p = check_states(states, len(self.level_sets), 3)
+        out = np.zeros(self.K, dtype=bool)
+        if not self.K:
+            return out
+        face_cand, face_ok, cell_cand, cell_ok = self._hits(p, unknown_only=False)
+        for cand, ok in zip(face_cand, face_ok):
+            out[self._face_owner[cand[ok]]] = True
+        for cand, ok in zip(cell_cand, cell_ok):
+            out[self._cell_owner[cand[ok]]] = True
+        return out
+
+    def _sense_all(self, p):
+        changed = np.zeros(self.K, dtype=bool)
+        face_cand, face_ok, cell_cand, cell_ok = self._hits(p)
         for cand, ok in zip(face_cand, face_ok):
             new = cand[ok & ~self._face_known[cand]]
             if new.size:

@@ -725,10 +725,6 @@ def dimension_rules(m):
         if o.kind == "box":
             box(o.box, ("obstacles", i))
         motion_rules(getattr(o, "motion", None), dim, ("obstacles", i, "motion"))
-        if dim == 3 and m.sensing.detection and getattr(o, "motion", None) is not None:
-            raise fail("detection of moving obstacles is implemented in 2-D only (the 3-D "
-                       "sensor's known voxels are on the world grid); turn detection off or "
-                       "drop the motion", ("sensing", "detection"))
     regions = REGIONS_2D if dim == 2 else REGIONS_3D
 
     def region(r, where):
