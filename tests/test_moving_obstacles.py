@@ -235,11 +235,50 @@ def test_a_3d_moving_box_fast_and_exact_agree_and_poses_have_dz(tmp_path):
     assert fast.metrics["collisions"] == 0
 
 
-def test_3d_detection_of_moving_obstacles_is_refused_with_the_key():
-    raw = apply_overrides(THREE_D, {"sensing.detection": True})
-    with pytest.raises(MapError, match=r"^m\.yaml: sensing\.detection: detection of moving "
-                                       r"obstacles is implemented in 2-D only"):
-        validate(raw, file="m.yaml")
+def test_3d_detection_of_a_moving_box_runs_and_fast_and_exact_agree(tmp_path):
+    # the box's known part moves with it while an agent senses it (it is in view at the end)
+    sc = scenario(tmp_path, THREE_D, **{"sensing.detection": True})
+    sim = Simulation(sc, fast=True)
+    fast = sim.run(progress=False)
+    exact = Simulation(sc, fast=False).run(progress=False)
+    np.testing.assert_allclose(fast.p, exact.p, rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(fast.detected, exact.detected)
+    seen = fast.metrics["first_seen_step"][0]
+    assert seen is not None and fast.detected[seen - 1, 0] == 0 < fast.detected[-1, 0]
+    assert sim.sensor.tracked[0].seen
+    np.testing.assert_allclose(fast.known_geometry["known_pose"], fast.obstacle_pose[-1])
+    np.testing.assert_allclose(sim.controller.obstacles.poses()[0], fast.obstacle_pose[-1, 0])
+    assert fast.metrics["collisions"] == 0
+
+
+#: RAM in 3-D: an agent that stays put, and a box that passes it and leaves its 2 m range
+LEAVING_3D = {
+    "name": "leaving",
+    "domain": {"bounds": [[0, 0, 0], [12, 8, 4]], "resolution": 0.5},
+    "task": {"demand": 0.0},
+    "obstacles": [{"box": {"min": [4.5, 3.5, 1.5], "max": [5.5, 4.5, 2.5]},
+                   "motion": {"velocity": [1.0, 0.0, 0.0]}}],
+    "agents": [{"position": [4, 4, 2],
+                "descriptor": {"type": "sigmoid", "range": 2.0, "steepness": 4.0}}],
+    "controller": {"obstacle": {"r": 0.3, "R": 1.0}, "weight": {"kind": "positive"}},
+    "sensing": {"detection": True},
+    "simulation": {"dt": 0.05, "steps": 50, "max_speed": 2.0},
+}
+
+
+def test_a_3d_moving_box_is_known_where_it_was_last_seen(tmp_path):
+    sc = scenario(tmp_path, LEAVING_3D)
+    sim = Simulation(sc)
+    law = sim.sensor.tracked[0]
+    assert law.seen
+    res = sim.run(progress=False)
+    assert res.metrics["first_seen_step"] == [0] and res.detected[-1, 0] > 0
+    known = res.known_geometry["known_pose"][0]
+    assert not law.seen and known == pytest.approx(law.law.pose(law.seen_at).tolist())
+    # the near face (x = 4.5 + dx) leaves the 2 m range of the agent at x = 4 at dx ~ 1.5
+    assert known[0] == pytest.approx(law.seen_at * 1.0) and 1.2 < known[0] < 1.8
+    assert res.obstacle_pose[-1, 0, 0] > known[0] + 0.5
+    assert sim.controller.obstacles.poses()[0] == pytest.approx(known)
 
 
 def test_a_damaged_obstacle_pose_is_refused(tmp_path):

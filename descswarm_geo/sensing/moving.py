@@ -6,9 +6,9 @@ map frame: the agents' states are moved into that frame
 sensed there by a sensor of that obstacle alone (:class:`~.planar.PlanarSensor`
 in 2-D; in 3-D a :class:`~.mesh.MeshSensor` on a grid of its own, the world
 grid's cells over the mesh's map box), which is the image of sensing the
-obstacle where it is.  The static obstacles share one sensor.  The known part's *pose* is the obstacle's
-current pose while some agent's sensed region meets it, and the pose it had
-when last sensed otherwise (``docs/moving-obstacles.md``).
+obstacle where it is.  The static obstacles share one sensor.  The known
+part's *pose* is the obstacle's current pose while some agent's sensed region
+meets it, and the pose it had when last sensed otherwise (``docs/moving-obstacles.md``).
 
 With moving obstacles, occlusion is computed within each group (the static
 obstacles hide one another, a moving obstacle hides nothing else).
