@@ -70,7 +70,16 @@ def _in_frame(states, ref, pose):
 
 def body_grid(grid, bounds):
     """The cells of ``grid`` over a map box ``(2, 3)``, one cell of margin, as a grid of their
-    own (the voxels of a moving mesh live there, in its map frame)."""
+    own (the voxels of a moving mesh live there, in its map frame).
+
+    Examples
+    --------
+    >>> from descswarm_geo import Grid
+    >>> g = body_grid(Grid.from_bounds([[0, 0, 0], [8, 8, 4]], 0.5), np.array([[1.2, 3, 1],
+    ...                                                                      [2, 5, 3]]))
+    >>> g.lo.tolist(), g.shape
+    ([0.5, 2.5, 0.5], (4, 6, 6))
+    """
     from ..grid import Grid
 
     step = np.asarray(grid.step, dtype=float)
@@ -143,6 +152,25 @@ class MovingSensor:
     In 3-D each moving mesh's voxels are on :attr:`body_grids` ``[k]``, the world grid's cells
     over its map box, and its known part is in view while some agent senses some sample of it
     (:meth:`MeshSensor.in_view <descswarm_geo.sensing.MeshSensor.in_view>`).
+
+    Examples
+    --------
+    A box driven away from an agent at the origin that senses 2 m: known where it was last seen.
+
+    >>> from descswarm_geo import Grid
+    >>> from descswarm_geo.descriptors import Sigmoid
+    >>> from descswarm_geo.geometry.mesh import MeshObstacles, box
+    >>> from descswarm_geo.geometry.motion import ConstantVelocity
+    >>> from descswarm_geo.geometry.moving import MovingObstacles
+    >>> law = ConstantVelocity(reference=np.array([2.0, 0, 0]), velocity=np.array([1.0, 0, 0]))
+    >>> obs = MovingObstacles(MeshObstacles([box([1, -1, -1], [3, 1, 1])]), [law])
+    >>> agent = np.zeros((1, 4))
+    >>> s = MovingSensor(obs, Grid.from_bounds([[-2, -2, -2], [8, 2, 2]], 0.25),
+    ...                  [Sigmoid(range=2.0)], threshold=0.5, states=agent)
+    >>> obs.set_time(0.5); _ = s.update(agent)  # the box at x 1.5-3.5: in view
+    >>> obs.set_time(4.0); _ = s.update(agent)  # at x 5-7: out of range
+    >>> s.tracked[0].seen, s.known_geometry()["known_pose"]
+    (False, [[0.5, 0.0, 0.0, 0.0]])
     """
 
     def __init__(self, obstacles, grid, descriptors, *, threshold, occlusion=False, known=None,
