@@ -278,6 +278,12 @@ class MovingSensor:
                 out[int(k)] = g
         return out
 
+    @property
+    def known_index(self) -> np.ndarray:
+        """True obstacle id of each row of :meth:`known_obstacles`, ``(J,)``."""
+        self.known_obstacles()
+        return self._known_index.copy()
+
     def known_obstacles(self):
         """The known parts as a :class:`~descswarm_geo.geometry.moving.MovingObstacles` at their
         known poses (rows: :attr:`known_index`)."""
@@ -290,7 +296,7 @@ class MovingSensor:
 
             parts = self._parts()
             idx = np.array([k for k in range(self.K) if parts[k] is not None], dtype=np.intp)
-            self.known_index = idx
+            self._known_index = idx
             names = self.obstacles.names
             static = PolygonObstacles.from_valid([parts[k] for k in idx], [names[k] for k in idx])
             laws = [self.tracked.get(int(k)) for k in idx]
@@ -308,7 +314,7 @@ class MovingSensor:
                 rows[int(ids[j])] = (sensor._surface(int(j)), sensor.known_cells(int(j)),
                                      sensor.grid)
         idx = np.array(sorted(rows), dtype=np.intp)
-        self.known_index = idx
+        self._known_index = idx
         names = self.obstacles.names
         static = KnownParts([rows[k][0] for k in idx], [names[k] for k in idx],
                             [rows[k][1] for k in idx], [rows[k][2] for k in idx])
