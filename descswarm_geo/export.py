@@ -8,7 +8,12 @@ are described in ``docs/outputs.md`` ("ROS 2 bag"); in short:
 
 * ``/map`` (``nav_msgs/msg/OccupancyGrid``): the true obstacles rasterised on
   the grid, map_server's convention, once at the first stamp; -1 (unknown)
-  outside the coverage area (``domain.area``);
+  outside the coverage area (``domain.area``); with moving obstacles, the static
+  ones only;
+* ``/obstacles`` (``visualization_msgs/msg/MarkerArray``), only when some
+  obstacle moves (``obstacle_pose``): one marker per moving obstacle at every
+  recorded state, its map geometry in the marker's frame and its pose as the
+  marker's pose (same ``ns`` and ``id`` throughout, so a viewer moves it);
 * ``/coverage`` (``nav_msgs/msg/OccupancyGrid``): the coverage D every K steps,
   ``round(100 * min(D / scale, 1))``;
 * ``/agents/poses`` (``geometry_msgs/msg/PoseArray``): every recorded state;
@@ -27,6 +32,7 @@ import math
 import os
 import shutil
 import tempfile
+from dataclasses import dataclass
 from decimal import Decimal, InvalidOperation
 from pathlib import Path
 
@@ -40,6 +46,7 @@ __all__ = [
     "export_grid",
     "export_rosbag2",
     "map_raster",
+    "obstacle_markers",
     "parse_epoch",
     "stamps_ns",
 ]
@@ -50,6 +57,10 @@ FORMATS = ("rosbag2",)
 WORLD_FRAME, MAP_FRAME = "world", "map"
 #: occupancy values of nav_msgs/OccupancyGrid
 OCCUPIED, FREE, UNKNOWN = 100, 0, -1
+#: visualization_msgs/Marker: the type and action used, the namespace, the colour (RGBA)
+TRIANGLE_LIST, ADD = 11, 0
+MARKER_NS = "moving_obstacles"
+MARKER_RGBA = (0.85, 0.33, 0.1, 0.9)
 _INT32_MAX = 2**31 - 1
 
 
@@ -117,7 +128,7 @@ def _rows(field, grid) -> np.ndarray:
     return a.T
 
 
-def map_raster(scenario, grid=None) -> np.ndarray:
+def map_raster(scenario, grid=None, *, leave_out=None) -> np.ndarray:
     """Occupancy of the true obstacles as map_server rows.
 
     Parameters
@@ -125,6 +136,10 @@ def map_raster(scenario, grid=None) -> np.ndarray:
     scenario : Scenario
     grid : Grid, optional
         Default :func:`export_grid` of the scenario's grid.
+    leave_out : array_like of shape (K,), bool, optional
+        Obstacles not painted (the moving ones, which ``/obstacles`` carries);
+        their cells are free (or unknown outside the coverage area) unless a
+        painted obstacle covers them.
 
     Returns
     -------
@@ -139,12 +154,124 @@ def map_raster(scenario, grid=None) -> np.ndarray:
     occupied = np.zeros(g.size, dtype=bool)
     obstacles = scenario.obstacles
     if obstacles is not None and len(obstacles):
-        occupied[obstacles.masks(g).indices] = True
+        masks = obstacles.masks(g)
+        if leave_out is not None:
+            keep = ~np.asarray(leave_out, dtype=bool)
+            if keep.shape != (len(obstacles),):
+                raise ConfigError(f"leave_out: expected {len(obstacles)} flags, "
+                                  f"got shape {keep.shape}")
+            masks = masks[np.flatnonzero(keep)]
+        occupied[masks.indices] = True
     rows = np.where(_rows(occupied, g), OCCUPIED, FREE).astype(np.int8)
     if scenario.area is not None:
         outside = ~_rows(scenario.area.contains(g.centres()), g)
         rows[outside & (rows != OCCUPIED)] = UNKNOWN
     return rows
+
+
+@dataclass(frozen=True)
+class ObstacleMarkers:
+    """The moving obstacles of a run as marker geometry and a pose per recorded state.
+
+    Attributes
+    ----------
+    index : ndarray of shape (M,), int
+        The moving obstacles (pose not zero at some state), in map order; the
+        markers' ``id``.
+    names : tuple of str, length M
+    moving : ndarray of shape (K,), bool
+        The same obstacles as flags over the map's K obstacles.
+    triangles : tuple of M ndarrays of shape (3 F, 3)
+        Each obstacle's map geometry as triangle corners, relative to its
+        reference point ``c`` (z = 0 in 2-D), counter-clockwise seen from +z in
+        2-D, the mesh's outward winding in 3-D.
+    position : ndarray of shape (T, M, 3)
+        ``c + d`` at each recorded state (z = 0 in 2-D): where the marker frame is.
+    yaw : ndarray of shape (T, M)
+        The pose's yaw (radians about +z): the marker frame's heading.
+    """
+
+    index: np.ndarray
+    names: tuple
+    moving: np.ndarray
+    triangles: tuple
+    position: np.ndarray
+    yaw: np.ndarray
+
+
+def _triangles_2d(geom) -> np.ndarray:
+    """A shapely region as ``(F, 3, 2)`` counter-clockwise triangles (constrained Delaunay)."""
+    import shapely
+
+    parts = shapely.get_parts(shapely.constrained_delaunay_triangles(geom))
+    if len(parts) == 0:
+        return np.zeros((0, 3, 2))
+    tri = shapely.get_coordinates(shapely.get_exterior_ring(parts)).reshape(-1, 4, 2)[:, :3]
+    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
+    cross = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
+    tri = tri[cross != 0.0]
+    flip = cross[cross != 0.0] < 0.0
+    tri[flip] = tri[flip][:, ::-1]
+    return tri
+
+
+def obstacle_markers(scenario, obstacle_pose, *, file="trajectory.npz"):
+    """The moving obstacles of a run, as the ``/obstacles`` markers draw them.
+
+    A marker's points are the obstacle's map geometry relative to its reference
+    point ``c`` (``motion.reference``), and its pose is ``(c + d, yaw)``, so a
+    viewer draws ``R(yaw) (x - c) + c + d``: the pose transform of
+    ``obstacle_pose`` (``docs/moving-obstacles.md``).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The run's map (from ``resolved.yaml``).
+    obstacle_pose : ndarray of shape (T, K, m + 1) or None
+        The recorded poses (``trajectory.npz``), checked against the map's K
+        obstacles.
+    file : str or Path
+        Named in the message of a damaged ``obstacle_pose``.
+
+    Returns
+    -------
+    ObstacleMarkers or None
+        None when no obstacle moves (no ``obstacle_pose``, or only zeros in it).
+
+    Raises
+    ------
+    MapError
+        ``obstacle_pose`` is not finite floats of shape (T, K, m + 1).
+    """
+    if obstacle_pose is None:
+        return None
+    from .plotting.poses import moving_obstacles
+    from .rundir import _check_obstacle_pose, _obstacle_references
+
+    m = scenario.dim
+    K = len(scenario.obstacles) if scenario.obstacles is not None else 0
+    pose = np.asarray(obstacle_pose)
+    _check_obstacle_pose(file, pose, pose.shape[0] if pose.ndim else 0, m, K)
+    moving = moving_obstacles(pose)
+    if not moving.any():
+        return None
+    index = np.flatnonzero(moving)
+    ref = np.asarray(_obstacle_references(scenario, pose), dtype=float)[index]
+    if m == 2:
+        geoms = [scenario.obstacles.geoms[k] for k in index]
+        tris = [_triangles_2d(g) - ref[j] for j, g in enumerate(geoms)]
+        tris = [np.concatenate([t, np.zeros(t.shape[:2] + (1,))], axis=2) for t in tris]
+    else:
+        meshes = scenario.obstacles.meshes
+        tris = [np.asarray(meshes[k].triangles, dtype=float) - ref[j]
+                for j, k in enumerate(index)]
+    d = pose[:, index, :m]
+    position = np.zeros(d.shape[:2] + (3,))
+    position[:, :, :m] = ref + d
+    names = tuple(scenario.obstacles.names[k] for k in index)
+    return ObstacleMarkers(index=index, names=names, moving=moving,
+                           triangles=tuple(t.reshape(-1, 3) for t in tris),
+                           position=position, yaw=pose[:, index, m].astype(float))
 
 
 def coverage_raster(coverage, grid, scale: float) -> np.ndarray:
@@ -281,6 +408,37 @@ class _Messages:
         ]
         return self.T["nav_msgs/msg/Path"](header=self.header(ns), poses=poses)
 
+    def point(self, xyz):
+        return self.T["geometry_msgs/msg/Point"](x=float(xyz[0]), y=float(xyz[1]),
+                                                 z=float(xyz[2]))
+
+    def marker(self, ns, ident, name, position, yaw, points):
+        """A ``TRIANGLE_LIST`` marker of ``points`` (Point messages) at ``(position, yaw)``."""
+        T = self.T
+        half = 0.5 * float(yaw)
+        pose = T["geometry_msgs/msg/Pose"](
+            position=self.point(position),
+            orientation=T["geometry_msgs/msg/Quaternion"](
+                x=0.0, y=0.0, z=math.sin(half), w=math.cos(half)),
+        )
+        empty = np.zeros(0, dtype=np.uint8)
+        return T["visualization_msgs/msg/Marker"](
+            header=self.header(ns), ns=MARKER_NS, id=int(ident), type=TRIANGLE_LIST,
+            action=ADD, pose=pose,
+            scale=T["geometry_msgs/msg/Vector3"](x=1.0, y=1.0, z=1.0),
+            color=T["std_msgs/msg/ColorRGBA"](*MARKER_RGBA),
+            lifetime=T["builtin_interfaces/msg/Duration"](sec=0, nanosec=0),
+            frame_locked=False, points=points, colors=[], texture_resource="",
+            texture=T["sensor_msgs/msg/CompressedImage"](
+                header=self.header(ns), format="", data=empty),
+            uv_coordinates=[], text=name, mesh_resource="",
+            mesh_file=T["visualization_msgs/msg/MeshFile"](filename="", data=empty),
+            mesh_use_embedded_materials=False,
+        )
+
+    def marker_array(self, markers):
+        return self.T["visualization_msgs/msg/MarkerArray"](markers=markers)
+
     def occupancy(self, ns, rows, grid):
         height, width = rows.shape
         origin = self.T["geometry_msgs/msg/Pose"](
@@ -382,6 +540,10 @@ def export_rosbag2(
         )
     ns = stamps_ns(arrays["t"], epoch_ns)
     grid = export_grid(sc.grid)
+    moved = obstacle_markers(sc, arrays.get("obstacle_pose"), file=run_dir / "trajectory.npz")
+    if moved is not None and moved.position.shape[0] != T:
+        raise MapError(f"{run_dir / 'trajectory.npz'}: obstacle_pose: expected {T} poses "
+                       f"(one per state of p), got {moved.position.shape[0]}")
     if coverage_scale is None:
         dmax = float(np.max(sc.task.demand_field(sc.grid))) if sc.grid.size else 0.0
         coverage_scale = dmax if dmax > 0 else 1.0
@@ -395,6 +557,8 @@ def export_rosbag2(
         ("/agents/poses", "geometry_msgs/msg/PoseArray", False),
     ]
     plan += [(f"/agents/agent_{i}/path", "nav_msgs/msg/Path", True) for i in range(N)]
+    if moved is not None:
+        plan.append(("/obstacles", "visualization_msgs/msg/MarkerArray", False))
     cov_steps = _coverage_steps(T, int(coverage_every))
     if cov_steps:
         plan.append(("/coverage", "nav_msgs/msg/OccupancyGrid", True))
@@ -427,13 +591,17 @@ def export_rosbag2(
                 )
                 counts[topic] = counts.get(topic, 0) + 1
 
-            put("/map", ns[0], msg.occupancy(ns[0], map_raster(sc, grid), grid))
+            leave_out = None if moved is None else moved.moving
+            put("/map", ns[0], msg.occupancy(ns[0], map_raster(sc, grid, leave_out=leave_out),
+                                             grid))
             put("/tf_static", ns[0], msg.tf([msg.transform(ns[0], WORLD_FRAME, MAP_FRAME)]))
             if cov_steps:
                 from .controller import Controller
 
                 coverage = Controller(grid, sc.descriptors).coverage
             path_at = set(_path_steps(T, int(path_every)))
+            if moved is not None:  # the same Point messages at every state
+                points = [[msg.point(v) for v in tri] for tri in moved.triangles]
             cov_at = set(cov_steps)
             for k in range(T):
                 put(
@@ -447,6 +615,12 @@ def export_rosbag2(
                     ),
                 )
                 put("/agents/poses", ns[k], msg.pose_array(ns[k], p[k]))
+                if moved is not None:
+                    put("/obstacles", ns[k], msg.marker_array([
+                        msg.marker(ns[k], ident, name, moved.position[k, j], moved.yaw[k, j],
+                                   points[j])
+                        for j, (ident, name) in enumerate(zip(moved.index, moved.names))
+                    ]))
                 if k in cov_at:
                     D = coverage(p[k])[0]
                     put(
