@@ -267,6 +267,13 @@ def _cmd_info(args):
     plans = [_plan(key, vm) for key, vm in plan_extents(args.map, sc.resolved or {})]
     if plans:
         info["plans"] = plans
+    if sc.motion is not None:  # each law, its reach over the mission; warn if it leaves the domain
+        from .obstacle_reach import motion_summary, warning
+
+        info["moving_obstacles"] = motion_summary(sc)
+        for entry in info["moving_obstacles"]:
+            if (text := warning(entry, g.bounds)) is not None:
+                print(f"descswarm: warning: {text}", file=sys.stderr)
     return _print_info(info, args.json)
 
 
@@ -281,6 +288,15 @@ def _print_info(info, as_json):
                 where = f"{plan['obstacle']}: " if plan["obstacle"] else ""
                 print(f"{'plan_extent':>22}: {extent} ({where}{plan['file']})")
                 print(f"{'projection':>22}: {plan['projection']}")
+            continue
+        if k == "moving_obstacles":
+            from .obstacle_reach import describe_line, reach_line
+
+            print(f"{k:>22}: {len(v)}")
+            for entry in v:
+                print(f"{'obstacle ' + str(entry['index']):>22}: {entry['name']}: "
+                      f"{describe_line(entry)}")
+                print(f"{'reach':>22}: {reach_line(entry)}")
             continue
         if k.endswith("_bytes"):
             v = f"{v / 2**20:.1f} MiB"
