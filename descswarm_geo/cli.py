@@ -535,7 +535,8 @@ def build_parser():
         sub,
         "info",
         "grid size, obstacles, step cost and memory estimates of a map; the projected extent "
-        "and projection of its GeoJSON plans (or of a bare PLAN.geojson)",
+        "and projection of its GeoJSON plans (or of a bare PLAN.geojson); each moving "
+        "obstacle's motion and reach over the mission",
         "descswarm info maps/ros_house.yaml --json",
     )
     i.add_argument("map", help="map file (YAML), or a bare PLAN.geojson")
