@@ -42,6 +42,7 @@ from .errors import ConfigError, DependencyError, MapError
 
 __all__ = [
     "FORMATS",
+    "ObstacleMarkers",
     "coverage_raster",
     "export_grid",
     "export_rosbag2",
