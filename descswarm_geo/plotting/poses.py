@@ -12,11 +12,10 @@ geometry.  shapely (2-D) and trimesh (3-D) are imported inside the functions.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from ..errors import ConfigError
+from ..geometry.motion import body_to_world, rotation
 
 __all__ = [
     "moving_obstacles",
@@ -25,6 +24,19 @@ __all__ = [
     "reference_points",
     "transform_points",
 ]
+
+
+def _checked(pose, ref):
+    """``(pose, ref)`` as float arrays of shapes (m + 1,) and (m,), m = 2 or 3."""
+    pose = np.asarray(pose, dtype=float)
+    ref = np.asarray(ref, dtype=float)
+    m = ref.shape[0] if ref.ndim == 1 else 0
+    if m not in (2, 3) or pose.shape != (m + 1,):
+        raise ConfigError(
+            f"pose: expected (m + 1,) values for a reference point of m = 2 or 3 coordinates, "
+            f"got pose {pose.shape} and reference point {ref.shape}"
+        )
+    return pose, ref
 
 
 def pose_matrix(pose, ref):
@@ -48,17 +60,9 @@ def pose_matrix(pose, ref):
     >>> np.round(M @ [3.0, 2.0, 1.0], 12).tolist()  # (3, 2) turns to (2, 3), then moves +x
     [3.0, 3.0, 1.0]
     """
-    pose = np.asarray(pose, dtype=float)
-    ref = np.asarray(ref, dtype=float)
-    m = ref.shape[0] if ref.ndim == 1 else 0
-    if m not in (2, 3) or pose.shape != (m + 1,):
-        raise ConfigError(
-            f"pose: expected (m + 1,) values for a reference point of m = 2 or 3 coordinates, "
-            f"got pose {pose.shape} and reference point {ref.shape}"
-        )
-    c, s = math.cos(pose[-1]), math.sin(pose[-1])
-    rot = np.eye(m)
-    rot[:2, :2] = [[c, -s], [s, c]]
+    pose, ref = _checked(pose, ref)
+    m = ref.shape[0]
+    rot = rotation(pose[-1], m)
     M = np.eye(m + 1)
     M[:m, :m] = rot
     M[:m, m] = ref - rot @ ref + pose[:m]
@@ -103,10 +107,10 @@ def posed_geometry(geom, pose, ref):
 
 
 def transform_points(points, pose, ref):
-    """Points ``(P, m)`` moved by a pose about ``ref`` (the vertices of a posed mesh)."""
-    M = pose_matrix(pose, ref)
-    m = M.shape[0] - 1
-    return np.asarray(points, dtype=float) @ M[:m, :m].T + M[:m, m]
+    """Points ``(P, m)`` moved by a pose about ``ref`` (the vertices of a posed mesh): the
+    simulation's own transform, :func:`~descswarm_geo.geometry.motion.body_to_world`."""
+    pose, ref = _checked(pose, ref)
+    return body_to_world(points, ref, pose)
 
 
 def reference_points(obstacles):
