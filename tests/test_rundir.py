@@ -74,9 +74,11 @@ def test_import_loads_no_heavy_dependency_until_a_name_is_used():
 def _package_imports(path):
     """Modules of descswarm_geo that ``path`` imports (module level and inside functions)."""
     found = set()
+    # the package the file is in, e.g. ("descswarm_geo", "plotting")
+    package = path.resolve().parent.relative_to(ROOT.resolve()).parts
     for node in ast.walk(ast.parse(path.read_text())):
         if isinstance(node, ast.ImportFrom) and node.level:
-            base = "descswarm_geo.plotting" if node.level == 1 else "descswarm_geo"
+            base = ".".join(package[: len(package) - node.level + 1])
             found.add(f"{base}.{node.module}" if node.module else base)
         elif isinstance(node, ast.ImportFrom) and (node.module or "").startswith("descswarm_geo"):
             found.add(node.module)
@@ -85,14 +87,23 @@ def _package_imports(path):
     return found
 
 
+BOTTOM_LAYER = ("descswarm_geo.errors", "descswarm_geo.grid", "descswarm_geo.rigid")
+
+
 def test_plotting_imports_nothing_above_the_grid():
     files = sorted((ROOT / "descswarm_geo" / "plotting").glob("*.py"))
     assert files
     for path in files:
         for mod in _package_imports(path):
-            assert mod in ("descswarm_geo.errors", "descswarm_geo.grid") or mod.startswith(
+            assert mod in BOTTOM_LAYER or mod.startswith(
                 "descswarm_geo.plotting."
             ), f"{path.name} imports {mod}"
+
+
+def test_the_bottom_layer_imports_nothing_of_the_package_but_itself():
+    for mod in BOTTOM_LAYER:
+        path = ROOT / (mod.replace(".", "/") + ".py")
+        assert _package_imports(path) <= set(BOTTOM_LAYER), f"{path.name}"
 
 
 def test_result_is_a_plain_record():

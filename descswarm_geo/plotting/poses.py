@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import ConfigError
-from ..geometry.motion import body_to_world, rotation
+from ..rigid import body_to_world, rotation
 
 __all__ = [
     "moving_obstacles",
@@ -108,7 +108,7 @@ def posed_geometry(geom, pose, ref):
 
 def transform_points(points, pose, ref):
     """Points ``(P, m)`` moved by a pose about ``ref`` (the vertices of a posed mesh): the
-    simulation's own transform, :func:`~descswarm_geo.geometry.motion.body_to_world`."""
+    simulation's own transform, :func:`~descswarm_geo.rigid.body_to_world`."""
     pose, ref = _checked(pose, ref)
     return body_to_world(points, ref, pose)
 
