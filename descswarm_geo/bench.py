@@ -609,8 +609,12 @@ def _run_isolated(name, steps, quick, window_tol=None, realmap=None) -> dict:
             str(window_tol),
             str(Path(realmap).resolve()) if realmap is not None else "None",
         ]
-        # the worker's progress lines and any error go straight to this process's stderr
-        proc = subprocess.run(cmd, stdout=subprocess.DEVNULL, check=False)
+        # ``python -m`` puts the working directory first on sys.path: run the worker from the
+        # folder this package was imported from, so that it times this same package and not a
+        # descswarm_geo folder that happens to be in the user's working directory.  The
+        # worker's progress lines and any error go straight to this process's stderr.
+        home = Path(__file__).resolve().parents[1]
+        proc = subprocess.run(cmd, stdout=subprocess.DEVNULL, check=False, cwd=home)
         if proc.returncode != 0:
             raise RuntimeError(f"bench: scenario {name} failed (exit {proc.returncode})")
         return json.loads(out.read_text())

@@ -104,3 +104,36 @@ def test_realmap_needs_a_path(tmp_path, monkeypatch, capsys):
     assert bench.fine_ros_map(REALMAPS).name == "depot.yaml"
     with pytest.raises(FileNotFoundError, match="nav2_bringup/maps/warehouse.yaml or depot"):
         bench.fine_ros_map(tmp_path)
+
+
+def test_isolated_worker_imports_this_package_not_one_in_the_working_directory(
+    tmp_path, monkeypatch
+):
+    """``python -m`` puts the working directory first on sys.path: a ``descswarm_geo`` folder
+    there must not be what the scenario's worker process times."""
+    import subprocess
+    import sys
+
+    import descswarm_geo
+
+    impostor = tmp_path / "descswarm_geo"
+    impostor.mkdir()
+    (impostor / "__init__.py").write_text("")
+    monkeypatch.chdir(tmp_path)
+    seen = {}
+    real_run = subprocess.run
+
+    def fake_run(cmd, **kw):
+        assert cmd[:3] == [sys.executable, "-m", "descswarm_geo.bench"]
+        # the same interpreter, flags and working directory, asked which package it imports
+        probe = "import importlib.util as u; print(u.find_spec('descswarm_geo').origin)"
+        seen["origin"] = real_run(
+            [sys.executable, "-c", probe], cwd=kw.get("cwd"), capture_output=True, text=True,
+            check=True,
+        ).stdout.strip()
+        Path(cmd[6]).write_text(json.dumps({"name": cmd[3]}))
+        return subprocess.CompletedProcess(cmd, 0)
+
+    monkeypatch.setattr(bench.subprocess, "run", fake_run)
+    assert bench._run_isolated("grid1024", 1, True) == {"name": "grid1024"}
+    assert Path(seen["origin"]).resolve() == Path(descswarm_geo.__file__).resolve()
