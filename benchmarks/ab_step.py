@@ -7,13 +7,17 @@ reports the CPU time (``time.process_time``, all threads) and wall time
 per step of each block.  The scenario is built by *this* checkout's
 ``descswarm_geo/bench.py`` (loaded by path inside the other tree's package),
 so both trees run the same mission even when the other tree's bench has no
-such scenario.  Prints medians and the ratio base / this tree::
+such scenario; ``--own-bench`` has each tree build it with its own bench
+(an older tree, e.g. a ``git worktree`` of the commit of a benchmark table).
+Prints medians and the ratio base / this tree::
 
     python benchmarks/ab_step.py warehouse_fov --base /work/main \\
         --realmap ../shared/data/realmaps --steps 20 --repeat 3
     NUMBA_NUM_THREADS=1 python benchmarks/ab_step.py warehouse_fov --base /work/main \
         --realmap ../shared/data/realmaps --descriptors other
     python benchmarks/ab_step.py grid1024_moving --base-scenario grid1024   # one tree
+    git worktree add /tmp/dec14 138cd10
+    python benchmarks/ab_step.py grid1024 --base /tmp/dec14 --own-bench --steps 30 --blocks 4
 """
 
 import argparse
@@ -29,14 +33,18 @@ WORKER = r"""
 import importlib.util, json, sys, time
 import numpy as np
 import descswarm_geo
-spec = importlib.util.spec_from_file_location("descswarm_geo._ab_bench", sys.argv[1])
-bench = importlib.util.module_from_spec(spec)
-spec.loader.exec_module(bench)
+if sys.argv[1] == "own":  # the tree's own scenarios (an older tree: its bench, its build)
+    from descswarm_geo import bench
+else:
+    spec = importlib.util.spec_from_file_location("descswarm_geo._ab_bench", sys.argv[1])
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
 from descswarm_geo.simulation import Simulation
 name, steps, blocks = sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
 realmap = None if sys.argv[5] == "None" else sys.argv[5]
-bench.warm_up()
-sc = bench.build(name, realmap=realmap)
+if hasattr(bench, "warm_up"):
+    bench.warm_up()
+sc = bench.build(name, realmap=realmap) if realmap is not None else bench.build(name)
 if sys.argv[6] != "mission":  # every agent Gaussian, or every agent the mission's non-Gaussian one
     from descswarm_geo.descriptors import Gaussian
     other = [d for d in sc.descriptors if not isinstance(d, Gaussian)] or [Gaussian(1.0, 1.0)]
@@ -58,7 +66,8 @@ print(json.dumps({"tree": descswarm_geo.__file__, "cpu_ms": cpu, "wall_ms": wall
 
 def _run(tree, a, scenario):
     env = dict(os.environ, PYTHONPATH=str(tree))
-    cmd = [sys.executable, "-c", WORKER, str(HERE / "descswarm_geo" / "bench.py"), scenario,
+    source = "own" if a.own_bench else str(HERE / "descswarm_geo" / "bench.py")
+    cmd = [sys.executable, "-c", WORKER, source, scenario,
            str(a.steps), str(a.blocks), str(a.realmap), a.descriptors]
     # cwd = the tree: ``python -c`` puts the working directory first on sys.path
     out = subprocess.run(cmd, env=env, cwd=str(tree), check=True, capture_output=True,
@@ -86,6 +95,9 @@ def main(argv=None):
     p.add_argument("--descriptors", choices=("mission", "gaussian", "other"), default="mission",
                    help="the mission's descriptors, or every agent Gaussian (sigma 1 m), or every "
                    "agent one of the mission's non-Gaussian descriptors (per-kind costs)")
+    p.add_argument("--own-bench", action="store_true",
+                   help="each tree builds the scenario with its own bench.py (to time an older "
+                   "tree whose package this checkout's bench.py cannot load into)")
     a = p.parse_args(argv)
     if a.realmap is not None:
         a.realmap = Path(a.realmap).resolve()
