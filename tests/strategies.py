@@ -354,3 +354,24 @@ def obstacle_poses(dim):
     shift = _centimetres(-4.0, 4.0)
     yaw = _hyp.integers(-180, 180).map(lambda deg: _math.radians(deg))
     return _hyp.tuples(*([shift] * dim), yaw).map(lambda v: _np.array(v, dtype=float))
+
+
+@_hyp.composite
+def lattice_polygons(draw, *, step=0.25, half_width=12.0):
+    """Boxes and L-shapes (optionally with a square hole) whose vertices lie on a ``step``
+    lattice, so that cell centres of grids with a matching origin fall on their edges and
+    vertices (the ties of a rasterisation rule)."""
+    n = round(half_width / step)
+    x0, y0 = draw(_hyp.integers(-n, n // 2)) * step, draw(_hyp.integers(-n, n // 2)) * step
+    w, h = draw(_hyp.integers(4, n)) * step, draw(_hyp.integers(4, n)) * step
+    if draw(_hyp.booleans()):
+        ring = [(x0, y0), (x0 + w, y0), (x0 + w, y0 + h), (x0, y0 + h)]
+    else:  # an L: the box without its top right quarter
+        ring = [(x0, y0), (x0 + w, y0), (x0 + w, y0 + h / 2), (x0 + w / 2, y0 + h / 2),
+                (x0 + w / 2, y0 + h), (x0, y0 + h)]
+    holes = []
+    if draw(_hyp.booleans()):
+        a = step * max(1, round(min(w, h) / (8 * step)))
+        holes = [[(x0 + a, y0 + a), (x0 + 2 * a, y0 + a), (x0 + 2 * a, y0 + 2 * a),
+                  (x0 + a, y0 + 2 * a)]]
+    return _shapely.Polygon(ring, holes)

@@ -7,12 +7,14 @@ FCL in 3-D) and moves the nearest points back, so a step costs a rigid
 transform of the points near each moving obstacle, never a rebuilt polygon,
 BVH or tree.  Distances are invariant under the rigid transform.
 
-Masks are kept per grid and updated as the obstacles move: each moving
-obstacle's cells are recomputed on the cells of its bounding box at the new
-pose (the cell centres moved into its frame and tested there, the same closed-
-region test as the backend's ``contains``), and :meth:`MovingObstacles.mask_changes`
-says which cells entered or left each footprint, so the controller updates
-its grid state on those cells only (``docs/moving-obstacles.md``).
+Masks are kept per grid and updated as the obstacles move.  In 2-D each
+footprint is kept as runs of flat cells, one per grid column, found from the
+moved ring edges (work ∝ its boundary, :mod:`._footprint`); in 3-D a moving
+obstacle's cells are recomputed on the cells of its box at the new pose (the
+cell centres moved into its frame and tested there, the backend's closed-region
+test).  :meth:`MovingObstacles.mask_changes` says which cells entered or left
+each footprint, so the controller updates its grid state on those cells only
+(``docs/moving-obstacles.md``).
 
 Examples
 --------
@@ -36,6 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ConfigError
+from ._footprint import expand_runs, footprint_runs, run_changes
 from .base import NearestPoints, ObstacleSet, empty_nearest, subset_indices
 from .motion import Motion, body_to_world, world_to_body
 
@@ -90,80 +93,6 @@ def _edges(geom) -> np.ndarray:
     return np.concatenate(parts) if parts else np.zeros((0, 2, 2))
 
 
-def scanline_cells(edges, grid) -> list:
-    """Flat cells (sorted) whose centre lies in each region bounded by ``edges``.
-
-    See :func:`scanline_keys`; returns one array per region, list of length B.
-    """
-    B = len(edges)
-    key = scanline_keys(edges, grid)
-    G = int(grid.size)
-    split = np.searchsorted(key, np.arange(1, B) * G)
-    return [part - k * G for k, part in enumerate(np.split(key, split))]
-
-
-def scanline_keys(edges, grid) -> np.ndarray:
-    """Cells whose centre lies in each region bounded by ``edges``, as sorted keys.
-
-    Parameters
-    ----------
-    edges : sequence of ndarray of shape (E_b, 2, 2), length B
-        The ring edges (exteriors and holes) of each region, world coordinates.
-    grid : Grid
-        A 2-D grid.
-
-    Returns
-    -------
-    ndarray of int64
-        ``b * G + c`` for every cell c in region b, sorted (so grouped by region).
-
-    Notes
-    -----
-    Even-odd rule along each grid row: every edge is crossed by the rows whose
-    centre height lies in its y-range (half-open, so a vertex counts once);
-    sorted by (region, row, x), each row's crossings pair up into the
-    x-intervals inside (a closed ring crosses a row an even number of times),
-    and the cells whose centre lies in an interval (ends included) are in.
-    The work is the (edge, row) crossings plus the cells returned, not the
-    cells of the regions' boxes.  Centres exactly on a horizontal edge may
-    fall either way (the backends count the boundary in).
-    """
-    empty = np.zeros(0, dtype=np.int64)
-    B = len(edges)
-    if B == 0 or not sum(len(e) for e in edges):
-        return empty
-    seg = np.concatenate([np.asarray(e, dtype=float).reshape(-1, 2, 2) for e in edges])
-    region = np.repeat(np.arange(B), [len(e) for e in edges])
-    glo, step = np.asarray(grid.lo, float), np.asarray(grid.step, float)
-    nx, ny = (int(v) for v in grid.shape)
-    xa, ya, xb, yb = seg[:, 0, 0], seg[:, 0, 1], seg[:, 1, 0], seg[:, 1, 1]
-    lo, hi = np.minimum(ya, yb), np.maximum(ya, yb)
-    # candidate rows, one wider each way; the exact test below is on the rows' own centres
-    j0 = np.clip(np.ceil((lo - glo[1]) / step[1] - 0.5) - 1, 0, ny).astype(np.int64)
-    j1 = np.clip(np.ceil((hi - glo[1]) / step[1] - 0.5) + 1, 0, ny).astype(np.int64)
-    count = np.maximum(j1 - j0, 0)
-    e = np.repeat(np.arange(seg.shape[0]), count)
-    j = j0[e] + np.arange(e.size) - np.repeat(np.cumsum(count) - count, count)
-    y = glo[1] + (j + 0.5) * step[1]
-    hit = (y >= lo[e]) & (y < hi[e])
-    e, j, y = e[hit], j[hit], y[hit]
-    if not e.size:
-        return empty
-    x = xa[e] + (y - ya[e]) / (yb[e] - ya[e]) * (xb[e] - xa[e])
-    order = np.lexsort((x, j, region[e]))
-    x, j, own = x[order], j[order], region[e][order]
-    a, b, j, own = x[0::2], x[1::2], j[0::2], own[0::2]
-    i_lo = np.clip(np.ceil((a - glo[0]) / step[0] - 0.5), 0, nx).astype(np.int64)
-    i_hi = np.clip(np.floor((b - glo[0]) / step[0] - 0.5) + 1, 0, nx).astype(np.int64)
-    length = np.maximum(i_hi - i_lo, 0)
-    total = int(length.sum())
-    if total == 0:
-        return empty
-    which = np.repeat(np.arange(length.size), length)
-    i = i_lo[which] + np.arange(total) - np.repeat(np.cumsum(length) - length, length)
-    return np.sort(own[which].astype(np.int64) * int(grid.size) + i * ny + j[which])
-
-
 def _members(a, b):
     """``(len(a),)`` bool: which of the sorted ``a`` are in the sorted ``b``."""
     if b.size == 0:
@@ -173,11 +102,13 @@ def _members(a, b):
 
 
 class _GridState:
-    """The masks of one grid: static rows once, each moving obstacle's cells and their pose."""
+    """The masks of one grid: static rows once, each moving obstacle's cells (in 2-D also as
+    runs) and the poses they are for."""
 
-    def __init__(self, static_rows, moving_cells, poses):
+    def __init__(self, static_rows, moving_cells, moving_runs, poses):
         self.static_rows = static_rows  # list of (n,) int per obstacle (empty for moving ones)
         self.moving_cells = moving_cells  # dict k -> (n,) int, sorted
+        self.moving_runs = moving_runs  # 2-D: dict k -> (starts, stops), sorted disjoint runs
         self.poses = poses  # (K, m + 1): the poses the cells are for
 
 
@@ -236,7 +167,7 @@ class MovingObstacles(ObstacleSet):
         self._pairwise = self.dim == 2 and hasattr(static, "pair_nearest")
         self._grids = weakref.WeakKeyDictionary()
         self._ones = np.ones(0)
-        # 2-D: each moving obstacle's ring edges in its map frame (masks by scanline)
+        # 2-D: each moving obstacle's ring edges in its map frame (masks as runs)
         self._edges = {int(k): _edges(static.geoms[k]) for k in self.moving} \
             if self.dim == 2 else {}
         self.t = None
@@ -413,10 +344,10 @@ class MovingObstacles(ObstacleSet):
     # -------------------------------------------------------------- masks
     def _cells_at(self, k, grid, pose):
         """Flat cells ``(n,)`` (sorted) whose centre lies in moving obstacle k at ``pose``."""
+        if self.dim == 2:
+            return expand_runs(*self._runs_2d([k], grid, pose[None])[0])
         b = self._body_bounds[k]
         box = posed_bounds(b[0], b[1], self._ref[k], pose)
-        if self.dim == 2:
-            return self._cells_2d([k], grid, pose[None])[0]
         pad = 1e-6 * np.asarray(grid.step)
         win = grid.box(*grid.index_range(box[0] - pad, box[1] + pad))
         if win.size == 0:
@@ -425,9 +356,9 @@ class MovingObstacles(ObstacleSet):
         hit = self._single[k].contains(q)
         return np.sort(np.asarray(win.index, dtype=np.int64)[hit])
 
-    def _cells_2d(self, ks, grid, poses, *, keys=False):
-        """Cells of the 2-D moving obstacles ``ks`` at ``poses`` ``(len(ks), 3)``, one pass
-        (``keys``: as :func:`scanline_keys`, ``j G + c`` for the j-th of ``ks``)."""
+    def _moved_edges(self, ks, poses):
+        """Ring edges of the 2-D moving obstacles ``ks`` at ``poses`` ``(len(ks), 3)``, world
+        coordinates: a list of ``(E_k, 2, 2)``."""
         e = [self._edges[k] for k in ks]
         counts = np.array([len(x) for x in e])
         pts = np.concatenate(e).reshape(-1, 2, 2)
@@ -439,8 +370,28 @@ class MovingObstacles(ObstacleSet):
         moved[..., 0] = c[:, None] * rel[..., 0] - s[:, None] * rel[..., 1]
         moved[..., 1] = s[:, None] * rel[..., 0] + c[:, None] * rel[..., 1]
         moved += (ref + poses[who, :2])[:, None]
-        parts = np.split(moved, np.cumsum(counts)[:-1])
-        return (scanline_keys if keys else scanline_cells)(parts, grid)
+        return np.split(moved, np.cumsum(counts)[:-1])
+
+    def _runs_2d(self, ks, grid, poses, *, keyed=False):
+        """Footprints of the 2-D moving obstacles ``ks`` at ``poses`` ``(len(ks), 3)``, one
+        pass: per obstacle its sorted, disjoint runs ``(starts, stops)`` of flat cells (``keyed``:
+        all in one pair, as :func:`~._footprint.footprint_runs`, ``j (G + 1) + c`` for the j-th
+        of ``ks``)."""
+        starts, stops = footprint_runs(self._moved_edges(ks, poses), grid)
+        if keyed:
+            return starts, stops
+        stride = int(grid.size) + 1
+        cut = np.searchsorted(starts, np.arange(1, len(ks)) * stride)
+        return [(a - j * stride, b - j * stride)
+                for j, (a, b) in enumerate(zip(np.split(starts, cut), np.split(stops, cut)))]
+
+    def _moving_state(self, grid, poses):
+        """Cells (and in 2-D runs) of every moving obstacle at ``poses``: two dicts k -> ..."""
+        if self.dim != 2 or not self.moving.size:
+            return {int(k): self._cells_at(int(k), grid, poses[k]) for k in self.moving}, {}
+        ks = [int(k) for k in self.moving]
+        runs = dict(zip(ks, self._runs_2d(ks, grid, poses[self.moving])))
+        return {k: expand_runs(*r) for k, r in runs.items()}, runs
 
     def _grid_state(self, grid):
         st = self._grids.get(grid)
@@ -451,8 +402,8 @@ class MovingObstacles(ObstacleSet):
                 M = self._still_set.masks(grid).tocsr()
                 for j, k in enumerate(self.still):
                     rows[k] = np.asarray(M.indices[M.indptr[j]:M.indptr[j + 1]], dtype=np.int64)
-            st = _GridState(rows, {int(k): self._cells_at(int(k), grid, self._poses[k])
-                                   for k in self.moving}, self._poses.copy())
+            cells, runs = self._moving_state(grid, self._poses)
+            st = _GridState(rows, cells, runs, self._poses.copy())
             self._grids[grid] = st
         return st
 
@@ -475,8 +426,20 @@ class MovingObstacles(ObstacleSet):
 
         Changes are counted from the poses of the previous call on this grid
         (the first call, or :meth:`masks`, on a grid starts at the current
-        poses); obstacles whose pose did not change are not looked at.  The
-        work is the cells of each moving obstacle's box at its new pose.
+        poses); obstacles whose pose did not change are not looked at.
+
+        In 2-D each footprint is kept as sorted runs of flat cells (one run per
+        grid column it covers, :func:`~._footprint.footprint_runs`): the new runs
+        come from the moved ring edges, the entered and left cells are the
+        differences of the new and the old runs, found run against run
+        (:func:`~._footprint.run_changes`), and only then listed.  The arithmetic
+        of a step is so ∝ each moved footprint's boundary in cells, plus the
+        changed cells.  The masks returned still list every cell of every
+        footprint (the controllers take CSR rows): a moved footprint's cells are
+        its runs expanded, a copy ∝ its area (no sort, no test per cell), and
+        the CSR assembly copies every obstacle's row.  In 3-D a moved obstacle's
+        cells are recomputed on the cells of its box at the new pose (their
+        centres moved into its frame and tested there) and compared with the old.
         """
         st = self._grid_state(grid)
         rows, entered, left = [], [], []
@@ -497,24 +460,26 @@ class MovingObstacles(ObstacleSet):
         return MaskChange(self._assemble(grid, st), np.array(rows, dtype=np.int64), entered, left)
 
     def _changes_2d(self, grid, st, moved):
-        """:meth:`mask_changes` for 2-D obstacles: every moved obstacle in one pass."""
-        G = int(grid.size)
-        new = self._cells_2d(moved, grid, self._poses[moved], keys=True)
-        old = np.concatenate([st.moving_cells[k] + j * G for j, k in enumerate(moved)])
-        came = new[~_members(new, old)]
-        went = old[~_members(old, new)]
-        bounds = np.arange(1, len(moved)) * G
-        parts = np.split(new, np.searchsorted(new, bounds))
-        came = np.split(came, np.searchsorted(came, bounds))
-        went = np.split(went, np.searchsorted(went, bounds))
+        """:meth:`mask_changes` for 2-D obstacles: every moved obstacle in one pass, on runs."""
+        stride = int(grid.size) + 1
+        off = np.arange(len(moved), dtype=np.int64) * stride
+        new_s, new_e = self._runs_2d(moved, grid, self._poses[moved], keyed=True)
+        old_s = np.concatenate([st.moving_runs[k][0] + off[j] for j, k in enumerate(moved)])
+        old_e = np.concatenate([st.moving_runs[k][1] + off[j] for j, k in enumerate(moved)])
+        came, went = (expand_runs(*r) for r in run_changes(new_s, new_e, old_s, old_e))
+        cut = np.searchsorted(new_s, off[1:])
+        new_s, new_e = np.split(new_s, cut), np.split(new_e, cut)
+        came = np.split(came, np.searchsorted(came, off[1:]))
+        went = np.split(went, np.searchsorted(went, off[1:]))
         rows, entered, left = [], [], []
         for j, k in enumerate(moved):
             st.poses[k] = self._poses[k]
             if came[j].size or went[j].size:
                 rows.append(k)
-                entered.append(came[j] - j * G)
-                left.append(went[j] - j * G)
-                st.moving_cells[k] = parts[j] - j * G
+                entered.append(came[j] - off[j])
+                left.append(went[j] - off[j])
+                st.moving_runs[k] = (new_s[j] - off[j], new_e[j] - off[j])
+                st.moving_cells[k] = expand_runs(*st.moving_runs[k])
         return MaskChange(self._assemble(grid, st), np.array(rows, dtype=np.int64), entered, left)
 
     def masks(self, grid):
@@ -526,9 +491,8 @@ class MovingObstacles(ObstacleSet):
         st = self._grid_state(grid)
         if np.array_equal(st.poses, self._poses):
             return self._assemble(grid, st)
-        now = _GridState(st.static_rows, {int(k): self._cells_at(int(k), grid, self._poses[k])
-                                          for k in self.moving}, self._poses)
-        return self._assemble(grid, now)
+        cells, runs = self._moving_state(grid, self._poses)
+        return self._assemble(grid, _GridState(st.static_rows, cells, runs, self._poses))
 
     def measures(self) -> np.ndarray:
         """Area / volume of each obstacle ``(K,)`` (a rigid motion keeps it)."""

@@ -9,7 +9,9 @@ import shapely
 import shapely.affinity
 import trimesh
 from hypothesis import given, settings
+from hypothesis import strategies as hs
 
+from descswarm_geo.geometry._footprint import scanline_keys
 from descswarm_geo.geometry.mesh import MeshObstacles
 from descswarm_geo.geometry.mesh import box as mesh_box
 from descswarm_geo.geometry.motion import ConstantVelocity, Keyframes, Waypoints, body_to_world
@@ -126,6 +128,48 @@ def test_mask_changes_are_the_cells_that_entered_and_left():
         before = after
     # a pose that did not change is not looked at
     assert len(moving.mask_changes(grid).rows) == 0
+
+
+@settings(max_examples=20)
+@given(geoms=hs.lists(hs.one_of(st.polygons(), st.lattice_polygons()), min_size=1, max_size=3),
+       speeds=hs.lists(st.obstacle_poses(2), min_size=3, max_size=3),
+       times=hs.lists(hs.integers(1, 40), min_size=1, max_size=4))
+def test_mask_changes_are_the_set_differences_of_the_footprints(geoms, speeds, times):
+    # the incremental masks (footprints as runs, entered / left found run against run) give
+    # per step exactly the set differences of the full cell sets of the row scanline at the
+    # old and the new pose, sorted and unique, and the masks are those cell sets; rotations,
+    # holes, multipolygons and edges through cell centres (lattice polygons, 0.25 m steps)
+    laws = [ConstantVelocity(np.array(g.centroid.coords[0]), velocity=v[:2] / 4,
+                             yaw_rate=v[2] / 4) for g, v in zip(geoms, speeds)]
+    laws[-1] = None if len(geoms) > 1 and speeds[0][0] > 2 else laws[-1]  # sometimes a still one
+    moving = MovingObstacles(PolygonObstacles(geoms), laws)
+    grid = Grid.from_bounds([[-20, -15], [22, 18]], 0.5)
+    ks = [int(k) for k in moving.moving]
+
+    def full():  # the reference: every cell of the row scanline at the current poses
+        G = grid.size
+        key = scanline_keys(moving._moved_edges(ks, moving.poses()[ks]), grid)
+        parts = np.split(np.unique(key), np.searchsorted(np.unique(key), np.arange(1, len(ks)) * G))
+        return {k: part - j * G for j, (k, part) in enumerate(zip(ks, parts))}
+
+    moving.mask_changes(grid)
+    before = full()
+    t = 0.0
+    for dt in times:
+        t += dt / 10
+        moving.set_time(t)
+        change = moving.mask_changes(grid)
+        after = full()
+        M = change.masks.tocsr()
+        for k in ks:
+            assert np.array_equal(M.indices[M.indptr[k]:M.indptr[k + 1]], after[k])
+        came = {k: np.setdiff1d(after[k], before[k]) for k in ks}
+        went = {k: np.setdiff1d(before[k], after[k]) for k in ks}
+        assert change.rows.tolist() == [k for k in ks if came[k].size or went[k].size]
+        for r, k in enumerate(change.rows):
+            assert np.array_equal(change.entered[r], came[k])
+            assert np.array_equal(change.left[r], went[k])
+        before = after
 
 
 def test_pose_laws():
