@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["expand_runs", "footprint_runs", "run_changes", "run_union", "scanline_keys"]
+__all__ = ["expand_runs", "footprint_runs", "run_changes", "scanline_keys"]
 
 
 def _row_intervals(edges, grid):
@@ -137,18 +137,7 @@ def _where(u, sel):
     return u[sel & ~before], u[~sel & before]
 
 
-def run_union(starts, stops):
-    """Sorted, disjoint, merged runs covering the runs ``[starts, stops)`` (any order,
-    overlaps allowed); empty runs are dropped."""
-    s, e = np.asarray(starts, dtype=np.int64), np.asarray(stops, dtype=np.int64)
-    keep = e > s
-    s, e = s[keep], e[keep]
-    if not s.size:
-        return s, e
-    pos = np.concatenate([s, e])
-    da = np.concatenate([np.ones(s.size, np.int64), -np.ones(e.size, np.int64)])
-    u, a, _ = _sweep(pos, da, np.zeros_like(da))
-    return _where(u, a)
+_DA, _DB = np.array([1, -1, 0, 0], dtype=np.int64), np.array([0, 0, 1, -1], dtype=np.int64)
 
 
 def run_changes(a_starts, a_stops, b_starts, b_stops):
@@ -172,14 +161,13 @@ def run_changes(a_starts, a_stops, b_starts, b_stops):
     >>> s.tolist(), e.tolist(), t.tolist(), f.tolist()
     ([0, 11], [3, 12], [5], [10])
     """
-    ones = [np.ones(len(x), np.int64) for x in (a_starts, a_stops, b_starts, b_stops)]
+    n = [len(x) for x in (a_starts, a_stops, b_starts, b_stops)]
     pos = np.concatenate([a_starts, a_stops, b_starts, b_stops]).astype(np.int64)
     if not pos.size:
         empty = np.zeros(0, dtype=np.int64)
         return (empty, empty), (empty, empty)
-    zero = [0 * o for o in ones]
-    da = np.concatenate([ones[0], -ones[1], zero[2], zero[3]])
-    db = np.concatenate([zero[0], zero[1], ones[2], -ones[3]])
+    da = np.repeat(_DA, n)
+    db = np.repeat(_DB, n)
     u, a, b = _sweep(pos, da, db)
     return _where(u, a & ~b), _where(u, b & ~a)
 
@@ -222,18 +210,26 @@ def footprint_runs(edges, grid):
     nx, ny = (int(v) for v in grid.shape)
     span = (ny + 2) * nx  # per region in the row-major key: rows 0..ny after the shift
     base = own * span + j * nx
-    a_s, a_e = run_union(base + i_lo, base + i_hi)
+    # the intervals come sorted by (region, row, x), their starts and stops both ascending
+    # (two in a row share at most a cell): merging the overlapping and touching ones makes
+    # them the canonical runs A
+    a_s, a_e = _merge_sorted(base + i_lo, base + i_hi)
     (s, e), (t, f) = run_changes(a_s, a_e, a_s + nx, a_e + nx)
-
-    def flat(keys):
-        b, r = np.divmod(keys, span)
-        row, i = np.divmod(r, nx)
-        return np.sort(b * (int(grid.size) + 1) + i * ny + row)
-
-    starts, stops = flat(expand_runs(s, e)), flat(expand_runs(t, f))
+    # starts (tag 1) and stops (tag 0) in flat order in one sort; a stop sorts before a start
+    # at the same cell, so they alternate start, stop, start, ...
+    tag = np.repeat(np.array([1, 0], dtype=np.int64), [int((e - s).sum()), int((f - t).sum())])
+    b, r = np.divmod(expand_runs(np.concatenate([s, t]), np.concatenate([e, f])), span)
+    row, i = np.divmod(r, nx)
+    key = np.sort(2 * (b * (int(grid.size) + 1) + i * ny + row) + tag) >> 1
     # a column run that reaches the top touches the next column's run from the bottom
-    touch = starts[1:] == stops[:-1]
-    if touch.any():
-        starts = np.concatenate([starts[:1], starts[1:][~touch]])
-        stops = np.concatenate([stops[:-1][~touch], stops[-1:]])
-    return starts, stops
+    return _merge_sorted(key[0::2], key[1::2])
+
+
+def _merge_sorted(starts, stops):
+    """Runs with ascending starts and ascending stops, each starting at or before the stop of
+    the one before it joined into one (sorted, disjoint, merged)."""
+    cut = starts[1:] > stops[:-1]
+    if cut.all():
+        return starts, stops
+    return (np.concatenate([starts[:1], starts[1:][cut]]),
+            np.concatenate([stops[:-1][cut], stops[-1:]]))

@@ -467,19 +467,24 @@ class MovingObstacles(ObstacleSet):
         old_s = np.concatenate([st.moving_runs[k][0] + off[j] for j, k in enumerate(moved)])
         old_e = np.concatenate([st.moving_runs[k][1] + off[j] for j, k in enumerate(moved)])
         came, went = (expand_runs(*r) for r in run_changes(new_s, new_e, old_s, old_e))
-        cut = np.searchsorted(new_s, off[1:])
-        new_s, new_e = np.split(new_s, cut), np.split(new_e, cut)
-        came = np.split(came, np.searchsorted(came, off[1:]))
-        went = np.split(went, np.searchsorted(went, off[1:]))
+        cells = expand_runs(new_s, new_e)
+        # where each obstacle's part begins in the runs, their cells, and the changed cells
+        run_cut = np.searchsorted(new_s, off).tolist() + [new_s.size]
+        cell_cut = np.searchsorted(cells, off).tolist() + [cells.size]
+        came_cut = np.searchsorted(came, off).tolist() + [came.size]
+        went_cut = np.searchsorted(went, off).tolist() + [went.size]
         rows, entered, left = [], [], []
         for j, k in enumerate(moved):
             st.poses[k] = self._poses[k]
-            if came[j].size or went[j].size:
+            c, w = came[came_cut[j]:came_cut[j + 1]], went[went_cut[j]:went_cut[j + 1]]
+            if c.size or w.size:
+                o = off[j]
                 rows.append(k)
-                entered.append(came[j] - off[j])
-                left.append(went[j] - off[j])
-                st.moving_runs[k] = (new_s[j] - off[j], new_e[j] - off[j])
-                st.moving_cells[k] = expand_runs(*st.moving_runs[k])
+                entered.append(c - o)
+                left.append(w - o)
+                r = slice(run_cut[j], run_cut[j + 1])
+                st.moving_runs[k] = (new_s[r] - o, new_e[r] - o)
+                st.moving_cells[k] = cells[cell_cut[j]:cell_cut[j + 1]] - o
         return MaskChange(self._assemble(grid, st), np.array(rows, dtype=np.int64), entered, left)
 
     def masks(self, grid):

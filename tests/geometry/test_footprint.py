@@ -12,7 +12,6 @@ from descswarm_geo.geometry._footprint import (
     expand_runs,
     footprint_runs,
     run_changes,
-    run_union,
     scanline_keys,
 )
 from descswarm_geo.geometry.moving import _edges
@@ -85,15 +84,17 @@ def test_run_changes_are_the_set_differences(a, b):
         assert np.all(y > x) and np.all(x[1:] > y[:-1])
 
 
-@given(hs.lists(hs.tuples(hs.integers(0, 40), hs.integers(0, 12)), max_size=8))
-def test_run_union_covers_any_runs(pairs):
-    # overlapping, touching, empty and unsorted runs become the runs of their union
-    starts = np.array([p[0] for p in pairs], dtype=np.int64)
-    stops = starts + np.array([p[1] for p in pairs], dtype=np.int64)
-    s, e = run_union(starts, stops)
-    want = sorted({v for a, b in zip(starts, stops) for v in range(a, b)})
-    assert expand_runs(s, e).tolist() == want
-    assert np.all(e > s) and np.all(s[1:] > e[:-1])
+def test_touching_pieces_share_a_cell_once():
+    # two triangles of a multipolygon touching at a cell centre: the row through it has two
+    # intervals sharing that cell (the row scanline lists it twice), the runs hold it once
+    grid = GRIDS[1]
+    p = (0.25, 0.25)  # a cell centre
+    bowtie = shapely.MultiPolygon([shapely.Polygon([(-2, -1), p, (-2, 1.5)]),
+                                   shapely.Polygon([p, (2, -1), (2, 1.5)])])
+    edges = [_edges(bowtie)]
+    key = scanline_keys(edges, grid)
+    assert key.size > np.unique(key).size
+    _check_runs([bowtie], grid)
 
 
 def test_whole_columns_merge_into_one_run():
