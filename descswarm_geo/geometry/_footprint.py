@@ -118,26 +118,17 @@ def expand_runs(starts, stops) -> np.ndarray:
     return np.arange(total, dtype=np.int64) + np.repeat(starts - (np.cumsum(n) - n), n)
 
 
-def _sweep(pos, da, db):
-    """Boundaries ``u`` (sorted, unique) and the state after each: covered by A, by B.
-
-    ``pos`` are run ends, ``da`` / ``db`` their +1 (start) / -1 (stop) for the
-    runs of A and B; on ``[u_k, u_(k+1))`` the state is that after ``u_k``.
-    """
-    order = np.argsort(pos, kind="stable")
-    p = pos[order]
-    ca, cb = np.cumsum(da[order]), np.cumsum(db[order])
-    last = np.flatnonzero(np.append(p[1:] != p[:-1], True))
-    return p[last], ca[last] > 0, cb[last] > 0
-
-
 def _where(u, sel):
     """Merged runs ``(starts, stops)`` of the segments ``[u_k, u_(k+1))`` with ``sel[k]``."""
-    before = np.concatenate([[False], sel[:-1]])
-    return u[sel & ~before], u[~sel & before]
+    x = sel.view(np.int8)
+    d = np.empty_like(x)
+    d[0] = x[0]
+    np.subtract(x[1:], x[:-1], out=d[1:])
+    return u[d == 1], u[d == -1]
 
 
-_DA, _DB = np.array([1, -1, 0, 0], dtype=np.int64), np.array([0, 0, 1, -1], dtype=np.int64)
+_CODE = np.arange(4, dtype=np.int64)  # start of A, stop of A, start of B, stop of B
+_STEP = np.array([1, -1, 2, -2], dtype=np.int64)  # what each does to (in A) + 2 (in B)
 
 
 def run_changes(a_starts, a_stops, b_starts, b_stops):
@@ -162,14 +153,17 @@ def run_changes(a_starts, a_stops, b_starts, b_stops):
     ([0, 11], [3, 12], [5], [10])
     """
     n = [len(x) for x in (a_starts, a_stops, b_starts, b_stops)]
-    pos = np.concatenate([a_starts, a_stops, b_starts, b_stops]).astype(np.int64)
-    if not pos.size:
+    if not sum(n):
         empty = np.zeros(0, dtype=np.int64)
         return (empty, empty), (empty, empty)
-    da = np.repeat(_DA, n)
-    db = np.repeat(_DB, n)
-    u, a, b = _sweep(pos, da, db)
-    return _where(u, a & ~b), _where(u, b & ~a)
+    # the run ends with what they are in the two low bits, in one sort
+    key = np.concatenate([a_starts, a_stops, b_starts, b_stops]).astype(np.int64) << 2
+    key = np.sort(key | np.repeat(_CODE, n))
+    pos = key >> 2
+    state = np.cumsum(_STEP[key & 3])  # (in A) + 2 (in B) after each end
+    last = np.flatnonzero(np.append(pos[1:] != pos[:-1], True))  # after all ends at a position
+    u, state = pos[last], state[last]
+    return _where(u, state == 1), _where(u, state == 2)
 
 
 def footprint_runs(edges, grid):
