@@ -62,7 +62,13 @@ def test_planar_moved_obstacle_is_the_geometry_built_at_the_pose(geom, pose, poi
     keep_b = ~close[b.agent]
     assert np.array_equal(a.agent[keep_a], b.agent[keep_b])
     np.testing.assert_allclose(a.distance[keep_a], b.distance[keep_b], atol=1e-9)
-    np.testing.assert_allclose(a.point[keep_a], b.point[keep_b], atol=1e-7)
+    # the nearest point need not be unique (a point on the medial axis is as far from two
+    # edges): each reported point lies on the moved boundary, at the reported distance
+    moved = _planar_moved(geom, ref, pose)
+    on = shapely.distance(moved.boundary, shapely.points(a.point[keep_a]))
+    np.testing.assert_allclose(on, 0.0, atol=1e-7)
+    gap = np.linalg.norm(p[a.agent[keep_a]] - a.point[keep_a], axis=1)
+    np.testing.assert_allclose(gap, np.abs(a.distance[keep_a]), atol=1e-7)
     np.testing.assert_allclose(moving.signed_distance(p), built.signed_distance(p), atol=1e-9)
     edge = np.abs(built.signed_distance(p)) < 1e-9
     assert np.array_equal(moving.contains(p)[~edge], built.contains(p)[~edge])
