@@ -250,3 +250,18 @@ def test_geojson_select_and_exclude(tmp_path):
         MapError, match=r"obstacles\[0\]: the select / exclude rules leave no feature"
     ):
         load_map(write(tmp_path, data))
+
+
+def test_an_exponent_yaml_reads_as_text_gets_a_hint(tmp_path):
+    """PyYAML (YAML 1.1) reads ``1e-1`` as the string '1e-1': the error says how to write it."""
+    text = (Path(__file__).parent.parent / "maps" / "corridor_crossing.yaml").read_text()
+    assert "resolution: 0.25" in text
+    path = tmp_path / "m.yaml"
+    path.write_text(text.replace("resolution: 0.25", "resolution: 25e-2"))
+    with pytest.raises(MapError) as err:
+        load_map(path)
+    msg = str(err.value)
+    assert "m.yaml: domain.resolution: expected a number, got '25e-2'" in msg
+    assert "with a decimal point and a sign" in msg
+    path.write_text(text.replace("resolution: 0.25", "resolution: 2.5e-1"))
+    assert load_map(path).grid.step[0] == 0.25

@@ -119,11 +119,26 @@ def key(default=..., doc="", *, eq=None, **kw):
 
 
 # ------------------------------------------------------------ scalar types
+def _yaml_number_hint(v) -> str:
+    """Why a number the user wrote arrived as text: YAML 1.1 (PyYAML) reads an exponent as a
+    float only with a decimal point and a signed exponent, so ``1e-3`` is the string '1e-3'."""
+    if not isinstance(v, str) or len(v) > 40:
+        return ""
+    try:
+        float(v.replace("_", ""))
+    except ValueError:
+        return ""
+    if any(c in v for c in "eE"):
+        return " (YAML reads an exponent as a number only with a decimal point and a sign: " \
+            "write e.g. 1.0e-3 or 2.0e+5)"
+    return ""
+
+
 def number(*, gt=None, ge=None, le=None, integer=False):
     """A number (never a boolean or a string), finite, in a range; integers may be written 3.0."""
     def check(v):
         if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise fail(f"expected a number, got {show(v)}")
+            raise fail(f"expected a number, got {show(v)}{_yaml_number_hint(v)}")
         try:
             x = float(v)
         except OverflowError:
