@@ -52,6 +52,8 @@ def _column_runs(col, pos, delta, nz: int):
     cells ``pos ..`` of column ``col`` (``0 <= pos <= nz``); every column
     starts at 0.
     """
+    if len(col) == 0:
+        return col, pos, pos
     key = col * (nz + 1) + pos
     uniq, inv = np.unique(key, return_inverse=True)
     total = np.zeros(len(uniq), dtype=np.int64)
@@ -65,6 +67,11 @@ def _column_runs(col, pos, delta, nz: int):
     nxt = np.where(more, np.r_[p[1:], 0], nz)
     keep = (wind != 0) & (nxt > p)
     return c[keep], p[keep], nxt[keep]
+
+
+def _cat(parts) -> np.ndarray:
+    """The int64 arrays ``parts`` end to end (empty for none)."""
+    return np.concatenate(parts).astype(np.int64) if parts else np.zeros(0, dtype=np.int64)
 
 
 def _merge(starts, stops):
@@ -196,9 +203,8 @@ def posed_mask_runs(obstacles, k: int, grid, ref, pose):
         ev_pos.append(kz1 - above)
         ev_delta.append(-cr.zsign[t])
 
-    cat = (lambda parts: np.concatenate(parts) if parts else empty)  # noqa: E731
-    col, k0, k1 = _column_runs(cat(ev_col), cat(ev_pos), cat(ev_delta), nz)
-    on_col, on_k = cat(on_col), cat(on_k)
+    col, k0, k1 = _column_runs(_cat(ev_col), _cat(ev_pos), _cat(ev_delta), nz)
+    on_col, on_k = _cat(on_col), _cat(on_k)
     # the counts of ambiguous columns are not used: their cells are tested one by one
     keep, on_keep = ~ambiguous[col], ~ambiguous[on_col]
     col = np.concatenate([col[keep], on_col[on_keep]])

@@ -96,5 +96,13 @@ def test_posed_masks_of_surfaces_and_off_grid_obstacles_are_empty():
     walls = MeshObstacles([mesh], solid=False)
     starts, stops = posed_mask_runs(walls, 0, GRID, ref, np.zeros(4))
     assert starts.size == stops.size == 0
+    # a box whose only column runs along its vertical edge: no crossing is robust, the one
+    # centre on its surface is decided point by point (and is in)
+    corner = trimesh.creation.box(bounds=[[0.125, 0.125, 0.0], [0.2, 0.2, 0.2]])
+    obs = MeshObstacles([corner])
+    cells = posed_mask_cells(obs, 0, GRID, np.zeros(3), np.zeros(4))
+    assert cells.tolist() == GRID.flat_index(GRID.cell_index([[0.15, 0.15, 0.15]])).tolist()
+    moving = MovingObstacles(obs, [ConstantVelocity(np.zeros(3), velocity=np.zeros(3))])
+    assert np.array_equal(cells, moving._cells_at(0, GRID, np.zeros(4)))
     with pytest.raises(GeometryError, match="3-D grid"):
         posed_mask_runs(obs, 0, Grid.from_bounds([[-4, -4], [4, 4]], 0.25), ref, np.zeros(4))
