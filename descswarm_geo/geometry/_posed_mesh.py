@@ -41,7 +41,7 @@ def _moved_triangles(obstacles, k: int, ref, pose):
     tri = obstacles._triangles[k]
     yaw = float(pose[3])
     if yaw != 0.0:
-        tri = np.ascontiguousarray(tri @ rotation(yaw, 3).T)
+        tri = (tri.reshape(-1, 3) @ rotation(yaw, 3).T).reshape(tri.shape)  # one product
     return tri, origin
 
 

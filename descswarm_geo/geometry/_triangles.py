@@ -255,7 +255,9 @@ class Crossings:
         self.tol = tol
         tri = triangles
         self.a = np.ascontiguousarray(tri[:, 0])
-        self.tmin, self.tmax = tri.min(axis=1), tri.max(axis=1)
+        # corner by corner: a reduction over the middle axis of (F, 3, 3) is ~7x slower
+        self.tmin = np.minimum(np.minimum(tri[:, 0], tri[:, 1]), tri[:, 2])
+        self.tmax = np.maximum(np.maximum(tri[:, 0], tri[:, 1]), tri[:, 2])
         self.start = np.ascontiguousarray(tri[:, :, :2])  # (F, 3, 2): A, B, C
         self.edge = np.roll(tri, -1, axis=1)[:, :, :2] - self.start  # AB, BC, CA
         self.length = np.sqrt(np.einsum("fei,fei->fe", self.edge, self.edge))
