@@ -3,7 +3,8 @@
 Times, for an icosphere of radius R = 4, 8, 16, 32 cells at a pose with yaw
 and sub-cell offsets, the mask of one moving mesh obstacle computed
 
-* ``old``: :meth:`MovingObstacles._cells_at` (every cell centre of the posed
+* ``old``: :func:`descswarm_geo.geometry.moving.posed_box_cells`, the path
+  of ``mask_changes`` before the column runs (every cell centre of the posed
   bounding box moved into the map frame and tested by ``contains``: work of
   the box's volume, ~R^3);
 * ``new``: :func:`descswarm_geo.geometry._posed_mesh.posed_mask_runs` (the
@@ -38,7 +39,7 @@ def bench_one(R, a):
     from descswarm_geo.geometry._posed_mesh import posed_mask_cells, posed_mask_runs
     from descswarm_geo.geometry.mesh import MeshObstacles, sphere
     from descswarm_geo.geometry.motion import ConstantVelocity
-    from descswarm_geo.geometry.moving import MovingObstacles
+    from descswarm_geo.geometry.moving import MovingObstacles, posed_box_cells
     from descswarm_geo.grid import Grid
 
     h = 1.0  # cell width: R is in cells
@@ -49,9 +50,11 @@ def bench_one(R, a):
     law = ConstantVelocity(ref, velocity=pose[:3], yaw_rate=pose[3])
     moving = MovingObstacles(obs, [law], t=1.0)
     pose = moving.poses()[0]
-    old = moving._cells_at(0, grid, pose)
+    box = obs.bounds()[0]
+    old = posed_box_cells(obs, box, grid, ref, pose)
     same = np.array_equal(old, posed_mask_cells(obs, 0, grid, ref, pose))
-    ms_old = _median_ms(lambda: moving._cells_at(0, grid, pose), a.repeat)
+    same = same and np.array_equal(old, moving._cells_at(0, grid, pose))  # what mask_changes uses
+    ms_old = _median_ms(lambda: posed_box_cells(obs, box, grid, ref, pose), a.repeat)
     ms_new = _median_ms(lambda: posed_mask_runs(obs, 0, grid, ref, pose), a.repeat)
     runs = len(posed_mask_runs(obs, 0, grid, ref, pose)[0])
     print(f"R = {R:3d} cells: {old.size:8d} cells in {runs:6d} runs, old {ms_old:9.2f} ms, "

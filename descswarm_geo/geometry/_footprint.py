@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["expand_runs", "footprint_runs", "run_changes", "scanline_keys"]
+__all__ = ["cells_to_runs", "expand_runs", "footprint_runs", "run_changes", "scanline_keys"]
 
 
 def _row_intervals(edges, grid):
@@ -129,6 +129,22 @@ def _where(u, sel):
 
 _CODE = np.arange(4, dtype=np.int64)  # start of A, stop of A, start of B, stop of B
 _STEP = np.array([1, -1, 2, -2], dtype=np.int64)  # what each does to (in A) + 2 (in B)
+
+
+def cells_to_runs(cells):
+    """Sorted unique cells ``(n,)`` as sorted, disjoint, merged runs ``(starts, stops)``.
+
+    Examples
+    --------
+    >>> s, e = cells_to_runs(np.array([2, 3, 4, 9, 11, 12]))
+    >>> s.tolist(), e.tolist()
+    ([2, 9, 11], [5, 10, 13])
+    """
+    c = np.asarray(cells, dtype=np.int64)
+    if c.size == 0:
+        return c.copy(), c.copy()
+    cut = np.flatnonzero(np.diff(c) != 1) + 1
+    return c[np.concatenate([[0], cut])], c[np.concatenate([cut - 1, [c.size - 1]])] + 1
 
 
 def run_changes(a_starts, a_stops, b_starts, b_stops):

@@ -27,7 +27,15 @@ from ..errors import GeometryError
 from ..rigid import body_to_world, rotation, world_to_body
 from ._triangles import Crossings, chunks, expand
 
-__all__ = ["posed_mask_cells", "posed_mask_runs"]
+__all__ = ["is_mesh_set", "posed_mask_cells", "posed_mask_runs"]
+
+
+def is_mesh_set(obstacles) -> bool:
+    """Whether :func:`posed_mask_runs` takes ``obstacles`` (a :class:`~.mesh.MeshObstacles`;
+    the known part of an obstacle that a sensor builds is another set)."""
+    from .mesh import MeshObstacles  # loaded already wherever a mesh obstacle exists
+
+    return isinstance(obstacles, MeshObstacles)
 
 
 def _moved_triangles(obstacles, k: int, ref, pose):

@@ -9,10 +9,11 @@ BVH or tree.  Distances are invariant under the rigid transform.
 
 Masks are kept per grid and updated as the obstacles move.  In 2-D each
 footprint is kept as runs of flat cells, one per grid column, found from the
-moved ring edges (work ∝ its boundary, :mod:`._footprint`); in 3-D a moving
-obstacle's cells are recomputed on the cells of its box at the new pose (the
-cell centres moved into its frame and tested there, the backend's closed-region
-test).  :meth:`MovingObstacles.mask_changes` says which cells entered or left
+moved ring edges (work ∝ its boundary, :mod:`._footprint`); in 3-D as runs
+along the z columns, from the mask's column crossing count on the obstacle's
+triangles turned to the pose (work ∝ its surface, :mod:`._posed_mesh`; the
+same cells as the backend's closed-region test at the moved cell centres).
+:meth:`MovingObstacles.mask_changes` says which cells entered or left
 each footprint, so the controller updates its grid state on those cells only
 (``docs/moving-obstacles.md``).
 
@@ -38,11 +39,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ConfigError
-from ._footprint import expand_runs, footprint_runs, run_changes
+from ._footprint import cells_to_runs, expand_runs, footprint_runs, run_changes
+from ._posed_mesh import is_mesh_set, posed_mask_runs
 from .base import NearestPoints, ObstacleSet, empty_nearest, subset_indices
 from .motion import Motion, body_to_world, world_to_body
 
-__all__ = ["MaskChange", "MovingObstacles", "posed_bounds"]
+__all__ = ["MaskChange", "MovingObstacles", "posed_bounds", "posed_box_cells"]
 
 
 def posed_bounds(lo, hi, ref, pose) -> np.ndarray:
@@ -93,12 +95,22 @@ def _edges(geom) -> np.ndarray:
     return np.concatenate(parts) if parts else np.zeros((0, 2, 2))
 
 
-def _members(a, b):
-    """``(len(a),)`` bool: which of the sorted ``a`` are in the sorted ``b``."""
-    if b.size == 0:
-        return np.zeros(a.size, dtype=bool)
-    i = np.minimum(np.searchsorted(b, a), b.size - 1)
-    return b[i] == a
+def posed_box_cells(obstacle, bounds, grid, ref, pose) -> np.ndarray:
+    """Cells (sorted) whose centre lies in a one-obstacle set at ``pose``, by brute force.
+
+    Every cell centre of the posed box of ``bounds`` ``(2, m)`` (the map box)
+    is moved into the map frame and tested with the set's closed-region
+    ``contains``: work of the box's cells.  The reference the column runs of
+    :mod:`._posed_mesh` are tested and measured against, and the path of 3-D
+    sets that are not meshes.
+    """
+    box = posed_bounds(bounds[0], bounds[1], ref, pose)
+    pad = 1e-6 * np.asarray(grid.step)
+    win = grid.box(*grid.index_range(box[0] - pad, box[1] + pad))
+    if win.size == 0:
+        return np.zeros(0, dtype=np.int64)
+    hit = obstacle.contains(world_to_body(win.points, ref, pose))
+    return np.sort(np.asarray(win.index, dtype=np.int64)[hit])
 
 
 class _GridState:
@@ -108,7 +120,7 @@ class _GridState:
     def __init__(self, static_rows, moving_cells, moving_runs, poses):
         self.static_rows = static_rows  # list of (n,) int per obstacle (empty for moving ones)
         self.moving_cells = moving_cells  # dict k -> (n,) int, sorted
-        self.moving_runs = moving_runs  # 2-D: dict k -> (starts, stops), sorted disjoint runs
+        self.moving_runs = moving_runs  # dict k -> (starts, stops), sorted disjoint runs
         self.poses = poses  # (K, m + 1): the poses the cells are for
 
 
@@ -344,17 +356,18 @@ class MovingObstacles(ObstacleSet):
     # -------------------------------------------------------------- masks
     def _cells_at(self, k, grid, pose):
         """Flat cells ``(n,)`` (sorted) whose centre lies in moving obstacle k at ``pose``."""
+        return expand_runs(*self._runs_at(k, grid, pose))
+
+    def _runs_at(self, k, grid, pose):
+        """Sorted disjoint runs ``(starts, stops)`` of the cells of moving obstacle k at
+        ``pose`` (3-D: the column count on its moved triangles, :mod:`._posed_mesh`)."""
         if self.dim == 2:
-            return expand_runs(*self._runs_2d([k], grid, pose[None])[0])
-        b = self._body_bounds[k]
-        box = posed_bounds(b[0], b[1], self._ref[k], pose)
-        pad = 1e-6 * np.asarray(grid.step)
-        win = grid.box(*grid.index_range(box[0] - pad, box[1] + pad))
-        if win.size == 0:
-            return np.zeros(0, dtype=np.int64)
-        q = world_to_body(win.points, self._ref[k], pose)
-        hit = self._single[k].contains(q)
-        return np.sort(np.asarray(win.index, dtype=np.int64)[hit])
+            return self._runs_2d([k], grid, pose[None])[0]
+        if is_mesh_set(self._single[k]):
+            return posed_mask_runs(self._single[k], 0, grid, self._ref[k], pose)
+        # any other 3-D set (the known part of an obstacle a sensor builds)
+        return cells_to_runs(posed_box_cells(self._single[k], self._body_bounds[k], grid,
+                                             self._ref[k], pose))
 
     def _moved_edges(self, ks, poses):
         """Ring edges of the 2-D moving obstacles ``ks`` at ``poses`` ``(len(ks), 3)``, world
@@ -386,11 +399,12 @@ class MovingObstacles(ObstacleSet):
                 for j, (a, b) in enumerate(zip(np.split(starts, cut), np.split(stops, cut)))]
 
     def _moving_state(self, grid, poses):
-        """Cells (and in 2-D runs) of every moving obstacle at ``poses``: two dicts k -> ..."""
-        if self.dim != 2 or not self.moving.size:
-            return {int(k): self._cells_at(int(k), grid, poses[k]) for k in self.moving}, {}
+        """Cells and runs of every moving obstacle at ``poses``: two dicts k -> ..."""
         ks = [int(k) for k in self.moving]
-        runs = dict(zip(ks, self._runs_2d(ks, grid, poses[self.moving])))
+        if self.dim == 2 and ks:  # every footprint in one scanline pass
+            runs = dict(zip(ks, self._runs_2d(ks, grid, poses[self.moving])))
+        else:
+            runs = {k: self._runs_at(k, grid, poses[k]) for k in ks}
         return {k: expand_runs(*r) for k, r in runs.items()}, runs
 
     def _grid_state(self, grid):
@@ -437,26 +451,27 @@ class MovingObstacles(ObstacleSet):
         changed cells.  The masks returned still list every cell of every
         footprint (the controllers take CSR rows): a moved footprint's cells are
         its runs expanded, a copy ∝ its area (no sort, no test per cell), and
-        the CSR assembly copies every obstacle's row.  In 3-D a moved obstacle's
-        cells are recomputed on the cells of its box at the new pose (their
-        centres moved into its frame and tested there) and compared with the old.
+        the CSR assembly copies every obstacle's row.  In 3-D the runs are the
+        z-column runs of the column crossing count on the obstacle's triangles
+        turned to the pose (:func:`~._posed_mesh.posed_mask_runs`): the work is
+        its surface's (triangle, column) crossings, not its box's cells.
         """
         st = self._grid_state(grid)
         rows, entered, left = [], [], []
         moved = [int(k) for k in self.moving if not np.array_equal(st.poses[k], self._poses[k])]
         if self.dim == 2 and moved:
             return self._changes_2d(grid, st, moved)
-        cells = {k: self._cells_at(k, grid, self._poses[k]) for k in moved}
         for k in moved:
-            new = cells[k]
-            old = st.moving_cells[k]
+            new = self._runs_at(k, grid, self._poses[k])
+            came, went = run_changes(*new, *st.moving_runs[k])
             st.poses[k] = self._poses[k]
-            if new.size == old.size and np.array_equal(new, old):
+            if not (came[0].size or went[0].size):
                 continue
             rows.append(k)
-            entered.append(new[~_members(new, old)])
-            left.append(old[~_members(old, new)])
-            st.moving_cells[k] = new
+            entered.append(expand_runs(*came))
+            left.append(expand_runs(*went))
+            st.moving_runs[k] = new
+            st.moving_cells[k] = expand_runs(*new)
         return MaskChange(self._assemble(grid, st), np.array(rows, dtype=np.int64), entered, left)
 
     def _changes_2d(self, grid, st, moved):

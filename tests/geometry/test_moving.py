@@ -178,6 +178,39 @@ def test_mask_changes_are_the_set_differences_of_the_footprints(geoms, speeds, t
         before = after
 
 
+def test_3d_mask_changes_are_the_set_differences_of_the_meshes_built_at_the_poses():
+    # 3-D: the footprints are z-column runs of the moved triangles' crossing count; per step the
+    # masks are those of the meshes built at the poses and entered / left the set differences
+    ball = trimesh.creation.icosphere(subdivisions=2, radius=1.1)
+    cube = mesh_box([1.0, -2.0, -1.0], [2.0, -0.5, 0.5])
+    refs = [np.zeros(3), np.array([1.5, -1.25, -0.25])]
+    laws = [ConstantVelocity(refs[0], velocity=np.array([0.9, 0.35, -0.2]), yaw_rate=0.4),
+            ConstantVelocity(refs[1], velocity=np.array([-0.5, 0.6, 0.3]), yaw_rate=-1.3)]
+    moving = MovingObstacles(MeshObstacles([ball, cube]), laws)
+    grid = Grid.from_bounds([[-4, -4, -3], [4, 4, 3]], 0.25)
+
+    def built():  # the reference: each mesh moved by trimesh and rasterised afresh
+        out = []
+        for mesh, ref, pose in zip((ball, cube), refs, moving.poses()):
+            M = MeshObstacles([_mesh_moved(mesh, ref, pose)]).masks(grid)
+            out.append(np.sort(M.indices))
+        return out
+
+    moving.mask_changes(grid)
+    before = built()
+    for t in (0.25, 0.5, 1.3, 2.0):
+        moving.set_time(t)
+        change = moving.mask_changes(grid)
+        after = built()
+        M = change.masks.tocsr()
+        assert change.rows.tolist() == [0, 1]
+        for k in range(2):
+            assert np.array_equal(M.indices[M.indptr[k]:M.indptr[k + 1]], after[k])
+            assert np.array_equal(change.entered[k], np.setdiff1d(after[k], before[k]))
+            assert np.array_equal(change.left[k], np.setdiff1d(before[k], after[k]))
+        before = after
+
+
 def test_pose_laws():
     ref = np.array([1.0, 1.0])
     v = ConstantVelocity(ref, velocity=np.array([1.0, 2.0]), yaw_rate=0.5)

@@ -14,7 +14,7 @@ from descswarm_geo.errors import GeometryError
 from descswarm_geo.geometry._posed_mesh import posed_mask_cells, posed_mask_runs
 from descswarm_geo.geometry.mesh import MeshObstacles
 from descswarm_geo.geometry.motion import ConstantVelocity
-from descswarm_geo.geometry.moving import MovingObstacles
+from descswarm_geo.geometry.moving import MovingObstacles, posed_box_cells
 from descswarm_geo.grid import Grid
 from tests import strategies as st
 
@@ -57,8 +57,10 @@ def _check(name, pose):
     assert np.all(stops > starts) and np.all(starts[1:] > stops[:-1])  # sorted, disjoint, apart
     cells = posed_mask_cells(obs, 0, GRID, ref, pose)
     assert cells.size == int((stops - starts).sum())
-    # today's path: every cell centre of the posed box moved into the map frame and tested
-    assert np.array_equal(cells, moving._cells_at(0, GRID, pose))
+    # the reference path: every cell centre of the posed box moved into the map frame and
+    # tested with the static obstacle's closed-region test
+    assert np.array_equal(cells, posed_box_cells(obs, obs.bounds()[0], GRID, ref, pose))
+    assert np.array_equal(cells, moving._cells_at(0, GRID, pose))  # what mask_changes uses
     # the mesh built at the pose, rasterised by the static column count
     built = mesh.copy()
     T = trimesh.transformations.rotation_matrix(pose[3], [0, 0, 1], point=ref)
