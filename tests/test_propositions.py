@@ -33,6 +33,12 @@ def test_proposition1_small_step_does_not_increase_J(law, states):
     p = np.array(states) + [0.0037, 0.0041, 0.0]
     assume(np.all(OBST.signed_distance(p[:, :2]) > 0.4))
     col = CollisionTerm(omega=0.5, r=0.1, R=0.5, D=4.0, d=20.0, M=100.0, barrier=law)
+    # pair distances away from the points where f (eq. 20) has no derivative: at r it jumps
+    # between M and its barrier branch, so a step across r is no first-order change (agents at
+    # the same point and a third 0.1 m away, found by hypothesis: J 387 -> 2.3e5)
+    i, j = np.triu_indices(len(p), 1)
+    dist = np.linalg.norm(p[i, :2] - p[j, :2], axis=1)
+    assume(all(np.all(np.abs(dist - v) > 1e-3) for v in (col.r, col.R, col.D, col.d)))
     c = Controller(GRID, DESCS, beta=0.7, weight=Weight("quadratic"),
                    obstacle=ObstacleTerm(r=0.3, R=2.0, M=20.0, barrier=law), collision=col,
                    obstacles=OBST)
