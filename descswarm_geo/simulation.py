@@ -272,9 +272,12 @@ class Simulation:
                 u[over, : self.m] *= (vmax / speed[over])[:, None]
         return u
 
-    def _obstacle_floor(self, base):
+    def _obstacle_floor(self, base, pairs=None):
         """Per agent, how close to a known obstacle its next position may come: r, or its
-        current distance if it is already closer than r (``None`` when the rule is off)."""
+        current distance if it is already closer than r (``None`` when the rule is off).
+
+        ``pairs``: the known obstacles' pairs within R > r of ``base`` (the controller's, of
+        the same state), whose signed distances below r are those of a query within r."""
         sc = self.scenario
         known = self.controller.obstacles
         if sc.obstacle_term is None or known is None or not len(known) or not base.shape[0]:
@@ -283,7 +286,12 @@ class Simulation:
         floor = np.full(base.shape[0], float(r))
         # an agent within r (a start the map loader did not check, an obstacle the sensor has
         # just revealed) may move along or away from the obstacle, not closer to it
-        inside = np.unique(known.nearest(base, within=r).agent) if r > 0 else np.zeros(0, dtype=int)
+        if r <= 0:
+            inside = np.zeros(0, dtype=int)
+        elif pairs is not None and sc.obstacle_term.R > r:
+            inside = np.unique(pairs.agent[pairs.distance < r])
+        else:
+            inside = np.unique(known.nearest(base, within=r).agent)
         if inside.size:
             floor[inside] = np.minimum(r, known.signed_distance(base[inside]))
         return floor
@@ -344,11 +352,12 @@ class Simulation:
             bad[pairs[close].reshape(-1)] = True
         return bad
 
-    def _guard(self, u, body=None):
+    def _guard(self, u, body=None, pairs=None):
         """Shorten steps so the guard's rules hold; returns the applied velocity.
 
         ``body``: the unicycle agents' ``(v, omega, v_z)`` (:mod:`descswarm_geo.kinematics`),
-        shortened in place with their arcs.
+        shortened in place with their arcs.  ``pairs``: the controller's obstacle pairs
+        within R at the current state, if at hand (saves the floor's range query).
 
         Rules (``docs/outputs.md``): no agent ends a step within the obstacle
         term's r of a known obstacle, or within the collision term's r of
@@ -371,7 +380,7 @@ class Simulation:
             scale[long] = sc.obstacle_term.r / step[long]
         halvings = np.zeros(N, dtype=int)
         base = self.state[:, :m]
-        floor = self._obstacle_floor(base)
+        floor = self._obstacle_floor(base, pairs)
         known = self.controller.obstacles
         # moving obstacles: candidates are checked at t + dt, and swept over the step
         moving = floor is not None and isinstance(known, MovingObstacles) and known.moving.size
@@ -479,7 +488,9 @@ class Simulation:
         terms = terms or self._terms
         u, body = self.kinematics.apply(self.state, self._cap(terms.u))
         self._check_step(u, reach=1e150)  # the guard's distance queries square these
-        u = self._guard(u, body)
+        # the controller's pairs within R at this state (when they are: terms of this state)
+        pairs = terms.pairs if terms is self._terms else None
+        u = self._guard(u, body, pairs)
         self._applied = (u, body)
         return u
 

@@ -212,3 +212,28 @@ def test_animation_of_a_detection_run_shows_detection_growing(tmp_path):
             green = (rgb[..., 1] > 120) & (rgb[..., 0] < 100) & (rgb[..., 2] < 100)
             frames.append(int(green.sum()))
     assert frames[1] > frames[0]
+
+
+@pytest.mark.parametrize("name", ["fig3.yaml", "corridor_crossing.yaml", "mesh_room.yaml"])
+def test_guard_floor_from_the_controllers_pairs_is_the_floor_of_its_own_query(name):
+    """The guard takes the agents within r of an obstacle from the controller's pairs within R
+    of the same state instead of a range query of its own: the same floor, agents within r
+    and inside obstacles included (static, moving and 3-D obstacles)."""
+    root = Path(__file__).resolve().parents[1]
+    sim = Simulation(load_map(root / "maps" / name, {"simulation.steps": 5}))
+    sc = sim.scenario
+    known = sim.controller.obstacles
+    rng = np.random.default_rng(3)
+    lo, hi = sim.grid.lo, sim.grid.hi
+    for t in (0.0, 1.3):
+        if hasattr(known, "set_time"):  # moving obstacles: at their poses at t
+            known.set_time(t)
+        # points near the obstacles' boundaries: within r, beyond, and inside
+        box = known.bounds()
+        k = rng.integers(0, len(box), 60)
+        base = rng.uniform(box[k, 0] - 2 * sc.obstacle_term.r, box[k, 1] + 2 * sc.obstacle_term.r)
+        base = np.clip(base, lo, hi)
+        d = known.signed_distance(base)
+        assert np.any(d < sc.obstacle_term.r) and np.any(d >= sc.obstacle_term.r)
+        pairs = known.nearest(base, within=sc.obstacle_term.R)
+        np.testing.assert_array_equal(sim._obstacle_floor(base, pairs), sim._obstacle_floor(base))
