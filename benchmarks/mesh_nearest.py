@@ -25,19 +25,10 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _timing import median_ms
 
 MODELS = Path(__file__).resolve().parents[1] / "tests/data/realmaps/meshes/trimesh/models"
 DEFAULT = [MODELS / "fixed_top.ply", MODELS / "torus.STL"]
-
-
-def _median_ms(fun, repeat):
-    fun()
-    times = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fun()
-        times.append(time.perf_counter() - t)
-    return 1e3 * float(np.median(times))
 
 
 def _points(rng, mesh, n, pad, near):
@@ -65,8 +56,8 @@ def bench_one(path, a, rng):
     t = time.perf_counter()
     res = obs.nearest(pts, within=a.R)
     first = 1e3 * (time.perf_counter() - t)
-    ms_near = _median_ms(lambda: obs.nearest(pts, within=a.R), a.repeat)
-    ms_sd = _median_ms(lambda: obs.signed_distance(pts), a.repeat)
+    ms_near = median_ms(lambda: obs.nearest(pts, within=a.R), a.repeat)[0]
+    ms_sd = median_ms(lambda: obs.signed_distance(pts), a.repeat)[0]
     inside = int(np.count_nonzero(res.distance < 0))
     print(f"{path.name}: {len(mesh.faces)} faces, {a.points} points ({inside} inside), "
           f"R={a.R:g}: {len(res)} pairs")
@@ -81,7 +72,7 @@ def bench_one(path, a, rng):
     F = np.ascontiguousarray(mesh.faces, dtype=np.int64)
     tree = igl.AABB()
     tree.init(V, F)
-    ms_igl = _median_ms(lambda: tree.squared_distance(V, F, pts), a.repeat)
+    ms_igl = median_ms(lambda: tree.squared_distance(V, F, pts), a.repeat)[0]
     d2 = tree.squared_distance(V, F, pts)[0]
     ours = np.full(a.points, np.inf)
     ours[res.agent] = np.abs(res.distance)

@@ -20,19 +20,9 @@ both give the same cells::
 
 import argparse
 import itertools
-import time
 
 import numpy as np
-
-
-def _median_ms(fun, repeat):
-    fun()
-    times = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fun()
-        times.append(time.perf_counter() - t)
-    return 1e3 * float(np.median(times))
+from _timing import median_ms
 
 
 def bench_one(R, a):
@@ -54,8 +44,8 @@ def bench_one(R, a):
     old = posed_box_cells(obs, box, grid, ref, pose)
     same = np.array_equal(old, posed_mask_cells(obs, 0, grid, ref, pose))
     same = same and np.array_equal(old, moving._cells_at(0, grid, pose))  # what mask_changes uses
-    ms_old = _median_ms(lambda: posed_box_cells(obs, box, grid, ref, pose), a.repeat)
-    ms_new = _median_ms(lambda: posed_mask_runs(obs, 0, grid, ref, pose), a.repeat)
+    ms_old = median_ms(lambda: posed_box_cells(obs, box, grid, ref, pose), a.repeat)[0]
+    ms_new = median_ms(lambda: posed_mask_runs(obs, 0, grid, ref, pose), a.repeat)[0]
     runs = len(posed_mask_runs(obs, 0, grid, ref, pose)[0])
     print(f"R = {R:3d} cells: {old.size:8d} cells in {runs:6d} runs, old {ms_old:9.2f} ms, "
           f"new {ms_new:8.2f} ms, old / new {ms_old / ms_new:6.1f}x, same cells: {same}")

@@ -17,22 +17,12 @@ near-surface recheck runs::
 """
 
 import argparse
-import time
 from pathlib import Path
 
 import numpy as np
+from _timing import median_ms
 
 TORUS = Path(__file__).resolve().parents[1] / "tests/data/realmaps/meshes/trimesh/models/torus.STL"
-
-
-def _median_ms(fun, repeat):
-    fun()
-    times = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fun()
-        times.append(time.perf_counter() - t)
-    return 1e3 * float(np.median(times)), 1e3 * min(times)
 
 
 def _mesh_case(rng, a):
@@ -96,9 +86,9 @@ def main(argv=None):
         pts = rng.uniform(0.0, a.width, (a.agents, 2))
         what = f"{a.agents} agents x {a.polygons} polygons"
     pairs = len(obs.nearest(pts, within=a.R))
-    med, best = _median_ms(lambda: obs.nearest(pts, within=a.R), a.repeat)
+    med, best = median_ms(lambda: obs.nearest(pts, within=a.R), a.repeat)
     print(f"nearest: {what} within R={a.R:g}: {pairs} pairs, {med:.2f} ms median ({best:.2f} min)")
-    med, best = _median_ms(lambda: obs.signed_distance(pts), max(3, a.repeat // 4))
+    med, best = median_ms(lambda: obs.signed_distance(pts), max(3, a.repeat // 4))
     print(f"signed_distance: {med:.2f} ms median ({best:.2f} min)")
 
 

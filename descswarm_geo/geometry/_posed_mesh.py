@@ -25,7 +25,7 @@ import numpy as np
 
 from ..errors import GeometryError
 from ..rigid import body_to_world, rotation, world_to_body
-from ._triangles import Crossings, chunks, expand
+from ._triangles import Crossings, expand
 
 __all__ = ["is_mesh_set", "posed_mask_cells", "posed_mask_runs"]
 
@@ -170,46 +170,14 @@ def posed_mask_runs(obstacles, k: int, grid, ref, pose):
     if nx * ny * nz == 0:
         return empty, empty.copy()
 
-    i0 = np.searchsorted(xs, cr.tmin[:, 0] - tol, side="left")
-    i1 = np.searchsorted(xs, cr.tmax[:, 0] + tol, side="right")
-    j0 = np.searchsorted(ys, cr.tmin[:, 1] - tol, side="left")
-    j1 = np.searchsorted(ys, cr.tmax[:, 1] + tol, side="right")
-    nj = j1 - j0
-    counts = np.maximum(i1 - i0, 0) * np.maximum(nj, 0)
-
     ambiguous = np.zeros(nx * ny, dtype=bool)  # one flag per column: the box's footprint
     ev_col, ev_pos, ev_delta, on_col, on_k = [], [], [], [], []
-    for part in chunks(counts):
-        owner, local = expand(counts[part])
-        t = owner + part.start
-        ii = i0[t] + local // nj[t]
-        jj = j0[t] + local % nj[t]
-        col = ii * ny + jj
-        q = np.stack([xs[ii], ys[jj]], axis=1)
-        near, cross = cr.edge_test(q, t)
-        ambiguous[col[near]] = True
-        if not cross.any():
-            continue
-        t, col, q = t[cross], col[cross], q[cross]
-        # only cells within the triangle's z extent need the plane test
-        kz0 = np.searchsorted(zs, cr.tmin[t, 2] - tol, side="left")
-        kz1 = np.searchsorted(zs, cr.tmax[t, 2] + tol, side="right")
-        span = kz1 - kz0
-        above = np.zeros(len(t), dtype=np.int64)
-        for sub in chunks(span):
-            o, m = expand(span[sub])
-            o = o + sub.start
-            kz = kz0[o] + m
-            h = cr.height(np.column_stack([q[o], zs[kz]]), t[o])
-            hit = np.abs(h) <= tol
-            on_col.append(col[o[hit]])
-            on_k.append(kz[hit])
-            np.add.at(above, o, h > tol)
-        # cells from kz1 - above upwards lie above the crossing, and crossing a face
-        # upwards changes the winding number by -sign(n_z)
+    for col, pos, delta, oc, ok in cr.column_events(xs, ys, zs, ambiguous):
         ev_col.append(col)
-        ev_pos.append(kz1 - above)
-        ev_delta.append(-cr.zsign[t])
+        ev_pos.append(pos)
+        ev_delta.append(delta)
+        on_col.append(oc)
+        on_k.append(ok)
 
     col, k0, k1 = _column_runs(_cat(ev_col), _cat(ev_pos), _cat(ev_delta), nz)
     on_col, on_k = _cat(on_col), _cat(on_k)

@@ -283,6 +283,64 @@ class Crossings:
         inside = ~near & (z != 0) & np.all(np.sign(cross) == z[:, None], axis=1)
         return near, inside
 
+    def column_events(self, xs, ys, zs, ambiguous):
+        """The crossings of the z columns of a box of cells with the triangles, chunk by chunk.
+
+        ``xs, ys, zs``: the sorted cell centres of the box along each axis (local frame);
+        column ``i * len(ys) + j`` is the ray through ``(xs[i], ys[j])``.  ``ambiguous``
+        ``(len(xs) * len(ys),)`` bool is set where a column passes within tol of a projected
+        edge or vertex (its cells are to be decided point by point).
+
+        Yields
+        ------
+        col, pos, delta : ndarray of shape (n,)
+            For each robust (triangle, column) crossing: the winding number of the cells
+            ``pos ..`` of column ``col`` changes by ``delta`` (the cells above the triangle's
+            plane by more than tol; crossing a face upwards changes it by ``-sign(n_z)``).
+        on_col, on_k : ndarray of shape (n_on,)
+            Cells ``(column, z index)`` within tol of a crossed triangle's plane (on the
+            surface).
+        """
+        tol = self.tol
+        ny = len(ys)
+        i0 = np.searchsorted(xs, self.tmin[:, 0] - tol, side="left")
+        i1 = np.searchsorted(xs, self.tmax[:, 0] + tol, side="right")
+        j0 = np.searchsorted(ys, self.tmin[:, 1] - tol, side="left")
+        j1 = np.searchsorted(ys, self.tmax[:, 1] + tol, side="right")
+        nj = j1 - j0
+        counts = np.maximum(i1 - i0, 0) * np.maximum(nj, 0)
+        for part in chunks(counts):
+            owner, local = expand(counts[part])
+            t = owner + part.start
+            ii = i0[t] + local // nj[t]
+            jj = j0[t] + local % nj[t]
+            col = ii * ny + jj
+            q = np.stack([xs[ii], ys[jj]], axis=1)
+            near, cross = self.edge_test(q, t)
+            ambiguous[col[near]] = True
+            if not cross.any():
+                continue
+            t, col, q = t[cross], col[cross], q[cross]
+            # only cells within the triangle's z extent need the plane test
+            kz0 = np.searchsorted(zs, self.tmin[t, 2] - tol, side="left")
+            kz1 = np.searchsorted(zs, self.tmax[t, 2] + tol, side="right")
+            span = kz1 - kz0
+            above = np.zeros(len(t), dtype=np.int64)
+            on_col, on_k = [], []
+            for sub in chunks(span):
+                o, m = expand(span[sub])
+                o = o + sub.start
+                kz = kz0[o] + m
+                h = self.height(np.column_stack([q[o], zs[kz]]), t[o])
+                hit = np.abs(h) <= tol
+                on_col.append(col[o[hit]])
+                on_k.append(kz[hit])
+                np.add.at(above, o, h > tol)
+            empty = np.zeros(0, dtype=np.int64)
+            yield (col, kz1 - above, -self.zsign[t],
+                   np.concatenate(on_col) if on_col else empty,
+                   np.concatenate(on_k) if on_k else empty)
+
     def height(self, p: np.ndarray, t: np.ndarray) -> np.ndarray:
         """Signed distance ``(n,)`` of points ``p (n, 3)`` above the planes of triangles ``t``."""
         return np.einsum("ni,ni->n", self.up[t], p - self.a[t])

@@ -73,7 +73,7 @@ import trimesh
 
 from ..errors import ConfigError, GeometryError
 from ._mesh_check import merge, prepare, volume
-from ._triangles import Crossings, NearestFaces, chunks, expand, local_frame, winding_number
+from ._triangles import Crossings, NearestFaces, local_frame, winding_number
 from .base import NearestPoints, ObstacleSet, empty_nearest, subset_indices
 
 __all__ = ["MeshObstacles", "box", "load_mesh", "sphere"]
@@ -728,47 +728,13 @@ class MeshObstacles(ObstacleSet):
             return np.zeros(0, dtype=np.int64)
         # the rest in the local frame (monotone, so the centres stay sorted)
         xs, ys, zs = ((c - self._origin[k, a]) / self._unit[k] for a, c in enumerate(centres))
-        tol = self._tol_local[k]
-
-        cr = self._crossing(k)
-        i0 = np.searchsorted(xs, cr.tmin[:, 0] - tol, side="left")
-        i1 = np.searchsorted(xs, cr.tmax[:, 0] + tol, side="right")
-        j0 = np.searchsorted(ys, cr.tmin[:, 1] - tol, side="left")
-        j1 = np.searchsorted(ys, cr.tmax[:, 1] + tol, side="right")
-        nj = j1 - j0
-        counts = (i1 - i0) * nj
-
         ambiguous = np.zeros(nx * ny, dtype=bool)
         on = np.zeros(nx * ny * nz, dtype=bool)
         wind = np.zeros((nx * ny, nz + 1), dtype=np.int64)
-        for part in chunks(counts):
-            owner, local = expand(counts[part])
-            t = owner + part.start
-            ii = i0[t] + local // nj[t]
-            jj = j0[t] + local % nj[t]
-            col = ii * ny + jj
-            q = np.stack([xs[ii], ys[jj]], axis=1)
-            near, cross = cr.edge_test(q, t)
-            ambiguous[col[near]] = True
-            if not cross.any():
-                continue
-            t, col, q = t[cross], col[cross], q[cross]
-            # only cells within the triangle's z extent need the plane test
-            kz0 = np.searchsorted(zs, cr.tmin[t, 2] - tol, side="left")
-            kz1 = np.searchsorted(zs, cr.tmax[t, 2] + tol, side="right")
-            span = kz1 - kz0
-            above = np.zeros(len(t), dtype=np.int64)
-            for sub in chunks(span):
-                o, m = expand(span[sub])
-                o = o + sub.start
-                kz = kz0[o] + m
-                h = cr.height(np.column_stack([q[o], zs[kz]]), t[o])
-                hit = np.abs(h) <= tol
-                on[col[o[hit]] * nz + kz[hit]] = True
-                np.add.at(above, o, h > tol)
-            # cells from index kz1 - above upwards lie above the crossing, and
-            # crossing a face upwards changes the winding number by -sign(n_z)
-            np.add.at(wind, (col, kz1 - above), -cr.zsign[t])
+        for col, pos, delta, on_col, on_k in self._crossing(k).column_events(xs, ys, zs,
+                                                                             ambiguous):
+            on[on_col * nz + on_k] = True
+            np.add.at(wind, (col, pos), delta)
         inside = (np.cumsum(wind, axis=1)[:, :nz] != 0).reshape(-1) | on
 
         amb = np.flatnonzero(ambiguous)
