@@ -26,6 +26,7 @@ from _timing import median_ms
 
 
 def bench_one(R, a):
+    from descswarm_geo.geometry._footprint import expand_runs
     from descswarm_geo.geometry._posed_mesh import posed_mask_cells, posed_mask_runs
     from descswarm_geo.geometry.mesh import MeshObstacles, sphere
     from descswarm_geo.geometry.motion import ConstantVelocity
@@ -43,7 +44,8 @@ def bench_one(R, a):
     box = obs.bounds()[0]
     old = posed_box_cells(obs, box, grid, ref, pose)
     same = np.array_equal(old, posed_mask_cells(obs, 0, grid, ref, pose))
-    same = same and np.array_equal(old, moving._cells_at(0, grid, pose))  # what mask_changes uses
+    # and what mask_changes uses
+    same = same and np.array_equal(old, expand_runs(*moving._runs_at(0, grid, pose)))
     ms_old = median_ms(lambda: posed_box_cells(obs, box, grid, ref, pose), a.repeat)[0]
     ms_new = median_ms(lambda: posed_mask_runs(obs, 0, grid, ref, pose), a.repeat)[0]
     runs = len(posed_mask_runs(obs, 0, grid, ref, pose)[0])

@@ -354,10 +354,6 @@ class MovingObstacles(ObstacleSet):
         return out
 
     # -------------------------------------------------------------- masks
-    def _cells_at(self, k, grid, pose):
-        """Flat cells ``(n,)`` (sorted) whose centre lies in moving obstacle k at ``pose``."""
-        return expand_runs(*self._runs_at(k, grid, pose))
-
     def _runs_at(self, k, grid, pose):
         """Sorted disjoint runs ``(starts, stops)`` of the cells of moving obstacle k at
         ``pose`` (3-D: the column count on its moved triangles, :mod:`._posed_mesh`)."""

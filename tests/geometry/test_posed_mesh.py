@@ -11,6 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as hs
 
 from descswarm_geo.errors import GeometryError
+from descswarm_geo.geometry._footprint import expand_runs
 from descswarm_geo.geometry._posed_mesh import posed_mask_cells, posed_mask_runs
 from descswarm_geo.geometry.mesh import MeshObstacles
 from descswarm_geo.geometry.motion import ConstantVelocity
@@ -60,7 +61,8 @@ def _check(name, pose):
     # the reference path: every cell centre of the posed box moved into the map frame and
     # tested with the static obstacle's closed-region test
     assert np.array_equal(cells, posed_box_cells(obs, obs.bounds()[0], GRID, ref, pose))
-    assert np.array_equal(cells, moving._cells_at(0, GRID, pose))  # what mask_changes uses
+    # what mask_changes uses
+    assert np.array_equal(cells, expand_runs(*moving._runs_at(0, GRID, pose)))
     # the mesh built at the pose, rasterised by the static column count
     built = mesh.copy()
     T = trimesh.transformations.rotation_matrix(pose[3], [0, 0, 1], point=ref)
@@ -105,6 +107,6 @@ def test_posed_masks_of_surfaces_and_off_grid_obstacles_are_empty():
     cells = posed_mask_cells(obs, 0, GRID, np.zeros(3), np.zeros(4))
     assert cells.tolist() == GRID.flat_index(GRID.cell_index([[0.15, 0.15, 0.15]])).tolist()
     moving = MovingObstacles(obs, [ConstantVelocity(np.zeros(3), velocity=np.zeros(3))])
-    assert np.array_equal(cells, moving._cells_at(0, GRID, np.zeros(4)))
+    assert np.array_equal(cells, expand_runs(*moving._runs_at(0, GRID, np.zeros(4))))
     with pytest.raises(GeometryError, match="3-D grid"):
         posed_mask_runs(obs, 0, Grid.from_bounds([[-4, -4], [4, 4]], 0.25), ref, np.zeros(4))
