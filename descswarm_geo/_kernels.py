@@ -30,7 +30,9 @@ os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 import numba as nb
 import numpy as np
+from llvmlite import ir
 from numba import prange, types
+from numba.core import cgutils
 from numba.extending import intrinsic
 
 from ._field_kernels import (
@@ -70,10 +72,6 @@ __all__ = [
 ]
 
 # the decorator flags (no fast-math: see _kernel_args) are shared with _field_kernels
-
-#: cells of a chunk's per-entry column sums of the Gaussian task term (bounds its memory; a
-#: chunk with more entries in a block flushes them early)
-ACC_CELLS = 1 << 18
 
 #: consecutive rows a chunk processes before moving on (locality of the per-row table
 #: reads); blocks are dealt to the chunks in turn (load balance)
@@ -279,32 +277,130 @@ def _axpy2(buf, tn, an, to, ao):
         buf[c] = _fma(an, tn[c], _fma(-ao, to[c], buf[c]))
 
 
-@nb.njit(inline="always", **_SERIAL)
-def _dot2(w, tab, dtab):
-    """``(sum w tab, sum w tab dtab)``, in four interleaved partial sums (independent additions
-    instead of one chain of them; fixed order, so the same bits on every call)."""
-    a0 = a1 = a2 = a3 = 0.0
-    b0 = b1 = b2 = b3 = 0.0
-    n = w.shape[0]
-    for q in range(n // 4):
-        c = 4 * q
-        w0 = w[c] * tab[c]
-        w1 = w[c + 1] * tab[c + 1]
-        w2 = w[c + 2] * tab[c + 2]
-        w3 = w[c + 3] * tab[c + 3]
-        a0 += w0
-        a1 += w1
-        a2 += w2
-        a3 += w3
-        b0 += w0 * dtab[c]
-        b1 += w1 * dtab[c + 1]
-        b2 += w2 * dtab[c + 2]
-        b3 += w3 * dtab[c + 3]
-    for c in range(n - n % 4, n):
-        wt = w[c] * tab[c]
-        a0 += wt
-        b0 += wt * dtab[c]
-    return (a0 + a1) + (a2 + a3), (b0 + b1) + (b2 + b3)
+#: lanes of the vector sums (<4 x double>, one AVX register) and independent accumulators
+LANES = 4
+ACCUMULATORS = 2
+
+
+def _vector_sums(builder, arrays, products):
+    """IR of ``sum_c prod_k arrays[k][c]`` for each ``products`` entry (tuples of array indices
+    into ``arrays``, the first factor ``arrays[0]`` shared), with the cell ``c`` in lane ``c mod
+    (LANES * ACCUMULATORS)`` of a vector accumulator, the lanes added in a fixed tree, then the
+    cells beyond the last whole group one by one: a fixed order of IEEE operations, so the
+    same bits however LLVM schedules them (fast-math's reassociation is not needed to vectorise
+    a sum written this way)."""
+    dbl = ir.DoubleType()
+    vec = ir.VectorType(dbl, LANES)
+    n = builder.extract_value(arrays[0].shape, 0)
+    intp = n.type
+    group = LANES * ACCUMULATORS
+    vfma = cgutils.get_or_insert_function(
+        builder.module, ir.FunctionType(vec, [vec, vec, vec]), f"llvm.fma.v{LANES}f64")
+    zero = ir.Constant(vec, [0.0] * LANES)
+    accs = [[cgutils.alloca_once_value(builder, zero) for _ in range(ACCUMULATORS)]
+            for _ in products]
+    tails = [cgutils.alloca_once_value(builder, ir.Constant(dbl, 0.0)) for _ in products]
+    ngroups = builder.udiv(n, ir.Constant(intp, group))
+
+    def term(load, acc, factors, fma):
+        """``acc + prod factors`` (the last product as one fused multiply-add)."""
+        x = load(factors[0])
+        for k in factors[1:-1]:
+            x = builder.fmul(x, load(k))
+        if len(factors) == 1:
+            return builder.fadd(builder.load(acc), x)
+        return fma(x, load(factors[-1]), builder.load(acc))
+
+    with cgutils.for_range(builder, ngroups) as loop:
+        first = builder.mul(loop.index, ir.Constant(intp, group))
+        for u in range(ACCUMULATORS):
+            c = builder.add(first, ir.Constant(intp, LANES * u))
+            cache = {}
+
+            def load(k, c=c, cache=cache):
+                if k not in cache:
+                    ptr = builder.bitcast(builder.gep(arrays[k].data, [c]), vec.as_pointer())
+                    cache[k] = builder.load(ptr, align=8)
+                return cache[k]
+
+            for q, factors in enumerate(products):
+                builder.store(
+                    term(load, accs[q][u], factors, lambda x, y, z: builder.call(vfma, [x, y, z])),
+                    accs[q][u])
+    start = builder.mul(ngroups, ir.Constant(intp, group))
+    with cgutils.for_range(builder, builder.sub(n, start)) as loop:
+        c = builder.add(start, loop.index)
+        cache = {}
+
+        def load1(k, c=c, cache=cache):
+            if k not in cache:
+                cache[k] = builder.load(builder.gep(arrays[k].data, [c]))
+            return cache[k]
+
+        for q, factors in enumerate(products):
+            builder.store(term(load1, tails[q], factors, builder.fma), tails[q])
+    out = []
+    for q in range(len(products)):
+        v = builder.load(accs[q][0])
+        for u in range(1, ACCUMULATORS):
+            v = builder.fadd(v, builder.load(accs[q][u]))
+        lanes = [builder.extract_element(v, ir.Constant(ir.IntType(32), k)) for k in range(LANES)]
+        while len(lanes) > 1:
+            lanes = [builder.fadd(lanes[k], lanes[k + 1]) for k in range(0, len(lanes), 2)]
+        out.append(builder.fadd(lanes[0], builder.load(tails[q])))
+    return out
+
+
+def _contiguous_rows(*args):
+    return all(isinstance(a, types.Array) and a.ndim == 1 and a.layout == "C"
+               and a.dtype == types.float64 for a in args)
+
+
+@intrinsic
+def _vdot2(typingctx, w, tab, dtab):
+    """``(sum w tab, sum w tab dtab)`` over three equally long contiguous float64 rows, as
+    :func:`_vector_sums` orders it."""
+    if not _contiguous_rows(w, tab, dtab):
+        return None
+    sig = types.UniTuple(types.float64, 2)(w, tab, dtab)
+
+    def codegen(context, builder, signature, args):
+        arrays = [context.make_array(t)(context, builder, v) for t, v in zip(signature.args, args)]
+        sums = _vector_sums(builder, arrays, [(0, 1), (0, 1, 2)])
+        return context.make_tuple(builder, signature.return_type, sums)
+
+    return sig, codegen
+
+
+@intrinsic
+def _vdot3(typingctx, w, a, b, c):
+    """``(sum w a, sum w b, sum w c)`` over four equally long contiguous float64 rows, as
+    :func:`_vector_sums` orders it."""
+    if not _contiguous_rows(w, a, b, c):
+        return None
+    sig = types.UniTuple(types.float64, 3)(w, a, b, c)
+
+    def codegen(context, builder, signature, args):
+        arrays = [context.make_array(t)(context, builder, v) for t, v in zip(signature.args, args)]
+        sums = _vector_sums(builder, arrays, [(0, 1), (0, 2), (0, 3)])
+        return context.make_tuple(builder, signature.return_type, sums)
+
+    return sig, codegen
+
+
+@intrinsic
+def _vdot(typingctx, w, a):
+    """``sum w a`` over two equally long contiguous float64 rows, as :func:`_vector_sums`
+    orders it."""
+    if not _contiguous_rows(w, a):
+        return None
+    sig = types.float64(w, a)
+
+    def codegen(context, builder, signature, args):
+        arrays = [context.make_array(t)(context, builder, v) for t, v in zip(signature.args, args)]
+        return _vector_sums(builder, arrays, [(0, 1)])[0]
+
+    return sig, codegen
 
 
 @nb.njit(inline="always", **_SERIAL)
@@ -335,47 +431,6 @@ def _row_update(e, obst, imp, has_imp, gfree, gobs, buf, jcol):
             e[c] = ee
             jcol[c] += fn * fn - fo * fo
             buf[c] = 2.0 * ee if pos else 0.0
-
-
-@nb.njit(inline="always", **_SERIAL)
-def _most_entries(ch, nchunk, mine, nrows, ptr, seg, mark):
-    """Most entries crossing the rows of one of chunk ``ch``'s blocks (``mark``: (E,) of -1,
-    restored)."""
-    most = 0
-    for bb in range(mine):
-        n = 0
-        first = (ch + bb * nchunk) * ROW_BLOCK
-        for j in range(first, min(first + ROW_BLOCK, nrows)):
-            for t in range(ptr[j], ptr[j + 1]):
-                s = seg[t]
-                if mark[s] != bb:
-                    mark[s] = bb
-                    n += 1
-        most = max(most, n)
-    for s in range(mark.shape[0]):
-        mark[s] = -1
-    return most
-
-
-@nb.njit(inline="always", **_SERIAL)
-def _flush(U, ch, P, slot, used, nused, eag, nlo, nhi, noff, tab_new, dtab_new, dim):
-    """Add the block's Gaussian task terms to ``U[ch]``: per entry, its row-weighted w per column
-    (``P``) dotted with its axis-2 table (and the table times ``dtab``); free the slots."""
-    ncomp = 3 if dim == 3 else 2
-    for k in range(nused):
-        s = used[k]
-        i = eag[s]
-        o = noff[s, 2]
-        w = nhi[s, 2] - nlo[s, 2]
-        t = tab_new[o : o + w]
-        d = dtab_new[o : o + w]
-        for a in range(ncomp - 1):
-            x, _ = _dot2(P[k * ncomp + a][:w], t, d)
-            U[ch, i, a] += x
-        _, x = _dot2(P[k * ncomp + ncomp - 1][:w], t, d)
-        U[ch, i, ncomp - 1] += x
-        slot[s] = -1
-    return 0
 
 
 @nb.njit(inline="always", **_SERIAL)
@@ -511,11 +566,8 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
     step2 = step3[2]
     nblocks = (nrows + ROW_BLOCK - 1) // ROW_BLOCK
     E = olo.shape[0]
-    ncomp = 3 if dim == 3 else 2
-    w2 = 1
     wsig = 0  # widest new box of a sigmoid entry (its row of gradients)
     for s in range(E):
-        w2 = max(w2, nhi[s, 2] - nlo[s, 2])
         if kind[eag[s]] != KIND_GAUSSIAN:
             wsig = max(wsig, nhi[s, 2] - nlo[s, 2])
     for ch in prange(nchunk):
@@ -535,22 +587,7 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
         clo = n2
         chi = 0
         mine = (nblocks - ch + nchunk - 1) // nchunk if ch < nblocks else 0
-        # Gaussian task term: per entry, sum_rows (row factor) * w per column of its window in P,
-        # over one block of rows (elementwise, so it vectorises without reassociation), then
-        # dotted with its axis-2 table once per block (_flush); per chunk, in row order
-        slot = np.full(E, -1, np.int64)
-        used = np.empty(E, np.int64)
-        nused = 0
-        cap = max(
-            1,
-            min(_most_entries(ch, nchunk, mine, nrows, ptr, seg, slot), ACC_CELLS // (ncomp * w2)),
-        )
-        P = np.empty((cap * ncomp, w2))
         for jj in range(mine * ROW_BLOCK):
-            if jj % ROW_BLOCK == 0 and nused > 0:
-                nused = _flush(
-                    U, ch, P, slot, used, nused, eag, nlo, nhi, noff, tab_new, dtab_new, dim
-                )
             j = (ch + (jj // ROW_BLOCK) * nchunk) * ROW_BLOCK + jj % ROW_BLOCK
             if j >= nrows:
                 continue
@@ -649,62 +686,28 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
                 if kind[i] == KIND_GAUSSIAN:
                     k0 = noff[s, 0] + a0 - nlo[s, 0]
                     k1 = noff[s, 1] + a1 - nlo[s, 1]
+                    o = noff[s, 2] + b0 - nlo[s, 2]
+                    # sum_c w t2 and sum_c w t2 d2 on the run (t2, d2: the axis-2 table and d)
+                    s0, s1 = _vdot2(buf[b0:b1], tab_new[o : o + b1 - b0], dtab_new[o : o + b1 - b0])
                     pre = par[i].peak * par[i].inv_sigma2 * tab_new[k0] * tab_new[k1]
-                    sl = slot[s]
-                    if sl < 0:
-                        if nused == cap:
-                            nused = _flush(
-                                U,
-                                ch,
-                                P,
-                                slot,
-                                used,
-                                nused,
-                                eag,
-                                nlo,
-                                nhi,
-                                noff,
-                                tab_new,
-                                dtab_new,
-                                dim,
-                            )
-                        sl = nused
-                        slot[s] = sl
-                        used[sl] = s
-                        nused += 1
-                        P[sl * ncomp : (sl + 1) * ncomp, : nhi[s, 2] - nlo[s, 2]] = 0.0
-                    c0 = b0 - nlo[s, 2]
-                    c1 = b1 - nlo[s, 2]
-                    ws = buf[b0:b1]
                     if dim == 3:
-                        _axpy(P[sl * 3][c0:c1], ws, pre * dtab_new[k0])
-                        _axpy(P[sl * 3 + 1][c0:c1], ws, pre * dtab_new[k1])
-                        _axpy(P[sl * 3 + 2][c0:c1], ws, pre)
+                        U[ch, i, 0] += pre * dtab_new[k0] * s0
+                        U[ch, i, 1] += pre * dtab_new[k1] * s0
+                        U[ch, i, 2] += pre * s1
                     else:
-                        _axpy(P[sl * 2][c0:c1], ws, pre * dtab_new[k1])
-                        _axpy(P[sl * 2 + 1][c0:c1], ws, pre)
+                        U[ch, i, 0] += pre * dtab_new[k1] * s0
+                        U[ch, i, 1] += pre * s1
                 else:
                     gu = grads[u]
                     ws = buf[b0:b1]
+                    nc = ws.shape[0]
                     if dim == 3:
-                        g0 = 0.0
-                        for c in range(ws.shape[0]):
-                            g0 += ws[c] * gu[0, c]
-                        U[ch, i, 0] += g0
-                    g1 = 0.0
-                    g2 = 0.0
-                    gh = 0.0
-                    for c in range(ws.shape[0]):
-                        wv = ws[c]
-                        g1 += wv * gu[1, c]
-                        g2 += wv * gu[2, c]
-                        gh += wv * gu[3, c]
+                        U[ch, i, 0] += _vdot(ws, gu[0][:nc])
+                    g1, g2, gh = _vdot3(ws, gu[1][:nc], gu[2][:nc], gu[3][:nc])
                     a = 1 if dim == 3 else 0  # state index of axis 1
                     U[ch, i, a] += g1
                     U[ch, i, a + 1] += g2
                     U[ch, i, a + 2] += gh
-        if nused > 0:
-            _flush(U, ch, P, slot, used, nused, eag, nlo, nhi, noff, tab_new, dtab_new, dim)
         jacc = 0.0
         for c in range(clo, chi):
             jacc += jcol[c]
