@@ -39,7 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ConfigError
-from ._footprint import cells_to_runs, expand_runs, footprint_runs, run_changes
+from ._footprint import cells_to_runs, expand_runs, run_changes
 from ._posed_mesh import is_mesh_set, posed_mask_runs
 from .base import NearestPoints, ObstacleSet, empty_nearest, subset_indices
 from .motion import Motion, body_to_world, world_to_body
@@ -77,11 +77,16 @@ class MaskChange:
 
     @property
     def cells(self) -> np.ndarray:
-        """Every cell whose mask entry changed, sorted, unique ``(n,)``."""
-        parts = self.entered + self.left
-        if not parts:
-            return np.zeros(0, dtype=np.int64)
-        return np.unique(np.concatenate(parts)).astype(np.int64)
+        """Every cell whose mask entry changed, sorted, unique ``(n,)`` (computed once; both
+        controllers' updates read it)."""
+        cached = self.__dict__.get("_cells")
+        if cached is None:
+            parts = self.entered + self.left
+            cached = (np.unique(np.concatenate(parts)).astype(np.int64) if parts
+                      else np.zeros(0, dtype=np.int64))
+            cached.flags.writeable = False
+            self.__dict__["_cells"] = cached
+        return cached
 
 
 def _edges(geom) -> np.ndarray:
@@ -365,9 +370,10 @@ class MovingObstacles(ObstacleSet):
         return cells_to_runs(posed_box_cells(self._single[k], self._body_bounds[k], grid,
                                              self._ref[k], pose))
 
-    def _moved_edges(self, ks, poses):
+    def _moved_edges(self, ks, poses, *, split=True):
         """Ring edges of the 2-D moving obstacles ``ks`` at ``poses`` ``(len(ks), 3)``, world
-        coordinates: a list of ``(E_k, 2, 2)``."""
+        coordinates: a list of ``(E_k, 2, 2)`` (``split=False``: all edges ``(E, 2, 2)`` and
+        the position in ``ks`` of each edge's obstacle ``(E,)``)."""
         e = [self._edges[k] for k in ks]
         counts = np.array([len(x) for x in e])
         pts = np.concatenate(e).reshape(-1, 2, 2)
@@ -379,6 +385,8 @@ class MovingObstacles(ObstacleSet):
         moved[..., 0] = c[:, None] * rel[..., 0] - s[:, None] * rel[..., 1]
         moved[..., 1] = s[:, None] * rel[..., 0] + c[:, None] * rel[..., 1]
         moved += (ref + poses[who, :2])[:, None]
+        if not split:
+            return moved, who.astype(np.int64)
         return np.split(moved, np.cumsum(counts)[:-1])
 
     def _runs_2d(self, ks, grid, poses, *, keyed=False):
@@ -386,7 +394,11 @@ class MovingObstacles(ObstacleSet):
         pass: per obstacle its sorted, disjoint runs ``(starts, stops)`` of flat cells (``keyed``:
         all in one pair, as :func:`~._footprint.footprint_runs`, ``j (G + 1) + c`` for the j-th
         of ``ks``)."""
-        starts, stops = footprint_runs(self._moved_edges(ks, poses), grid)
+        # the numba kernel of footprint_runs (the same runs, tests/geometry/test_footprint.py;
+        # imported here: loading a map needs no numba)
+        from ._footprint_kernels import footprint_runs_numba
+
+        starts, stops = footprint_runs_numba(self._moved_edges(ks, poses, split=False), grid)
         if keyed:
             return starts, stops
         stride = int(grid.size) + 1
@@ -454,7 +466,8 @@ class MovingObstacles(ObstacleSet):
         """
         st = self._grid_state(grid)
         rows, entered, left = [], [], []
-        moved = [int(k) for k in self.moving if not np.array_equal(st.poses[k], self._poses[k])]
+        mv = self.moving
+        moved = mv[np.any(st.poses[mv] != self._poses[mv], axis=1)].tolist()
         if self.dim == 2 and moved:
             return self._changes_2d(grid, st, moved)
         for k in moved:
@@ -477,8 +490,10 @@ class MovingObstacles(ObstacleSet):
         new_s, new_e = self._runs_2d(moved, grid, self._poses[moved], keyed=True)
         old_s = np.concatenate([st.moving_runs[k][0] + off[j] for j, k in enumerate(moved)])
         old_e = np.concatenate([st.moving_runs[k][1] + off[j] for j, k in enumerate(moved)])
-        came, went = (expand_runs(*r) for r in run_changes(new_s, new_e, old_s, old_e))
-        cells = expand_runs(new_s, new_e)
+        from ._footprint_kernels import run_change_cells
+
+        # run_changes of the new and old runs, expanded, and the new cells (one numba call)
+        came, went, cells = run_change_cells(new_s, new_e, old_s, old_e)
         # where each obstacle's part begins in the runs, their cells, and the changed cells
         run_cut = np.searchsorted(new_s, off).tolist() + [new_s.size]
         cell_cut = np.searchsorted(cells, off).tolist() + [cells.size]

@@ -14,6 +14,7 @@ from descswarm_geo.geometry._footprint import (
     run_changes,
     scanline_keys,
 )
+from descswarm_geo.geometry._footprint_kernels import footprint_runs_numba, run_change_cells
 from descswarm_geo.geometry.moving import _edges
 from descswarm_geo.grid import Grid
 from tests import strategies as st
@@ -40,6 +41,9 @@ def _check_runs(geoms, grid):
     ref = np.unique(scanline_keys(edges, grid))
     b, c = np.divmod(ref, G)
     assert np.array_equal(cells, b * (G + 1) + c)
+    # the numba kernel the moving masks use: the same runs, bit for bit
+    fast = footprint_runs_numba(edges, grid)
+    assert np.array_equal(fast[0], starts) and np.array_equal(fast[1], stops)
 
 
 @settings(max_examples=40)
@@ -82,6 +86,10 @@ def test_run_changes_are_the_set_differences(a, b):
     assert expand_runs(t, f).tolist() == sorted(cb - ca)
     for x, y in ((s, e), (t, f)):  # merged: no two runs touch
         assert np.all(y > x) and np.all(x[1:] > y[:-1])
+    # the numba kernel the moving masks use: the same cells, and A's
+    came, went, cells = run_change_cells(*ra, *rb)
+    assert came.tolist() == sorted(ca - cb) and went.tolist() == sorted(cb - ca)
+    assert cells.tolist() == sorted(ca)
 
 
 def test_touching_pieces_share_a_cell_once():
@@ -105,6 +113,7 @@ def test_whole_columns_merge_into_one_run():
     starts, stops = footprint_runs([_edges(shapely.box(-5.1, -20, 3.1, 20))], grid)
     i0, i1 = np.ceil((-5.1 + 12) / 0.5 - 0.5), np.floor((3.1 + 12) / 0.5 - 0.5) + 1
     assert starts.tolist() == [i0 * ny] and stops.tolist() == [i1 * ny]
+    _check_runs([shapely.box(-5.1, -20, 3.1, 20)], grid)
     holed = shapely.box(-5.1, -20, 3.1, 20).difference(shapely.box(-1.1, -1.1, 1.1, 1.1))
     starts, stops = footprint_runs([_edges(holed)], grid)
     assert len(starts) == 1 + 4  # the four columns through the hole are cut once each
