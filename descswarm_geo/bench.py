@@ -148,6 +148,12 @@ def warm_up():
         t = ctl.evaluate(p + 0.05 * k, target.dstar, changed=changed)
         changed = target.advance(t, 0.1, ctl.support)
     ctl.evaluate(p, target.dstar)
+    # the moving 2-D masks' kernels (geometry/_footprint_kernels)
+    from .geometry._footprint_kernels import footprint_runs_numba, run_change_cells
+
+    square = np.array([[1, 1], [2, 1], [2, 2], [1, 2], [1, 1]], dtype=float)
+    starts, stops = footprint_runs_numba([np.stack([square[:-1], square[1:]], axis=1)], g)
+    run_change_cells(starts, stops, starts + 1, stops + 1)
 
 
 # --------------------------------------------------------------- scenarios

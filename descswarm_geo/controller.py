@@ -627,7 +627,8 @@ class Controller:
         if self._cover is None:
             G = self.grid.size
             self._cover = np.bincount(self.masks.indices, minlength=G).astype(np.int64)
-        self.masks = sp.csr_array(change.masks)
+        m = change.masks  # a new array at each move: kept as it is when it is one already
+        self.masks = m if isinstance(m, sp.csr_array) else sp.csr_array(m)
         self._mask_cells = np.diff(self.masks.indptr)
         for cells_in, cells_out in zip(change.entered, change.left):
             self._cover[cells_in] += 1

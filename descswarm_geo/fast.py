@@ -512,9 +512,10 @@ def kernels_cached():
     import os
 
     try:
-        k = _kernels()
-        paths = [getattr(k, name)._cache._cache_file._index_path for name in k.__all__
-                 if hasattr(getattr(k, name), "_cache")]
+        from .geometry import _footprint_kernels as fp
+
+        paths = [getattr(m, name)._cache._cache_file._index_path for m in (_kernels(), fp)
+                 for name in m.__all__ if hasattr(getattr(m, name), "_cache")]
     except (AttributeError, TypeError, ImportError):  # numba internals moved: do not guess
         return None
     return bool(paths) and all(os.path.exists(p) for p in paths)
