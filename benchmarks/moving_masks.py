@@ -9,6 +9,9 @@ cells, 0.5 degree).  Per call, median ms over ``--calls`` calls:
   old against new by ``searchsorted``;
 * ``new diff``: the footprint's column runs (``footprint_runs``), entered and
   left found run against run (``run_changes``) and listed;
+* ``numba diff``: the same runs and changes by the numba kernels the moving
+  masks use now (``_footprint_kernels``: ``footprint_runs_numba``,
+  ``run_change_cells``);
 * ``old total`` / ``new total``: the same plus what ``mask_changes`` returns on
   top (the new footprint's cells and the CSR masks, both copies ∝ the area);
   ``new total`` is ``MovingObstacles.mask_changes`` itself.
@@ -37,6 +40,15 @@ def _shape(kind, R, centre):
     return shapely.Polygon(ring, [hole])
 
 
+def _members(a, b):
+    """``(len(a),)`` bool: which of the sorted ``a`` are in the sorted ``b`` (the membership
+    test the previous ``mask_changes`` used; the package no longer has it)."""
+    if b.size == 0:
+        return np.zeros(a.size, dtype=bool)
+    i = np.minimum(np.searchsorted(b, a), b.size - 1)
+    return b[i] == a
+
+
 def _median_ms(fn, calls):
     out = []
     for n in range(calls):
@@ -54,8 +66,6 @@ def _step(variant, moving, grid):
         run_changes,
         scanline_keys,
     )
-    from descswarm_geo.geometry.moving import _members
-
     moving.mask_changes(grid)
     st = moving._grid_state(grid)
     cells, runs = [st.moving_cells[0]], [st.moving_runs[0]]
@@ -77,16 +87,29 @@ def _step(variant, moving, grid):
         runs[0] = (s, e)
         return came, went
 
+    def fast(n):
+        from descswarm_geo.geometry._footprint_kernels import (
+            footprint_runs_numba,
+            run_change_cells,
+        )
+
+        moving.set_time(float(n))
+        s, e = footprint_runs_numba(moving._moved_edges([0], moving.poses()[[0]]), grid)
+        came, went, _ = run_change_cells(s, e, *runs[0])
+        runs[0] = (s, e)
+        return came, went
+
     def full(n):
         moving.set_time(float(n))
         return moving.mask_changes(grid)
 
-    return {"old diff": lambda n: old(n, False), "new diff": new,
+    return {"old diff": lambda n: old(n, False), "new diff": new, "numba diff": fast,
             "old total": lambda n: old(n, True), "new total": full}[variant]
 
 
 def measure(kind, R, calls):
-    """Median ms per call ``(old diff, new diff, old total, new total)`` for one obstacle."""
+    """Median ms per call ``(old diff, new diff, numba diff, old total, new total)`` for one
+    obstacle."""
     from descswarm_geo.geometry.motion import ConstantVelocity
     from descswarm_geo.geometry.moving import MovingObstacles
     from descswarm_geo.geometry.planar import PolygonObstacles
@@ -97,7 +120,7 @@ def measure(kind, R, calls):
     law = ConstantVelocity(np.array([300.0, 300.0]), velocity=np.array([0.3, 0.2]),
                            yaw_rate=np.radians(0.5))
     result = []
-    for variant in ("old diff", "new diff", "old total", "new total"):
+    for variant in ("old diff", "new diff", "numba diff", "old total", "new total"):
         fn = _step(variant, MovingObstacles(PolygonObstacles([geom]), [law]), grid)
         fn(1)  # warm up
         result.append(_median_ms(lambda n, fn=fn: fn(n + 2), calls))
@@ -112,12 +135,12 @@ def main(argv=None):
     p.add_argument("--calls", type=int, default=50, help="timed calls per variant")
     a = p.parse_args(argv)
     kinds = ["disc", "L"] if a.shape == "both" else [a.shape]
-    print(f"{'shape':6} {'R':>5} {'old diff':>9} {'new diff':>9} {'ratio':>6} "
+    print(f"{'shape':6} {'R':>5} {'old diff':>9} {'new diff':>9} {'ratio':>6} {'numba diff':>10} "
           f"{'old total':>10} {'new total':>10} {'ratio':>6}   (ms per call)")
     for kind in kinds:
         for R in a.radii:
-            od, nd, ot, nt = measure(kind, R, a.calls)
-            print(f"{kind:6} {R:5d} {od:9.3f} {nd:9.3f} {od / nd:6.1f} "
+            od, nd, fd, ot, nt = measure(kind, R, a.calls)
+            print(f"{kind:6} {R:5d} {od:9.3f} {nd:9.3f} {od / nd:6.1f} {fd:10.3f} "
                   f"{ot:10.3f} {nt:10.3f} {ot / nt:6.1f}")
 
 
