@@ -620,7 +620,19 @@ def _run_isolated(name, steps, quick, window_tol=None, realmap=None) -> dict:
         # descswarm_geo folder that happens to be in the user's working directory.  The
         # worker's progress lines and any error go straight to this process's stderr.
         home = Path(__file__).resolve().parents[1]
-        proc = subprocess.run(cmd, stdout=subprocess.DEVNULL, check=False, cwd=home)
+        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, cwd=home)
+        try:
+            proc.wait()
+        except BaseException:
+            # Ctrl-C or SIGTERM (raised here by main's raise_on_signals), or anything else:
+            # the worker must not run on alone (a SIGTERM reaches this process only)
+            proc.terminate()
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+            raise
         if proc.returncode != 0:
             raise RuntimeError(f"bench: scenario {name} failed (exit {proc.returncode})")
         return json.loads(out.read_text())
@@ -735,19 +747,22 @@ def main(args) -> int:
             )
         # a wrong path fails here, before any scenario runs
         maps[n] = largest_ros_map(realmap) if n == "realmap" else fine_ros_map(realmap)
+    from .interrupts import raise_on_signals
+
     rows = []
     machine = _machine()
-    for n in names:
-        print(f"bench: {n} ...", file=sys.stderr, flush=True)
-        rows.append(
-            _run_isolated(
-                n,
-                args.steps,
-                bool(args.quick),
-                getattr(args, "window_tol", None),
-                maps.get(n),
+    with raise_on_signals():  # SIGTERM unwinds like Ctrl-C: the running worker is stopped
+        for n in names:
+            print(f"bench: {n} ...", file=sys.stderr, flush=True)
+            rows.append(
+                _run_isolated(
+                    n,
+                    args.steps,
+                    bool(args.quick),
+                    getattr(args, "window_tol", None),
+                    maps.get(n),
+                )
             )
-        )
     machine["load_avg_end"] = os.getloadavg()
     targets = [
         dict(zip(("scenario", "what", "target", "measured", "met"), t)) for t in check_targets(rows)

@@ -150,3 +150,53 @@ def test_sigterm_stops_a_sweep_whole_and_its_workers_quietly(tmp_path):
         time.sleep(0.1)
     else:
         pytest.fail("worker processes outlived the sweep")
+
+
+def _children(pid):
+    """Pids of the live processes whose parent is ``pid`` (Linux /proc)."""
+    out = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                stat = (d / "stat").read_text()
+            except OSError:
+                continue
+            # "pid (comm) state ppid ...": comm may hold spaces, so split after its ')'
+            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+                out.append(int(d.name))
+    return out
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs Linux /proc")
+def test_sigterm_to_bench_alone_stops_its_scenario_worker(tmp_path):
+    """SIGTERM to the bench process only (``kill PID``, ``timeout``), not its group: the
+    scenario runs in a child process, which must not go on alone; exit 143, no JSON."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    out = tmp_path / "b.json"
+    proc = subprocess.Popen(RUN + ["bench", "--scenarios", "grid4096", "--out", str(out)],
+                            stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env,
+                            start_new_session=True)
+    try:
+        deadline = time.monotonic() + 120
+        while not (kids := _children(proc.pid)):
+            assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read()
+            time.sleep(0.05)
+        time.sleep(0.5)  # the worker is importing or building its scenario
+        proc.send_signal(signal.SIGTERM)
+        _, stderr = proc.communicate(timeout=60)
+        for _ in range(100):
+            if not any(Path(f"/proc/{k}").exists() for k in kids):
+                break
+            time.sleep(0.1)
+        else:
+            pytest.fail(f"the scenario worker outlived the bench: {kids}")
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+        else:
+            try:
+                os.killpg(proc.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+    assert proc.returncode == 143, stderr
+    assert not out.exists()
