@@ -151,24 +151,16 @@ def column_runs(seg, region, glo, step, nx, ny):
         below = g - 1 if g > 0 and gkey[g - 1] == gkey[g] - 1 else -1
         above = g + 1 if g + 1 < ng and gkey[g + 1] == gkey[g] + 1 else -1
         base = b * (G + 1)
-        # starts in row j
-        if below >= 0:
-            n = _minus(ilo, ihi, first[g], first[g + 1], ilo, ihi, first[below],
-                       first[below + 1], buf, 0)
-        else:
-            n = _minus(ilo, ihi, first[g], first[g + 1], ilo, ihi, 0, 0, buf, 0)
-        for t in range(n):
-            keys[nk] = 2 * (base + buf[t] * ny + j) + 1
-            nk += 1
-        # stops in row j + 1 (the cells of row j not in row j + 1)
-        if above >= 0:
-            n = _minus(ilo, ihi, first[g], first[g + 1], ilo, ihi, first[above],
-                       first[above + 1], buf, 0)
-        else:
-            n = _minus(ilo, ihi, first[g], first[g + 1], ilo, ihi, 0, 0, buf, 0)
-        for t in range(n):
-            keys[nk] = 2 * (base + buf[t] * ny + j + 1)
-            nk += 1
+        # side 0: starts in row j (tag 1); side 1: stops in row j + 1 (tag 0), the cells of
+        # row j not in row j + 1
+        for side in range(2):
+            other = below if side == 0 else above
+            o0 = first[other] if other >= 0 else 0
+            o1 = first[other + 1] if other >= 0 else 0
+            n = _minus(ilo, ihi, first[g], first[g + 1], ilo, ihi, o0, o1, buf, 0)
+            for t in range(n):
+                keys[nk] = 2 * (base + buf[t] * ny + j + side) + 1 - side
+                nk += 1
     keys = np.sort(keys[:nk])
     half = nk // 2
     starts = np.empty(half, np.int64)
