@@ -121,19 +121,24 @@ def test_isolated_worker_imports_this_package_not_one_in_the_working_directory(
     (impostor / "__init__.py").write_text("")
     monkeypatch.chdir(tmp_path)
     seen = {}
-    real_run = subprocess.run
+    real_popen = subprocess.Popen  # subprocess.run would take the patched one
 
-    def fake_run(cmd, **kw):
-        assert cmd[:3] == [sys.executable, "-m", "descswarm_geo.bench"]
-        # the same interpreter, flags and working directory, asked which package it imports
-        probe = "import importlib.util as u; print(u.find_spec('descswarm_geo').origin)"
-        seen["origin"] = real_run(
-            [sys.executable, "-c", probe], cwd=kw.get("cwd"), capture_output=True, text=True,
-            check=True,
-        ).stdout.strip()
-        Path(cmd[6]).write_text(json.dumps({"name": cmd[3]}))
-        return subprocess.CompletedProcess(cmd, 0)
+    class FakeWorker:
+        """Stands in for the worker process: asks the same interpreter, with the same flags
+        and working directory, which package it imports, and writes the row."""
 
-    monkeypatch.setattr(bench.subprocess, "run", fake_run)
+        def __init__(self, cmd, **kw):
+            assert cmd[:3] == [sys.executable, "-m", "descswarm_geo.bench"]
+            probe = "import importlib.util as u; print(u.find_spec('descswarm_geo').origin)"
+            with real_popen([sys.executable, "-c", probe], cwd=kw.get("cwd"),
+                            stdout=subprocess.PIPE, text=True) as p:
+                seen["origin"] = p.communicate()[0].strip()
+            Path(cmd[6]).write_text(json.dumps({"name": cmd[3]}))
+            self.returncode = 0
+
+        def wait(self, timeout=None):
+            return self.returncode
+
+    monkeypatch.setattr(bench.subprocess, "Popen", FakeWorker)
     assert bench._run_isolated("grid1024", 1, True) == {"name": "grid1024"}
     assert Path(seen["origin"]).resolve() == Path(descswarm_geo.__file__).resolve()
