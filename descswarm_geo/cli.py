@@ -81,7 +81,7 @@ def _compile_kernels(quiet):
         return
     if not quiet:
         print(
-            "descswarm: compiling the fast path's kernels, once per machine and version (a few "
+            "descswarm: compiling the fast path's kernels, once per machine and version (1-3 "
             "minutes on 2 cores; `descswarm warm-up` does it ahead) ...",
             file=sys.stderr,
             flush=True,
