@@ -499,13 +499,17 @@ def run_scenario(name: str, *, steps=None, quick=False, window_tol=None, progres
 
     def keep():
         t = sim._terms
+        known = sim.controller.obstacles
         checks.append(
             {
                 "state": sim.state.copy(),
                 "dstar": t.dstar.copy() if sc.task.stateful else None,
                 "pairs": len(t.pairs),
-                # moving obstacles: where they were (the naive path is checked there)
-                "poses": sim.obstacles.poses() if sim.obstacles is not None else None,
+                # what the controller knew at this state (detection reveals more later), its
+                # masks, and where moving obstacles were: the naive path is checked there
+                "known": known,
+                "masks": None if known is None else sim.controller.masks.copy(),
+                "poses": known.poses() if hasattr(known, "poses") else None,
                 **{k: np.array(getattr(t, k)) for k in _TERMS},
             }
         )
@@ -545,8 +549,8 @@ def run_scenario(name: str, *, steps=None, quick=False, window_tol=None, progres
     t2 = time.perf_counter()
     for c in checks:
         if c["poses"] is not None:
-            sim.controller.obstacles.set_poses(c["poses"])
-            naive.set_obstacles(sim.controller.obstacles)
+            c["known"].set_poses(c["poses"])
+        naive.set_obstacles(c["known"], masks=c["masks"])
         ref = naive.evaluate(c["state"], c["dstar"] if c["dstar"] is not None else static_dstar)
         for k in _TERMS:
             agreement[k] = max(agreement[k], _rel(c[k], getattr(ref, k)))
@@ -592,6 +596,10 @@ def run_scenario(name: str, *, steps=None, quick=False, window_tol=None, progres
         "obstacle_pairs": [c["pairs"] for c in checks],
         "max_abs_u_obs": max(float(np.abs(c["u_obs"]).max()) for c in checks),
         "max_abs_u_ca": max(float(np.abs(c["u_ca"]).max()) for c in checks),
+        # the known obstacles' cells at each checked state (detection reveals more as it runs;
+        # the naive path is evaluated with what was known there)
+        "known_obstacle_cells": [0 if c["masks"] is None else int(c["masks"].nnz)
+                                 for c in checks],
         "agreement": agreement,
         "max_rel_diff": worst,
         "agree": bool(worst <= TOLERANCE),

@@ -142,3 +142,13 @@ def test_isolated_worker_imports_this_package_not_one_in_the_working_directory(
     monkeypatch.setattr(bench.subprocess, "Popen", FakeWorker)
     assert bench._run_isolated("grid1024", 1, True) == {"name": "grid1024"}
     assert Path(seen["origin"]).resolve() == Path(descswarm_geo.__file__).resolve()
+
+
+def test_naive_check_uses_what_was_known_at_each_checked_state():
+    """With detection on, the obstacles known at the first checked state are fewer than at the
+    last: each state is checked against the naive path with its own known set and masks (the
+    bench once used the set known at the end for both, a 2e-3 disagreement here)."""
+    r = bench.run_scenario("warehouse_fov", steps=60, realmap=str(REALMAPS))
+    first, last = r["known_obstacle_cells"]
+    assert first < last  # detection revealed more between the two checked states
+    assert r["agree"] and r["max_rel_diff"] <= 1e-6, r["agreement"]
