@@ -16,7 +16,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-__all__ = ["column_runs", "footprint_runs_numba", "run_change_cells"]
+__all__ = ["column_runs", "footprint_runs_numba", "posed_mask_changes", "run_change_cells"]
 
 #: numba options: serial, cached, exact IEEE arithmetic (no fastmath)
 _JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
@@ -203,6 +203,65 @@ def run_change_cells(a_starts, a_stops, b_starts, b_stops):
     n_went = _minus(b_starts, b_stops, 0, b_starts.shape[0], a_starts, a_stops, 0,
                     a_starts.shape[0], went, 0)
     return came[:n_came], went[:n_went], cells
+
+
+@nb.njit(**_JIT)
+def _posed_edges(pts, who, ref, cos, sin, shift):
+    """Edges ``pts`` (E, 2, 2) of the obstacles ``who`` (E,) turned by their yaw (``cos``,
+    ``sin``) about ``ref`` and shifted by ``shift``, as ``MovingObstacles._moved_edges``
+    computes them (the same operations in the same order)."""
+    out = np.empty_like(pts)
+    for e in range(pts.shape[0]):
+        j = who[e]
+        c = cos[j]
+        s = sin[j]
+        for v in range(2):
+            r0 = pts[e, v, 0] - ref[j, 0]
+            r1 = pts[e, v, 1] - ref[j, 1]
+            out[e, v, 0] = (c * r0 - s * r1) + (ref[j, 0] + shift[j, 0])
+            out[e, v, 1] = (s * r0 + c * r1) + (ref[j, 1] + shift[j, 1])
+    return out
+
+
+@nb.njit(**_JIT)
+def _cuts(keys, n, stride):
+    """Where each of the ``n`` obstacles' keys begin in the sorted ``keys``: (n + 1,)."""
+    cut = np.empty(n + 1, np.int64)
+    p = 0
+    for j in range(n):
+        while p < keys.shape[0] and keys[p] < j * stride:
+            p += 1
+        cut[j] = p
+    cut[n] = keys.shape[0]
+    return cut
+
+
+@nb.njit(**_JIT)
+def _local(keys, stride):
+    out = np.empty_like(keys)
+    for p in range(keys.shape[0]):
+        out[p] = keys[p] % stride
+    return out
+
+
+@nb.njit(**_JIT)
+def posed_mask_changes(pts, who, ref, cos, sin, shift, old_starts, old_stops, glo, step, nx, ny):
+    """One step of the 2-D moving masks, in one call: the footprints of ``n = len(cos)``
+    obstacles at their new poses (:func:`_posed_edges`, then :func:`column_runs`) against their
+    old runs ``old_*`` (keys ``j (G + 1) + c``), as :func:`run_change_cells`.
+
+    Returns the new runs, the new cells, the entered and the left cells, each in the
+    obstacles' own flat cells (the key mod ``G + 1``) with per-obstacle cut indices
+    ``(n + 1,)``: ``(starts, stops, run_cut, cells, cell_cut, came, came_cut, went,
+    went_cut)``."""
+    n = cos.shape[0]
+    stride = nx * ny + 1
+    seg = _posed_edges(pts, who, ref, cos, sin, shift)
+    starts, stops = column_runs(seg, who, glo, step, nx, ny)
+    came, went, cells = run_change_cells(starts, stops, old_starts, old_stops)
+    return (_local(starts, stride), _local(stops, stride), _cuts(starts, n, stride),
+            _local(cells, stride), _cuts(cells, n, stride), _local(came, stride),
+            _cuts(came, n, stride), _local(went, stride), _cuts(went, n, stride))
 
 
 def footprint_runs_numba(edges, grid):

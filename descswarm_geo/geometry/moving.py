@@ -184,6 +184,7 @@ class MovingObstacles(ObstacleSet):
         self._pairwise = self.dim == 2 and hasattr(static, "pair_nearest")
         self._grids = weakref.WeakKeyDictionary()
         self._ones = np.ones(0)
+        self._edge_cache = {}  # _changes_2d's concatenated edges of the last set that moved
         # 2-D: each moving obstacle's ring edges in its map frame (masks as runs)
         self._edges = {int(k): _edges(static.geoms[k]) for k in self.moving} \
             if self.dim == 2 else {}
@@ -484,33 +485,45 @@ class MovingObstacles(ObstacleSet):
         return MaskChange(self._assemble(grid, st), np.array(rows, dtype=np.int64), entered, left)
 
     def _changes_2d(self, grid, st, moved):
-        """:meth:`mask_changes` for 2-D obstacles: every moved obstacle in one pass, on runs."""
+        """:meth:`mask_changes` for 2-D obstacles: every moved obstacle in one numba call
+        (:func:`~._footprint_kernels.posed_mask_changes`: the moved edges, their column runs,
+        entered and left run against run)."""
+        from ._footprint_kernels import posed_mask_changes
+
         stride = int(grid.size) + 1
+        key = tuple(moved)
+        edges = self._edge_cache.get(key)
+        if edges is None:  # the map-frame edges of these obstacles, kept: the same set moves
+            e = [self._edges[k] for k in moved]
+            who = np.repeat(np.arange(len(moved), dtype=np.int64), [len(x) for x in e])
+            ref = np.array([self._ref[k] for k in moved], dtype=float).reshape(-1, 2)
+            edges = (np.ascontiguousarray(np.concatenate(e).reshape(-1, 2, 2), dtype=float),
+                     who, ref)
+            self._edge_cache = {key: edges}
+        pts, who, ref = edges
+        poses = self._poses[moved]
         off = np.arange(len(moved), dtype=np.int64) * stride
-        new_s, new_e = self._runs_2d(moved, grid, self._poses[moved], keyed=True)
         old_s = np.concatenate([st.moving_runs[k][0] + off[j] for j, k in enumerate(moved)])
         old_e = np.concatenate([st.moving_runs[k][1] + off[j] for j, k in enumerate(moved)])
-        from ._footprint_kernels import run_change_cells
-
-        # run_changes of the new and old runs, expanded, and the new cells (one numba call)
-        came, went, cells = run_change_cells(new_s, new_e, old_s, old_e)
-        # where each obstacle's part begins in the runs, their cells, and the changed cells
-        run_cut = np.searchsorted(new_s, off).tolist() + [new_s.size]
-        cell_cut = np.searchsorted(cells, off).tolist() + [cells.size]
-        came_cut = np.searchsorted(came, off).tolist() + [came.size]
-        went_cut = np.searchsorted(went, off).tolist() + [went.size]
+        nx, ny = (int(v) for v in grid.shape)
+        (starts, stops, run_cut, cells, cell_cut, came, came_cut, went,
+         went_cut) = posed_mask_changes(
+            pts, who, ref, np.cos(poses[:, 2]), np.sin(poses[:, 2]),
+            np.ascontiguousarray(poses[:, :2]), old_s, old_e,
+            np.asarray(grid.lo, dtype=float), np.asarray(grid.step, dtype=float), nx, ny)
+        run_cut, cell_cut = run_cut.tolist(), cell_cut.tolist()
+        came_cut, went_cut = came_cut.tolist(), went_cut.tolist()
+        st.poses[moved] = self._poses[moved]
         rows, entered, left = [], [], []
         for j, k in enumerate(moved):
-            st.poses[k] = self._poses[k]
             c, w = came[came_cut[j]:came_cut[j + 1]], went[went_cut[j]:went_cut[j + 1]]
             if c.size or w.size:
-                o = off[j]
                 rows.append(k)
-                entered.append(c - o)
-                left.append(w - o)
+                entered.append(c)
+                left.append(w)
                 r = slice(run_cut[j], run_cut[j + 1])
-                st.moving_runs[k] = (new_s[r] - o, new_e[r] - o)
-                st.moving_cells[k] = cells[cell_cut[j]:cell_cut[j + 1]] - o
+                st.moving_runs[k] = (starts[r], stops[r])
+                st.moving_cells[k] = cells[cell_cut[j]:cell_cut[j + 1]]
         return MaskChange(self._assemble(grid, st), np.array(rows, dtype=np.int64), entered, left)
 
     def masks(self, grid):
