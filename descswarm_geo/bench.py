@@ -148,22 +148,10 @@ def warm_up():
         t = ctl.evaluate(p + 0.05 * k, target.dstar, changed=changed)
         changed = target.advance(t, 0.1, ctl.support)
     ctl.evaluate(p, target.dstar)
-    # the moving 2-D masks' kernels (geometry/_footprint_kernels)
-    from .geometry._footprint_kernels import (
-        footprint_runs_numba,
-        posed_mask_changes,
-        run_change_cells,
-    )
+    # the moving 2-D masks' kernels
+    from .geometry._footprint_kernels import warm_up as warm_up_footprints
 
-    square = np.array([[1, 1], [2, 1], [2, 2], [1, 2], [1, 1]], dtype=float)
-    ring = np.ascontiguousarray(np.stack([square[:-1], square[1:]], axis=1))
-    starts, stops = footprint_runs_numba([ring], g)
-    run_change_cells(starts, stops, starts + 1, stops + 1)
-    one = np.ones(1)
-    posed_mask_changes(ring, np.zeros(4, dtype=np.int64), np.array([[1.5, 1.5]]), one,
-                       0.0 * one, np.zeros((1, 2)), starts, stops,
-                       np.asarray(g.lo, dtype=float), np.asarray(g.step, dtype=float),
-                       *(int(v) for v in g.shape))
+    warm_up_footprints()
 
 
 # --------------------------------------------------------------- scenarios

@@ -17,6 +17,7 @@ import numba as nb
 import numpy as np
 
 __all__ = ["column_runs", "footprint_runs_numba", "posed_mask_changes", "run_change_cells"]
+# (warm_up is not a kernel: fast.kernels_cached looks for the cache files of __all__)
 
 #: numba options: serial, cached, exact IEEE arithmetic (no fastmath)
 _JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
@@ -284,3 +285,19 @@ def footprint_runs_numba(edges, grid):
                        np.ascontiguousarray(region, dtype=np.int64),
                        np.asarray(grid.lo, dtype=float), np.asarray(grid.step, dtype=float),
                        nx, ny)
+
+
+def warm_up():
+    """Compile (or load from numba's cache) every kernel of this module on a tiny square."""
+    from ..grid import Grid
+
+    g = Grid.from_bounds([[0, 0], [4, 3]], 0.25)
+    square = np.array([[1, 1], [2, 1], [2, 2], [1, 2], [1, 1]], dtype=float)
+    ring = np.ascontiguousarray(np.stack([square[:-1], square[1:]], axis=1))
+    starts, stops = footprint_runs_numba([ring], g)
+    run_change_cells(starts, stops, starts + 1, stops + 1)
+    one = np.ones(1)
+    posed_mask_changes(ring, np.zeros(4, dtype=np.int64), np.array([[1.5, 1.5]]), one,
+                       0.0 * one, np.zeros((1, 2)), starts, stops,
+                       np.asarray(g.lo, dtype=float), np.asarray(g.step, dtype=float),
+                       *(int(v) for v in g.shape))
