@@ -1,8 +1,8 @@
 """Numba kernel of :func:`._footprint.footprint_runs` (private).
 
 The same cells, by the same arithmetic, as the NumPy version it replaces on
-the moving-obstacle path (``footprint_runs_numpy``, kept as the reference the
-tests compare it with): the even-odd row intervals of :func:`._footprint._row_intervals`
+the moving-obstacle path (:func:`._footprint.footprint_runs`, kept as the reference
+the tests compare it with): the even-odd row intervals of :func:`._footprint._row_intervals`
 (the crossing of a ring edge with a row centre's height, computed as the NumPy
 expression computes it, IEEE, no fast-math), then the column runs, found row
 against row (the cells of row j not in row j - 1 start a column run, those of
@@ -16,7 +16,8 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-__all__ = ["column_runs", "footprint_runs_numba", "posed_mask_changes", "run_change_cells"]
+__all__ = ["column_runs", "footprint_runs_numba", "posed_column_runs", "posed_mask_changes",
+           "run_change_cells"]
 # (warm_up is not a kernel: fast.kernels_cached looks for the cache files of __all__)
 
 #: numba options: serial, cached, exact IEEE arithmetic (no fastmath)
@@ -246,6 +247,13 @@ def _local(keys, stride):
 
 
 @nb.njit(**_JIT)
+def posed_column_runs(pts, who, ref, cos, sin, shift, glo, step, nx, ny):
+    """:func:`column_runs` of the obstacles ``who`` whose map-frame edges ``pts`` are moved to
+    their poses by :func:`_posed_edges`: the footprints every moving 2-D mask comes from."""
+    return column_runs(_posed_edges(pts, who, ref, cos, sin, shift), who, glo, step, nx, ny)
+
+
+@nb.njit(**_JIT)
 def posed_mask_changes(pts, who, ref, cos, sin, shift, old_starts, old_stops, glo, step, nx, ny):
     """One step of the 2-D moving masks, in one call: the footprints of ``n = len(cos)``
     obstacles at their new poses (:func:`_posed_edges`, then :func:`column_runs`) against their
@@ -257,8 +265,7 @@ def posed_mask_changes(pts, who, ref, cos, sin, shift, old_starts, old_stops, gl
     went_cut)``."""
     n = cos.shape[0]
     stride = nx * ny + 1
-    seg = _posed_edges(pts, who, ref, cos, sin, shift)
-    starts, stops = column_runs(seg, who, glo, step, nx, ny)
+    starts, stops = posed_column_runs(pts, who, ref, cos, sin, shift, glo, step, nx, ny)
     came, went, cells = run_change_cells(starts, stops, old_starts, old_stops)
     return (_local(starts, stride), _local(stops, stride), _cuts(starts, n, stride),
             _local(cells, stride), _cuts(cells, n, stride), _local(came, stride),
@@ -268,18 +275,14 @@ def posed_mask_changes(pts, who, ref, cos, sin, shift, old_starts, old_stops, gl
 def footprint_runs_numba(edges, grid):
     """:func:`._footprint.footprint_runs` (same arguments, same runs) by :func:`column_runs`.
 
-    ``edges``: a sequence of ``(E_b, 2, 2)`` ring-edge arrays, one per region, or one
-    ``(seg, region)`` pair (all edges ``(S, 2, 2)`` and their regions ``(S,)``, ascending).
+    ``edges``: a sequence of ``(E_b, 2, 2)`` ring-edge arrays, one per region.
     """
-    if isinstance(edges, tuple):
-        seg, region = edges
-    else:
-        counts = [len(e) for e in edges]
-        if not sum(counts):
-            empty = np.zeros(0, dtype=np.int64)
-            return empty, empty.copy()
-        seg = np.concatenate([np.asarray(e, dtype=float).reshape(-1, 2, 2) for e in edges])
-        region = np.repeat(np.arange(len(edges), dtype=np.int64), counts)
+    counts = [len(e) for e in edges]
+    if not sum(counts):
+        empty = np.zeros(0, dtype=np.int64)
+        return empty, empty.copy()
+    seg = np.concatenate([np.asarray(e, dtype=float).reshape(-1, 2, 2) for e in edges])
+    region = np.repeat(np.arange(len(edges), dtype=np.int64), counts)
     nx, ny = (int(v) for v in grid.shape)
     return column_runs(np.ascontiguousarray(seg, dtype=float),
                        np.ascontiguousarray(region, dtype=np.int64),
@@ -297,7 +300,9 @@ def warm_up():
     starts, stops = footprint_runs_numba([ring], g)
     run_change_cells(starts, stops, starts + 1, stops + 1)
     one = np.ones(1)
-    posed_mask_changes(ring, np.zeros(4, dtype=np.int64), np.array([[1.5, 1.5]]), one,
-                       0.0 * one, np.zeros((1, 2)), starts, stops,
-                       np.asarray(g.lo, dtype=float), np.asarray(g.step, dtype=float),
-                       *(int(v) for v in g.shape))
+    args = (ring, np.zeros(4, dtype=np.int64), np.array([[1.5, 1.5]]), one, 0.0 * one,
+            np.zeros((1, 2)))
+    grid_args = (np.asarray(g.lo, dtype=float), np.asarray(g.step, dtype=float),
+                 *(int(v) for v in g.shape))
+    posed_column_runs(*args, *grid_args)
+    posed_mask_changes(*args, starts, stops, *grid_args)

@@ -89,6 +89,12 @@ class MaskChange:
         return cached
 
 
+def _grid_args(grid):
+    """The posed kernels' grid arguments: first corner, cell size, cells per axis."""
+    nx, ny = (int(v) for v in grid.shape)
+    return np.asarray(grid.lo, dtype=float), np.asarray(grid.step, dtype=float), nx, ny
+
+
 def _edges(geom) -> np.ndarray:
     """``(E, 2, 2)`` edges of every ring (exteriors and holes) of a polygonal region."""
     import shapely
@@ -184,7 +190,7 @@ class MovingObstacles(ObstacleSet):
         self._pairwise = self.dim == 2 and hasattr(static, "pair_nearest")
         self._grids = weakref.WeakKeyDictionary()
         self._ones = np.ones(0)
-        self._edge_cache = {}  # _changes_2d's concatenated edges of the last set that moved
+        self._edge_cache = {}  # _posed_args' concatenated edges per set of moving obstacles
         # 2-D: each moving obstacle's ring edges in its map frame (masks as runs)
         self._edges = {int(k): _edges(static.geoms[k]) for k in self.moving} \
             if self.dim == 2 else {}
@@ -371,10 +377,10 @@ class MovingObstacles(ObstacleSet):
         return cells_to_runs(posed_box_cells(self._single[k], self._body_bounds[k], grid,
                                              self._ref[k], pose))
 
-    def _moved_edges(self, ks, poses, *, split=True):
+    def _moved_edges(self, ks, poses):
         """Ring edges of the 2-D moving obstacles ``ks`` at ``poses`` ``(len(ks), 3)``, world
-        coordinates: a list of ``(E_k, 2, 2)`` (``split=False``: all edges ``(E, 2, 2)`` and
-        the position in ``ks`` of each edge's obstacle ``(E,)``)."""
+        coordinates: a list of ``(E_k, 2, 2)`` (NumPy; the masks move them in numba,
+        :func:`~._footprint_kernels._posed_edges`, the same arithmetic)."""
         e = [self._edges[k] for k in ks]
         counts = np.array([len(x) for x in e])
         pts = np.concatenate(e).reshape(-1, 2, 2)
@@ -386,9 +392,27 @@ class MovingObstacles(ObstacleSet):
         moved[..., 0] = c[:, None] * rel[..., 0] - s[:, None] * rel[..., 1]
         moved[..., 1] = s[:, None] * rel[..., 0] + c[:, None] * rel[..., 1]
         moved += (ref + poses[who, :2])[:, None]
-        if not split:
-            return moved, who.astype(np.int64)
         return np.split(moved, np.cumsum(counts)[:-1])
+
+    def _posed_args(self, ks, poses):
+        """The posed kernels' obstacle arguments for the 2-D moving obstacles ``ks`` at
+        ``poses`` ``(len(ks), 3)``: map-frame edges, owner of each edge, reference points
+        (kept per set of obstacles: the same set moves step after step), cos and sin of the
+        yaws, the shifts."""
+        key = tuple(int(k) for k in ks)
+        edges = self._edge_cache.get(key)
+        if edges is None:
+            e = [self._edges[k] for k in key]
+            who = np.repeat(np.arange(len(key), dtype=np.int64), [len(x) for x in e])
+            ref = np.array([self._ref[k] for k in key], dtype=float).reshape(-1, 2)
+            edges = (np.ascontiguousarray(np.concatenate(e).reshape(-1, 2, 2), dtype=float),
+                     who, ref)
+            if len(self._edge_cache) >= 8:
+                self._edge_cache.clear()
+            self._edge_cache[key] = edges
+        poses = np.asarray(poses, dtype=float)
+        return (*edges, np.cos(poses[:, 2]), np.sin(poses[:, 2]),
+                np.ascontiguousarray(poses[:, :2]))
 
     def _runs_2d(self, ks, grid, poses, *, keyed=False):
         """Footprints of the 2-D moving obstacles ``ks`` at ``poses`` ``(len(ks), 3)``, one
@@ -396,10 +420,11 @@ class MovingObstacles(ObstacleSet):
         all in one pair, as :func:`~._footprint.footprint_runs`, ``j (G + 1) + c`` for the j-th
         of ``ks``)."""
         # the numba kernel of footprint_runs (the same runs, tests/geometry/test_footprint.py;
-        # imported here: loading a map needs no numba)
-        from ._footprint_kernels import footprint_runs_numba
+        # imported here: loading a map needs no numba), on the edges moved as mask_changes
+        # moves them, so that a footprint computed either way is the same
+        from ._footprint_kernels import posed_column_runs
 
-        starts, stops = footprint_runs_numba(self._moved_edges(ks, poses, split=False), grid)
+        starts, stops = posed_column_runs(*self._posed_args(ks, poses), *_grid_args(grid))
         if keyed:
             return starts, stops
         stride = int(grid.size) + 1
@@ -490,27 +515,12 @@ class MovingObstacles(ObstacleSet):
         entered and left run against run)."""
         from ._footprint_kernels import posed_mask_changes
 
-        stride = int(grid.size) + 1
-        key = tuple(moved)
-        edges = self._edge_cache.get(key)
-        if edges is None:  # the map-frame edges of these obstacles, kept: the same set moves
-            e = [self._edges[k] for k in moved]
-            who = np.repeat(np.arange(len(moved), dtype=np.int64), [len(x) for x in e])
-            ref = np.array([self._ref[k] for k in moved], dtype=float).reshape(-1, 2)
-            edges = (np.ascontiguousarray(np.concatenate(e).reshape(-1, 2, 2), dtype=float),
-                     who, ref)
-            self._edge_cache = {key: edges}
-        pts, who, ref = edges
-        poses = self._poses[moved]
-        off = np.arange(len(moved), dtype=np.int64) * stride
+        off = np.arange(len(moved), dtype=np.int64) * (int(grid.size) + 1)
         old_s = np.concatenate([st.moving_runs[k][0] + off[j] for j, k in enumerate(moved)])
         old_e = np.concatenate([st.moving_runs[k][1] + off[j] for j, k in enumerate(moved)])
-        nx, ny = (int(v) for v in grid.shape)
         (starts, stops, run_cut, cells, cell_cut, came, came_cut, went,
-         went_cut) = posed_mask_changes(
-            pts, who, ref, np.cos(poses[:, 2]), np.sin(poses[:, 2]),
-            np.ascontiguousarray(poses[:, :2]), old_s, old_e,
-            np.asarray(grid.lo, dtype=float), np.asarray(grid.step, dtype=float), nx, ny)
+         went_cut) = posed_mask_changes(*self._posed_args(moved, self._poses[moved]), old_s,
+                                        old_e, *_grid_args(grid))
         run_cut, cell_cut = run_cut.tolist(), cell_cut.tolist()
         came_cut, went_cut = came_cut.tolist(), went_cut.tolist()
         st.poses[moved] = self._poses[moved]
