@@ -47,6 +47,22 @@ def _ball_mask(points, center, radius, lo_last, step_last, k_last):
     return ok & (k_last >= first) & (k_last <= last)
 
 
+#: cells of the boxes a grid keeps for :meth:`Grid.box` (about 24 MB of index and centres)
+_BOX_CACHE_CELLS = 1 << 20
+
+
+def _box_inside(box, center, radius, lo, step):
+    """True when every cell centre of ``box`` is within ``radius`` of ``center`` by a margin
+    (1e-6 of the radius) that no rounding of :func:`_ball_mask`'s rule can cross: the ball is
+    then the box, and the mask need not be computed."""
+    far = 0.0
+    for a in range(center.shape[0]):
+        q0 = lo[a] + (box.start[a] + 0.5) * step[a]
+        q1 = lo[a] + (box.stop[a] - 0.5) * step[a]
+        far += max(abs(q0 - center[a]), abs(q1 - center[a])) ** 2
+    return math.sqrt(far) < radius * (1.0 - 1e-6)
+
+
 @dataclass(frozen=True, eq=False)
 class Window:
     """Cells of a box of the grid, the part of the grid around one agent.
@@ -127,6 +143,22 @@ class Grid:
         object.__setattr__(self, "resolution", h)
         object.__setattr__(self, "shape", shape)
         object.__setattr__(self, "step", (hi - lo) / np.array(shape, dtype=float))
+        self._reset_cache()
+
+    def _reset_cache(self):
+        # the boxes of :meth:`box`, oldest first, and their cell count (not pickled)
+        object.__setattr__(self, "_box_cache", {})
+        object.__setattr__(self, "_box_cache_cells", [0])
+
+    def __getstate__(self):
+        state = dict(self.__dict__)
+        state.pop("_box_cache", None)
+        state.pop("_box_cache_cells", None)
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._reset_cache()
 
     @classmethod
     def from_bounds(cls, bounds, resolution) -> Grid:
@@ -197,16 +229,42 @@ class Grid:
         return tuple(int(v) for v in start), tuple(int(v) for v in stop)
 
     def box(self, start, stop) -> Window:
-        """The window of cells with multi-index in ``[start, stop)``."""
-        axes_idx = [np.arange(s, e) for s, e in zip(start, stop)]
-        mesh = np.meshgrid(*axes_idx, indexing="ij")
-        multi = np.stack([g.reshape(-1) for g in mesh], axis=1)
-        if multi.shape[0]:
-            index = np.ravel_multi_index(tuple(multi.T), self.shape)
-        else:
-            index = np.zeros(0, dtype=np.int64)
-        points = self.lo + (multi + 0.5) * self.step
-        return Window(tuple(start), tuple(stop), index.astype(np.int64), points)
+        """The window of cells with multi-index in ``[start, stop)``.
+
+        Its arrays are read-only: the most recent boxes are kept (at most
+        ``_BOX_CACHE_CELLS`` cells in all) and handed out again, which is what
+        the exact path asks for step after step on maps that the agents'
+        windows cover whole.
+        """
+        key = (tuple(int(v) for v in start), tuple(int(v) for v in stop))
+        cache = self._box_cache
+        hit = cache.get(key)
+        if hit is not None:
+            return hit
+        axes = [np.arange(s, e, dtype=np.int64) for s, e in zip(*key)]
+        counts = [a.shape[0] for a in axes]
+        m = self.dim
+        # flat index and centres by broadcasting the per-axis ranges (C order over the box);
+        # the centre of cell k on axis a is lo_a + (k + 1/2) step_a, as in axis_centres
+        index = np.zeros(counts, dtype=np.int64)
+        points = np.empty(counts + [m])
+        stride = 1
+        for a in range(m - 1, -1, -1):
+            shape = [1] * m
+            shape[a] = counts[a]
+            index += (axes[a] * stride).reshape(shape)
+            points[..., a] = (self.lo[a] + (axes[a] + 0.5) * self.step[a]).reshape(shape)
+            stride *= self.shape[a]
+        win = Window(key[0], key[1], index.reshape(-1), points.reshape(-1, m))
+        win.index.flags.writeable = False
+        win.points.flags.writeable = False
+        size = win.size
+        if size <= _BOX_CACHE_CELLS:
+            cache[key] = win
+            self._box_cache_cells[0] += size
+            while self._box_cache_cells[0] > _BOX_CACHE_CELLS:
+                self._box_cache_cells[0] -= cache.pop(next(iter(cache))).size
+        return win
 
     def window(self, center, radius) -> Window:
         """Cells whose centres lie in the axis-aligned box ``center +- radius``."""
@@ -231,6 +289,8 @@ class Grid:
         c = np.asarray(center, dtype=float)[: self.dim]
         box = self.window(c, radius)
         if not math.isfinite(radius) or box.size == 0:
+            return box
+        if _box_inside(box, c, float(radius), self.lo, self.step):
             return box
         keep = _ball_mask(box.points, c, float(radius), self.lo[-1], self.step[-1],
                          (box.index % self.shape[-1]))
