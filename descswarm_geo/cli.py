@@ -73,7 +73,8 @@ def _scheduler(text):
 
 
 def _compile_kernels(quiet):
-    """Compile the fast path's kernels up front, with a message, when numba's cache lacks them."""
+    """Compile every fast-path kernel up front, with a message, when numba's cache lacks them
+    (``descswarm sweep``: its local workers then load them instead of each compiling them)."""
     from .bench import warm_up
     from .fast import kernels_cached
 
@@ -81,8 +82,8 @@ def _compile_kernels(quiet):
         return
     if not quiet:
         print(
-            "descswarm: compiling the fast path's kernels, once per machine and version (1-3 "
-            "minutes on 2 cores; `descswarm warm-up` does it ahead) ...",
+            "descswarm: compiling the fast path's kernels, once per machine and version (about "
+            "a minute on 2 cores; `descswarm warm-up` does it ahead) ...",
             file=sys.stderr,
             flush=True,
         )
@@ -90,6 +91,36 @@ def _compile_kernels(quiet):
     warm_up()
     if not quiet:
         print(f"descswarm: compiled in {time.perf_counter() - t0:.0f} s", file=sys.stderr)
+
+
+def _simulation(sc, *, quiet):
+    """``Simulation(sc)``, saying so first when it compiles the fast path's kernels.
+
+    Only the kernels the mission calls are compiled (numba compiles on the first
+    call: building the simulation evaluates the controller once); an exact-path
+    mission (``simulation.evaluation``, docs/fast-path.md) compiles none.
+    """
+    from .scenario import choose_evaluation
+    from .simulation import Simulation
+
+    note = False
+    if choose_evaluation(sc) == "fast" and not quiet:
+        from .fast import kernels_cached  # imports numba: not for the exact path
+
+        note = kernels_cached(["window_pass"]) is False
+    if note:
+        print(
+            "descswarm: compiling the fast path's kernels for this mission, once per machine "
+            "and version (about a minute on 2 cores; `descswarm warm-up` compiles them all "
+            "ahead; --set simulation.evaluation=exact needs none) ...",
+            file=sys.stderr,
+            flush=True,
+        )
+    t0 = time.perf_counter()
+    sim = Simulation(sc)
+    if note:
+        print(f"descswarm: compiled in {time.perf_counter() - t0:.0f} s", file=sys.stderr)
+    return sim
 
 
 def _cmd_warm_up(args):
@@ -131,7 +162,6 @@ def _cmd_run(args):
 def _run(args, stop):
     from .mapfile import load_map, parse_overrides
     from .rundir import save_run
-    from .simulation import Simulation
 
     overrides = parse_overrides(args.set)
     if args.steps is not None:
@@ -140,15 +170,14 @@ def _run(args, stop):
         warnings.simplefilter("always")
         sc = load_map(args.map, overrides, seed=args.seed)
         out = _out_dir(args, sc.name)  # before anything slow: never lose a run to its --out
-        _compile_kernels(quiet=args.quiet)
-        sim = Simulation(sc)
+        sim = _simulation(sc, quiet=args.quiet)
     for w in caught:
         print(f"descswarm: warning: {w.message}", file=sys.stderr)
     if not args.quiet:
         print(
             f"{sc.name}: {sc.n_agents} agents, {len(sc.obstacles)} obstacles, "
             f"grid {sc.grid.shape}, "
-            f"{sc.simulation.steps} steps of dt = {sc.simulation.dt:g}",
+            f"{sc.simulation.steps} steps of dt = {sc.simulation.dt:g}, {sim.evaluation} path",
             file=sys.stderr,
         )
     if stop():  # interrupted while loading: nothing was simulated
@@ -231,6 +260,7 @@ def _plan(key, vm) -> dict:
 
 def _cmd_info(args):
     from .mapfile import available_memory, load_map, memory_estimate, plan_extents
+    from .scenario import choose_evaluation, window_cells
 
     if Path(args.map).suffix.lower() == ".geojson":  # a bare plan: what a map of it would get
         from .formats.geojson import read_geojson
@@ -260,7 +290,9 @@ def _cmd_info(args):
         "task": sc.task.kind,
         "steps": sc.simulation.steps,
         "dt": sc.simulation.dt,
-        "window_cells_per_step": _window_cells(sc),
+        "window_cells_per_step": window_cells(sc),
+        # the path a run takes (simulation.evaluation, "auto" resolved: docs/fast-path.md)
+        "evaluation": choose_evaluation(sc),
         "memory_estimate_bytes": need,
         "memory_available_bytes": available_memory(),
     }
@@ -302,25 +334,6 @@ def _print_info(info, as_json):
             v = f"{v / 2**20:.1f} MiB"
         print(f"{k:>22}: {v}")
     return EXIT_OK
-
-
-def _window_cells(sc) -> int:
-    """Cells the fast path visits per step: the agents' windows (balls of each descriptor's
-    support radius, volume / dV each, at most the grid); the step cost grows with it, as
-    (support radius / resolution)^dim per agent (docs/fast-path.md, "fine maps")."""
-    import inspect
-    import math
-
-    from .controller import Controller
-
-    tol = inspect.signature(Controller).parameters["window_tol"].default
-    g = sc.grid
-    total = 0.0
-    for d in sc.descriptors:
-        r = d.support_radius(tol)
-        ball = math.pi * r * r if g.dim == 2 else 4.0 / 3.0 * math.pi * r**3
-        total += min(float(g.size), ball / float(g.dV))
-    return round(total)
 
 
 def _cmd_plot(args):

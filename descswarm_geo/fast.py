@@ -502,8 +502,11 @@ class NaiveController(Controller):
         return D, _GradientsOnDemand(self.descriptors, p, whole)
 
 
-def kernels_cached():
+def kernels_cached(names=None):
     """Whether numba's cache already holds every kernel (True, False, or None: cannot tell).
+
+    ``names``: only these kernels (of :mod:`descswarm_geo._kernels` and
+    :mod:`descswarm_geo.geometry._footprint_kernels`), e.g. ``["window_pass"]``.
 
     False means that the next mission in a new process compiles them first
     (minutes on 2 cores, once per machine and version); the command line says so
@@ -515,7 +518,8 @@ def kernels_cached():
         from .geometry import _footprint_kernels as fp
 
         paths = [getattr(m, name)._cache._cache_file._index_path for m in (_kernels(), fp)
-                 for name in m.__all__ if hasattr(getattr(m, name), "_cache")]
+                 for name in m.__all__ if hasattr(getattr(m, name), "_cache")
+                 and (names is None or name in names)]
     except (AttributeError, TypeError, ImportError):  # numba internals moved: do not guess
         return None
     return bool(paths) and all(os.path.exists(p) for p in paths)

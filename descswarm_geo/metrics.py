@@ -142,6 +142,7 @@ def compute_metrics(
     gain_warning=None,
     sensor=None,
     switched_off=None,
+    evaluation=None,
 ) -> dict:
     """The metrics of a finished run (see ``docs/outputs.md`` for each key)."""
     sc = result.scenario
@@ -199,6 +200,8 @@ def compute_metrics(
         "max_abs_v": None,
         "max_abs_omega": None,
         "gain_warning": gain_warning,
+        # "fast" or "exact": the path that evaluated the controller (simulation.evaluation)
+        "evaluation": evaluation,
         "wall_time_s": float(wall_time_s),
         "steps_per_s": float(steps / wall_time_s) if wall_time_s > 0 else None,
         "versions": versions(),

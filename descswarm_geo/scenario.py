@@ -39,7 +39,11 @@ class SimulationSettings:
     """Explicit Euler integration of the single-integrator swarm.
 
     ``max_speed`` caps the norm of the position part of each agent's velocity;
-    ``guard`` enables the safety guard of :mod:`descswarm_geo.simulation`.
+    ``guard`` enables the safety guard of :mod:`descswarm_geo.simulation`;
+    ``evaluation`` chooses how the controller is evaluated: ``"fast"`` (the numba
+    kernels on the agents' windows, compiled once per machine), ``"exact"`` (the NumPy
+    reference on the same cells, nothing to compile) or ``"auto"`` (the exact path
+    for small missions, :func:`choose_evaluation`).
     """
 
     dt: float = 0.01
@@ -50,14 +54,59 @@ class SimulationSettings:
     #: speed under which all agents count as still for deadlock detection
     #: (None: 1e-3 times the largest speed seen so far)
     deadlock_speed: float | None = None
+    evaluation: str = "auto"
 
     def __post_init__(self):
+        if self.evaluation not in EVALUATIONS:
+            raise ConfigError(
+                f"simulation.evaluation: expected one of {', '.join(EVALUATIONS)}, "
+                f"got {self.evaluation!r}"
+            )
         if not (math.isfinite(self.dt) and self.dt > 0):
             raise ConfigError(f"simulation.dt: must be > 0, got {self.dt}")
         if int(self.steps) != self.steps or self.steps < 0:
             raise ConfigError(f"simulation.steps: must be an integer >= 0, got {self.steps}")
         if self.max_speed is not None and not self.max_speed > 0:
             raise ConfigError(f"simulation.max_speed: must be > 0 or null, got {self.max_speed}")
+
+
+#: the values of ``simulation.evaluation``
+EVALUATIONS = ("auto", "fast", "exact")
+
+#: agent-cell steps (steps times the cells of all the agents' windows, :func:`window_cells`)
+#: up to which ``evaluation: auto`` takes the exact path.  The exact path costs about 0.25 us
+#: per agent-cell step (shipped maps, 2 cores), so such a mission runs in about 5 s with
+#: nothing to compile; the fast path would first compile its kernels (about a minute, once
+#: per machine) or load them (about 1 s per process) to save at most about 3 s of it
+#: (docs/fast-path.md, "Which path a mission takes").
+AUTO_EXACT_WORK = 2e7
+
+
+def window_cells(scenario) -> int:
+    """Cells the controller visits per step: the agents' windows (balls of each descriptor's
+    support radius, volume / dV each, at most the grid); the step cost grows with it, as
+    (support radius / resolution)^dim per agent (docs/fast-path.md, "fine maps")."""
+    import inspect
+
+    tol = inspect.signature(Controller).parameters["window_tol"].default
+    g = scenario.grid
+    total = 0.0
+    for d in scenario.descriptors:
+        r = d.support_radius(tol)
+        ball = math.pi * r * r if g.dim == 2 else 4.0 / 3.0 * math.pi * r**3
+        total += min(float(g.size), ball / float(g.dV))
+    return round(total)
+
+
+def choose_evaluation(scenario) -> str:
+    """``"fast"`` or ``"exact"``: ``simulation.evaluation``, with ``"auto"`` resolved by the
+    mission's size alone (so a mission always takes the same path, whatever numba's cache
+    holds): exact when ``steps * window_cells <= AUTO_EXACT_WORK``."""
+    mode = scenario.simulation.evaluation
+    if mode != "auto":
+        return mode
+    work = scenario.simulation.steps * window_cells(scenario)
+    return "exact" if work <= AUTO_EXACT_WORK else "fast"
 
 
 @dataclass(frozen=True)

@@ -46,6 +46,7 @@ from .geometry.moving import MovingObstacles
 from .kinematics import Kinematics
 from .limits import MAX_REACH
 from .progress import Progress
+from .scenario import choose_evaluation
 from .task_target import TaskTarget
 
 __all__ = ["Result", "Simulation"]
@@ -175,11 +176,14 @@ class Simulation:
     scenario : Scenario
     sensor : Sensor, optional
         Obstacle detection (built from the scenario's sensing settings by default).
-    fast : bool
-        True (default): the controller is a :class:`~descswarm_geo.fast.FastController`
+    fast : bool, optional
+        True: the controller is a :class:`~descswarm_geo.fast.FastController`
         and d* a :class:`~descswarm_geo.task_target.TaskTarget`, updated only where
         they change; False: the exact :class:`~descswarm_geo.controller.Controller`
-        with d* recomputed from the task state on every step.
+        with d* recomputed from the task state on every step.  None (default): the
+        scenario's ``simulation.evaluation``
+        (:func:`~descswarm_geo.scenario.choose_evaluation`: ``"auto"`` takes the exact
+        path for small missions).  :attr:`evaluation` says which one runs.
 
     Examples
     --------
@@ -197,8 +201,12 @@ class Simulation:
     ((21, 1, 3), True)
     """
 
-    def __init__(self, scenario, *, sensor=None, fast=True):
+    def __init__(self, scenario, *, sensor=None, fast=None):
         self.scenario = sc = scenario
+        if fast is None:
+            fast = choose_evaluation(sc) == "fast"
+        #: ``"fast"`` or ``"exact"``: the path this simulation takes (metrics.json ``evaluation``)
+        self.evaluation = "fast" if fast else "exact"
         self.settings = sc.simulation
         self.grid = sc.grid
         self.m = sc.grid.dim
@@ -683,6 +691,7 @@ class Simulation:
             gain_warning=self.controller.gain_warning,
             sensor=self.sensor,
             switched_off=switched_off[:T],
+            evaluation=self.evaluation,
         )
         if diverged is not None:
             diverged.result = result

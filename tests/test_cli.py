@@ -42,26 +42,47 @@ def test_run_writes_outputs_and_summary(quick_map, tmp_path, capsys):
 
 
 def test_run_says_when_it_compiles_the_kernels_first(quick_map, tmp_path, capsys, monkeypatch):
-    """Without numba's cache the first run compiles (minutes): it says so before, not inside the
-    bar."""
-    from descswarm_geo import bench, fast
+    """Without numba's cache a fast-path run compiles (a minute): it says so before, not inside
+    the bar; an exact-path run compiles nothing and says nothing of it."""
+    from descswarm_geo import fast
 
-    calls = []
-    monkeypatch.setattr(fast, "kernels_cached", lambda: False)
-    monkeypatch.setattr(bench, "warm_up", lambda: calls.append("warm_up"))
-    assert (
-        main(["run", str(quick_map), "--out", str(tmp_path / "a"), "--no-plots", "--steps", "2"])
-        == 0
-    )
+    asked = []
+
+    def cached(names=None):
+        asked.append(names)
+        return False
+
+    monkeypatch.setattr(fast, "kernels_cached", cached)
+    fast_run = ["--no-plots", "--steps", "2", "--set", "simulation.evaluation=fast"]
+    assert main(["run", str(quick_map), "--out", str(tmp_path / "a"), *fast_run]) == 0
     err = capsys.readouterr().err
-    assert calls == ["warm_up"] and "compiling the fast path's kernels, once per machine" in err
-    assert err.index("compiling") < err.index("compiled in") < err.index("steps of dt")
-    monkeypatch.setattr(fast, "kernels_cached", lambda: True)
-    assert (
-        main(["run", str(quick_map), "--out", str(tmp_path / "b"), "--no-plots", "--steps", "2"])
-        == 0
+    assert asked == [["window_pass"]]
+    assert "compiling the fast path's kernels for this mission, once per machine" in err
+    assert err.index("compiling") < err.index("compiled in") < err.index(", fast path")
+    # the same small mission left to auto takes the exact path: no question, no message
+    assert main(["run", str(quick_map), "--out", str(tmp_path / "b"), "--no-plots", "--steps",
+                 "2"]) == 0
+    err = capsys.readouterr().err
+    assert asked == [["window_pass"]] and "compiling" not in err and ", exact path" in err
+    assert json.loads((tmp_path / "b" / "metrics.json").read_text())["evaluation"] == "exact"
+    monkeypatch.setattr(fast, "kernels_cached", lambda names=None: True)
+    assert main(["run", str(quick_map), "--out", str(tmp_path / "c"), *fast_run]) == 0
+    assert "compiling" not in capsys.readouterr().err
+    assert json.loads((tmp_path / "c" / "metrics.json").read_text())["evaluation"] == "fast"
+
+
+def test_an_exact_path_run_never_imports_numba(quick_map, tmp_path):
+    """The first run of a small mission on a new machine waits for no compile: the exact path
+    does not even import numba (docs/fast-path.md, "Which path a mission takes")."""
+    code = (
+        "import sys; from descswarm_geo.cli import main; "
+        f"rc = main(['run', {str(quick_map)!r}, '--out', {str(tmp_path / 'r')!r}, '--quiet', "
+        "'--steps', '3']); "
+        "print(rc, 'numba' in sys.modules)"
     )
-    assert calls == ["warm_up"] and "compiling" not in capsys.readouterr().err
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.split()
+    assert out[-2:] == ["0", "False"]
 
 
 @pytest.mark.parametrize("cached", [False, True])

@@ -287,9 +287,9 @@ def test_simulation_fast_and_exact_runs_agree(tmp_path):
 
     for data in (QUICK, apply_overrides(QUICK, {"task": {"type": "effective", "demand": 1.0}})):
         sc = scenario(tmp_path, data)
-        a = Simulation(sc).run(progress=False)
+        a = Simulation(sc, fast=True).run(progress=False)
         b = Simulation(sc, fast=False).run(progress=False)
-        assert type(Simulation(sc).controller) is FastController
+        assert type(Simulation(sc, fast=True).controller) is FastController
         for name in ("p", "u_task", "u_obs", "u_ca", "u", "J"):
             assert rel_err(getattr(a, name), getattr(b, name)) <= 1e-9, name
         if b.task_state is not None:

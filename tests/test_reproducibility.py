@@ -30,7 +30,8 @@ ROOT = Path(__file__).resolve().parents[1]
 #: dynamic task, collision term, obstacle detection); (name, map, steps)
 MAPS = (("fig3", "maps/fig3.yaml", 100), ("fig6b", "maps/fig6b.yaml", 40))
 
-# runs every map through the command line in one process, then records per kernel how
+# runs every map through the command line in one process (on the fast path, which these short
+# runs would not take by default: docs/fast-path.md), then records per kernel how
 # many of its specialisations were loaded from numba's cache and how many compiled
 DRIVER = """
 import json, sys
@@ -39,7 +40,7 @@ from descswarm_geo.cli import main
 out, maps = sys.argv[1], json.loads(sys.argv[2])
 for name, path, steps in maps:
     rc = main(["run", path, "--out", f"{out}/{name}", "--no-plots", "--quiet",
-               "--steps", str(steps)])
+               "--steps", str(steps), "--set", "simulation.evaluation=fast"])
     if rc != 0:
         sys.exit(f"{path}: exit {rc}")
 stats = {}

@@ -623,6 +623,12 @@ class SimulationSpec(Spec):
     )
     guard: Bool = key(_s("guard"), "the safety guard (docs/outputs.md)")
     stop_when: section(StopWhenSpec) = key(StopWhenSpec, "early-stop rules")
+    evaluation: choice(*_scn.EVALUATIONS) = key(
+        _s("evaluation"),
+        "fast: numba kernels on the agents' windows (compiled once per machine); exact: the "
+        "NumPy reference, nothing to compile; auto: exact when steps x window cells <= "
+        f"{_scn.AUTO_EXACT_WORK:.0e}, else fast (docs/fast-path.md)",
+    )
 
     def build(self):
         return _scn.SimulationSettings(
@@ -631,6 +637,7 @@ class SimulationSpec(Spec):
             max_speed=self.max_speed,
             guard=self.guard,
             stop_when=self.stop_when.build(),
+            evaluation=self.evaluation,
         )
 
 
