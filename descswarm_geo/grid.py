@@ -47,8 +47,8 @@ def _ball_mask(points, center, radius, lo_last, step_last, k_last):
     return ok & (k_last >= first) & (k_last <= last)
 
 
-#: cells of the boxes a grid keeps for :meth:`Grid.box` (about 24 MB of index and centres)
-_BOX_CACHE_CELLS = 1 << 20
+#: cells of the boxes a grid keeps for :meth:`Grid.box` (about 6 MB of index and centres in 2-D)
+_BOX_CACHE_CELLS = 1 << 18
 
 
 def _box_inside(box, center, radius, lo, step):
