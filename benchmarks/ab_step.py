@@ -50,7 +50,7 @@ if sys.argv[6] != "mission":  # every agent Gaussian, or every agent the mission
     other = [d for d in sc.descriptors if not isinstance(d, Gaussian)] or [Gaussian(1.0, 1.0)]
     pick = [Gaussian(1.0, 1.0)] if sys.argv[6] == "gaussian" else other
     sc.descriptors = [pick[k % len(pick)] for k in range(len(sc.descriptors))]
-sim = Simulation(sc)
+sim = Simulation(sc, fast=True)
 for _ in range(5):
     sim.step()
 cpu, wall = [], []

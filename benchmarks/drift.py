@@ -27,7 +27,7 @@ def main(argv=None):
     )
     a = p.parse_args(argv)
     sc = build(a.scenario, quick=a.quick, realmap=a.realmap)
-    sim = Simulation(sc)
+    sim = Simulation(sc, fast=True)
     sim.controller.resync = 10**9  # no restart: pure incremental updates
     for k in range(1, a.steps + 1):
         t = sim.step()

@@ -32,7 +32,7 @@ def main(argv=None):
     p.add_argument("--top", type=int, default=25)
     a = p.parse_args(argv)
     warm_up()
-    sim = Simulation(build(a.scenario, quick=a.quick, realmap=a.realmap))
+    sim = Simulation(build(a.scenario, quick=a.quick, realmap=a.realmap), fast=True)
     for _ in range(5):
         sim.step()
     wall, cpu = [], []

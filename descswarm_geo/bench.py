@@ -472,7 +472,7 @@ def run_scenario(name: str, *, steps=None, quick=False, window_tol=None, progres
     sc = build(name, quick=quick, realmap=realmap)
     steps = int(steps) if steps is not None else (5 if quick else _STEPS[name])
     warmup = 2 if quick else _WARMUP
-    sim = Simulation(sc)
+    sim = Simulation(sc, fast=True)
     # the same run with other windows (Simulation builds the default ones)
     if window_tol is not None:
         sim.controller = sc.controller(
