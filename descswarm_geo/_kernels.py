@@ -513,7 +513,7 @@ def _gauss_move(buf, tab_old, oo, ob0, ob1, po, tab_new, no, nb0, nb1, pn):
 
 
 @nb.njit(**_PARALLEL)
-def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, nchunk):
+def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, nchunk, sigmoid):
     """Move every agent's descriptor from its old to its new window, in one pass per row.
 
     ``cells`` (its error updated in place), ``layout``, ``row_lists`` (from
@@ -531,6 +531,10 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
     ``sum f(e) sigma`` is accumulated and the buffer becomes ``w = f_e
     sigma`` (dV left out); (3) each entry whose new window crosses the row
     accumulates its agent's ``sum_c w dd/dp`` (the task term of eq. 10).
+
+    ``sigmoid``: None when no agent has a sigmoid kind (their code is then left out of the
+    compiled kernel: numba prunes a branch on an argument that is None at compile time, so
+    a Gaussian-only mission compiles about half as much), else True.
 
     Returns
     -------
@@ -650,7 +654,7 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
                     oo = ooff[s, 2] - olo[s, 2]  # old table index of cell c: oo + c
                     no = noff[s, 2] - nlo[s, 2]
                     _gauss_move(buf, tab_old, oo, ob0, ob1, po, tab_new, no, nb0, nb1, pn)
-                else:
+                elif sigmoid is not None:
                     # sigmoid kinds: the old values are those the previous call stored
                     if ino and not skip[s]:
                         vo = ovoff[s] + _box_row(olo, ohi, s, a0, a1)
@@ -697,7 +701,7 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
                     else:
                         U[ch, i, 0] += pre * dtab_new[k1] * s0
                         U[ch, i, 1] += pre * s1
-                else:
+                elif sigmoid is not None:
                     gu = grads[u]
                     ws = buf[b0:b1]
                     nc = ws.shape[0]

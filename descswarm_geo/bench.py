@@ -148,6 +148,10 @@ def warm_up():
         t = ctl.evaluate(p + 0.05 * k, target.dstar, changed=changed)
         changed = target.advance(t, 0.1, ctl.support)
     ctl.evaluate(p, target.dstar)
+    # a Gaussian-only swarm's window pass: compiled without the sigmoid rows
+    gauss = FastController(g, [descs[0], descs[0]], weight=Weight("quadratic"))
+    for k in range(2):
+        gauss.evaluate(p[:2] + 0.05 * k, target.dstar)
     # the moving 2-D masks' kernels
     from .geometry._footprint_kernels import warm_up as warm_up_footprints
 

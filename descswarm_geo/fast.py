@@ -282,8 +282,10 @@ class FastController(Controller):
                        np.where(empty_n, old.lo[:, 2], np.minimum(old.lo[:, 2], new.lo[:, 2])))
         order = np.argsort(key, kind="stable").astype(np.int64)
         row_lists = RowLists(*k.build_rows(old.lo, old.hi, new.lo, new.hi, order, n0, n1))
+        # None: a Gaussian-only swarm, whose kernel is compiled without the sigmoid rows
+        sigmoid = None if self._gauss.all() else True
         dJ, U = k.window_pass(self._cells(), self._layout, row_lists, entry_agent, old, new, skip,
-                              self._agents, NCHUNK)
+                              self._agents, NCHUNK, sigmoid)
         return float(dJ.sum()), U.sum(axis=0)
 
     def _dstar_update(self, dstar, region):

@@ -165,6 +165,31 @@ def test_fast_windows_are_exactly_the_exact_paths_balls(dim):
         )
 
 
+@pytest.mark.parametrize("dim", [2, 3])
+def test_a_gaussian_swarm_gets_the_same_bits_from_the_kernel_without_the_sigmoid_rows(dim):
+    """A Gaussian-only swarm runs window_pass compiled without the sigmoid code (its
+    ``sigmoid`` argument None); the kernel with that code gives the same bits."""
+    from types import SimpleNamespace
+
+    grid, descs, p, kw = setup(dim)
+    gauss = [Gaussian(peak=1.0 + 0.1 * i, sigma=0.5 + 0.2 * i) for i in range(len(descs))]
+    runs = []
+    for force in (False, True):
+        ctl = FastController(grid, gauss, resync=10**6, **kw)
+        if force:  # the same kernel module, window_pass always given the sigmoid code
+            k = ctl._k
+            ctl._k = SimpleNamespace(**{n: getattr(k, n) for n in k.__all__})
+            ctl._k.window_pass = lambda *a: k.window_pass(*a[:-1], True)
+        q, out = p.copy(), []
+        for _ in range(4):
+            t = ctl.evaluate(q, np.ones(grid.size), changed=())
+            out.append((t.u.copy(), t.J, np.asarray(t.e).copy()))
+            q = moving(q, t)
+        runs.append(out)
+    for (ua, Ja, ea), (ub, Jb, eb) in zip(*runs):
+        assert ua.tobytes() == ub.tobytes() and Ja == Jb and ea.tobytes() == eb.tobytes()
+
+
 @pytest.mark.parametrize("tol", [None, 1e-7])
 def test_fast_window_truncation_within_1e6_of_full_grid(tol):
     """As test_window_truncation_within_1e6_of_full_grid, for the fast path (default windows,
