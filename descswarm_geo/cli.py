@@ -384,11 +384,36 @@ def _cmd_bench(args):
     return bench_main(args)
 
 
+def _sweep_uses_fast_path(args) -> bool:
+    """Whether some run of the sweep takes the fast path (``simulation.evaluation``); True when
+    that cannot be told here (the sweep itself then reports what is wrong)."""
+    from .mapfile import load_map
+    from .scenario import choose_evaluation
+    from .sweep.plan import plan
+
+    try:
+        runs = plan(args.map, args.set, [0], steps=args.steps)
+    except Exception:  # noqa: BLE001 - the sweep reports it in its own words
+        return True
+    for run in runs:  # one per combination of the swept values (seed 0)
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                sc = load_map(run.map, run.overrides, seed=run.seed)
+        except Exception:  # noqa: BLE001 - that run's row will say why
+            continue
+        if choose_evaluation(sc) == "fast":
+            return True
+    return False
+
+
 def _cmd_sweep(args):
     from .sweep import cli_sweep
 
-    # local workers then load the kernels from the cache instead of each compiling them
-    _compile_kernels(quiet=args.quiet)
+    # local workers then load the kernels from the cache instead of each compiling them; a
+    # sweep whose runs all take the exact path needs none
+    if _sweep_uses_fast_path(args):
+        _compile_kernels(quiet=args.quiet)
     return cli_sweep(args)
 
 

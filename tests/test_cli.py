@@ -185,3 +185,20 @@ def test_run_with_figures_then_replot(quick_map, tmp_path):
     assert (out / "cost.png").exists() and (out / "mission.png").stat().st_mtime_ns >= first
     assert not [p for p in out.iterdir() if p.name.startswith(".")]
     assert main(["plot", str(tmp_path)]) == 2  # not a run directory
+
+
+def test_sweep_compiles_the_kernels_only_when_a_run_takes_the_fast_path(quick_map, monkeypatch):
+    """A sweep whose runs all take the exact path (simulation.evaluation) compiles nothing; one
+    with a fast-path run compiles every kernel before its workers start."""
+    import descswarm_geo.cli as cli
+    import descswarm_geo.sweep as sweep
+
+    calls = []
+    monkeypatch.setattr(cli, "_compile_kernels", lambda quiet: calls.append("compile"))
+    monkeypatch.setattr(sweep, "cli_sweep", lambda args: calls.append("sweep") or 0)
+    base = ["sweep", str(quick_map), "--seeds", "0..1", "--out", "unused", "--quiet"]
+    assert main([*base, "--set", "controller.beta=0.5,1"]) == 0
+    assert calls == ["sweep"]
+    calls.clear()
+    assert main([*base, "--set", "simulation.evaluation=exact,fast"]) == 0
+    assert calls == ["compile", "sweep"]
