@@ -393,16 +393,16 @@ def _sweep_uses_fast_path(args) -> bool:
 
     try:
         runs = plan(args.map, args.set, [0], steps=args.steps)
-    except Exception:  # noqa: BLE001 - the sweep reports it in its own words
+    except (DescswarmError, OSError):  # the sweep reports it in its own words
         return True
     for run in runs:  # one per combination of the swept values (seed 0)
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 sc = load_map(run.map, run.overrides, seed=run.seed)
-        except Exception:  # noqa: BLE001 - that run's row will say why
-            continue
-        if choose_evaluation(sc) == "fast":
+        except (DescswarmError, OSError):  # that run's row says why; it needs no kernel
+            sc = None
+        if sc is not None and choose_evaluation(sc) == "fast":
             return True
     return False
 

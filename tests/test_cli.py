@@ -190,8 +190,7 @@ def test_run_with_figures_then_replot(quick_map, tmp_path):
 def test_sweep_compiles_the_kernels_only_when_a_run_takes_the_fast_path(quick_map, monkeypatch):
     """A sweep whose runs all take the exact path (simulation.evaluation) compiles nothing; one
     with a fast-path run compiles every kernel before its workers start."""
-    import descswarm_geo.cli as cli
-    import descswarm_geo.sweep as sweep
+    from descswarm_geo import cli, sweep
 
     calls = []
     monkeypatch.setattr(cli, "_compile_kernels", lambda quiet: calls.append("compile"))
