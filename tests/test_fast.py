@@ -179,7 +179,7 @@ def test_a_gaussian_swarm_gets_the_same_bits_from_the_kernel_without_the_sigmoid
         if force:  # the same kernel module, window_pass always given the sigmoid code
             k = ctl._k
             ctl._k = SimpleNamespace(**{n: getattr(k, n) for n in k.__all__})
-            ctl._k.window_pass = lambda *a: k.window_pass(*a[:-1], True)
+            ctl._k.window_pass = lambda *a, _k=k: _k.window_pass(*a[:-1], True)
         q, out = p.copy(), []
         for _ in range(4):
             t = ctl.evaluate(q, np.ones(grid.size), changed=())
