@@ -358,17 +358,16 @@ class SigmoidFOV(Sigmoid):
         pos = rho > 0
         safe_rho = np.where(pos, rho, 1.0)
         heading = state[m]
+        # columns one at a time (no (P, m) temporaries): the same operations in the same order
+        cols = [delta[:, a] for a in range(m)]
         if m == 2:
-            beta = wrap_angle(np.arctan2(delta[:, 1], delta[:, 0]) - heading)
+            beta = wrap_angle(np.arctan2(cols[1], cols[0]) - heading)
             alpha = np.abs(beta)
             sgn = np.sign(beta)
-            sgn = np.where((alpha >= np.pi) | ~pos, 0.0, sgn)
+            sgn[(alpha >= np.pi) | ~pos] = 0.0
             # d atan2(delta)/d x = (delta_y, -delta_x) / rho^2 ; d atan2/d theta = 0
-            dalpha_dx = (
-                sgn[:, None]
-                * np.stack([delta[:, 1], -delta[:, 0]], axis=1)
-                / safe_rho[:, None] ** 2
-            )
+            rho2 = safe_rho**2
+            dalpha_dx = [sgn * cols[1] / rho2, sgn * -cols[0] / rho2]
             dalpha_dh = -sgn
         else:
             hdir = np.array([math.cos(heading), math.sin(heading), 0.0])
@@ -379,20 +378,20 @@ class SigmoidFOV(Sigmoid):
             ok = pos & (sin_a > 1e-12)
             inv = np.where(ok, 1.0 / np.where(ok, sin_a, 1.0), 0.0)
             # alpha = arccos(delta.h / rho); d delta / d x = -I
-            dalpha_dx = inv[:, None] * (
-                hdir[None, :] / safe_rho[:, None] - (c / safe_rho**2)[:, None] * delta
-            )
+            cr = c / safe_rho**2
+            dalpha_dx = [inv * (hdir[a] / safe_rho - cr * cols[a]) for a in range(3)]
             dalpha_dh = -inv * (delta @ hder) / safe_rho
         za = kt * (0.5 * self.fov - alpha)
         sa = expit(za)
         dsa_dalpha = -kt * sa * expit(-za)
         v = self.peak * s * sa
+        radial = -ds * sa
+        angular = s * dsa_dalpha
+        grad = np.empty((points.shape[0], n))
         with np.errstate(invalid="ignore", divide="ignore"):
-            unit = np.where(pos[:, None], delta / safe_rho[:, None], 0.0)
-        grad = np.zeros((points.shape[0], n))
-        grad[:, :m] = self.peak * (
-            (-ds * sa)[:, None] * unit + (s * dsa_dalpha)[:, None] * dalpha_dx
-        )
+            for a in range(m):
+                unit = np.where(pos, cols[a] / safe_rho, 0.0)
+                grad[:, a] = self.peak * (radial * unit + angular * dalpha_dx[a])
         grad[:, m] = self.peak * s * dsa_dalpha * dalpha_dh
         return v, grad
 
