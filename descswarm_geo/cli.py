@@ -103,8 +103,9 @@ def _simulation(sc, *, quiet):
     from .scenario import choose_evaluation
     from .simulation import Simulation
 
+    fast = choose_evaluation(sc) == "fast"
     note = False
-    if choose_evaluation(sc) == "fast" and not quiet:
+    if fast and not quiet:
         from .fast import kernels_cached  # imports numba: not for the exact path
 
         note = kernels_cached(["window_pass"]) is False
@@ -117,7 +118,7 @@ def _simulation(sc, *, quiet):
             flush=True,
         )
     t0 = time.perf_counter()
-    sim = Simulation(sc)
+    sim = Simulation(sc, fast=fast)
     if note:
         print(f"descswarm: compiled in {time.perf_counter() - t0:.0f} s", file=sys.stderr)
     return sim

@@ -210,8 +210,8 @@ def run_change_cells(a_starts, a_stops, b_starts, b_stops):
 @nb.njit(**_JIT)
 def _posed_edges(pts, who, ref, cos, sin, shift):
     """Edges ``pts`` (E, 2, 2) of the obstacles ``who`` (E,) turned by their yaw (``cos``,
-    ``sin``) about ``ref`` and shifted by ``shift``, as ``MovingObstacles._moved_edges``
-    computes them (the same operations in the same order)."""
+    ``sin``) about ``ref`` and shifted by ``shift``: ``R(yaw) (x - ref) + (ref + shift)``, as
+    ``MovingObstacles._moved_edges`` computes them in NumPy (the tests' reference)."""
     out = np.empty_like(pts)
     for e in range(pts.shape[0]):
         j = who[e]

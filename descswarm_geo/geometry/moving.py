@@ -379,8 +379,8 @@ class MovingObstacles(ObstacleSet):
 
     def _moved_edges(self, ks, poses):
         """Ring edges of the 2-D moving obstacles ``ks`` at ``poses`` ``(len(ks), 3)``, world
-        coordinates: a list of ``(E_k, 2, 2)`` (NumPy; the masks move them in numba,
-        :func:`~._footprint_kernels._posed_edges`, the same arithmetic)."""
+        coordinates: a list of ``(E_k, 2, 2)``.  NumPy, the reference the tests hold the masks'
+        numba path (:func:`~._footprint_kernels._posed_edges`, the same arithmetic) to."""
         e = [self._edges[k] for k in ks]
         counts = np.array([len(x) for x in e])
         pts = np.concatenate(e).reshape(-1, 2, 2)
