@@ -400,6 +400,15 @@ class Simulation:
             if sc.obstacle_term.r > 0:
                 reach = float(np.max(scale * np.linalg.norm(u[:, :m], axis=1))) * dt
                 subs = substeps(known, self.t, dt, reach, sc.obstacle_term.r)
+        # A lower bound of each agent's signed distance to the known obstacles: the controller's
+        # pairs within R list every obstacle closer than R.  The signed distance is 1-Lipschitz,
+        # so a candidate no farther from base than lb - r keeps the obstacle rule, and
+        # outcomes() answers it without a query (the same answer: a query finds no pair within r)
+        lb = None
+        if floor is not None and pairs is not None and not moving and sc.obstacle_term.r > 0:
+            lb = np.full(N, float(sc.obstacle_term.R))
+            np.minimum.at(lb, pairs.agent, pairs.distance)
+            lb -= sc.obstacle_term.r + 1e-9 * (1.0 + sc.obstacle_term.r + float(np.abs(base).max()))
         pairs, base_d2 = self._collision_pairs(base, dt * scale * np.linalg.norm(u[:, :m], axis=1))
         # An agent's candidate after h halvings is base + dt (scale0 2^-h) u (h <= 30, exact in
         # binary floating point), or base (h > 30): its obstacle-rule outcome depends on h only,
@@ -419,6 +428,13 @@ class Simulation:
             ok = hh < 32
             ii, hh = ii[ok], hh[ok]
             cand = move(ii, levels[ii, hh])
+            if lb is not None:
+                far = np.linalg.norm(cand - base[ii], axis=1) < lb[ii]
+                known_level[ii[far], hh[far]] = True  # obstacle_bad stays False there
+                near = ~far
+                ii, hh, cand = ii[near], hh[near], cand[near]
+                if not ii.size:
+                    return
             bad = self._obstacle_violations(cand, floor[ii], poses_next)
             for s, poses in subs:
                 mid = base[ii] + s * (cand - base[ii])

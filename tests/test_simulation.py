@@ -214,6 +214,49 @@ def test_animation_of_a_detection_run_shows_detection_growing(tmp_path):
     assert frames[1] > frames[0]
 
 
+@pytest.mark.parametrize("name", ["fig3.yaml", "fig3_unicycle.yaml", "mesh_room.yaml"])
+def test_guard_skips_the_query_of_candidates_the_pairs_show_far_and_decides_the_same(name):
+    """With the controller's pairs at hand the guard answers a candidate no farther from its
+    agent than the agent's distance bound minus r without a range query: the same steps as
+    with every candidate queried (static 2-D and 3-D obstacles, unicycles), and fewer queries."""
+    root = Path(__file__).resolve().parents[1]
+    sim = Simulation(load_map(root / "maps" / name, {"simulation.steps": 5}))
+    sc = sim.scenario
+    known = sim.controller.obstacles
+    m = sim.m
+    rng = np.random.default_rng(7)
+    box = known.bounds()
+    calls = []
+    real = sim._obstacle_violations
+
+    def counted(pos, *a, **k):
+        calls.append(pos.shape[0])
+        return real(pos, *a, **k)
+
+    sim._obstacle_violations = counted
+    queried = {True: 0, False: 0}
+    for trial in range(6):
+        k = rng.integers(0, len(box), sim.state.shape[0])
+        pad = 4.0 * sc.obstacle_term.R if trial % 2 else sc.obstacle_term.r
+        base = np.clip(rng.uniform(box[k, 0] - pad, box[k, 1] + pad), sim.grid.lo, sim.grid.hi)
+        sim.state[:, :m] = base
+        # steps from tiny to longer than r, so that some break the rule and are halved
+        u = rng.normal(size=sim.state.shape) * rng.choice([0.01, 0.3, 3.0], (len(base), 1))
+        u = u / sim.settings.dt * sc.obstacle_term.r
+        pairs = known.nearest(base, within=sc.obstacle_term.R)
+        out = {}
+        for with_pairs in (True, False):
+            v, body = sim.kinematics.apply(sim.state, u)
+            calls.clear()
+            before = sim.guard_interventions
+            out[with_pairs] = (sim._guard(v, copy.deepcopy(body), pairs if with_pairs else None),
+                               sim.guard_interventions - before)
+            queried[with_pairs] += sum(calls)
+        np.testing.assert_array_equal(out[True][0], out[False][0])
+        assert out[True][1] == out[False][1]
+    assert queried[True] < queried[False]
+
+
 @pytest.mark.parametrize("name", ["fig3.yaml", "corridor_crossing.yaml", "mesh_room.yaml"])
 def test_guard_floor_from_the_controllers_pairs_is_the_floor_of_its_own_query(name):
     """The guard takes the agents within r of an obstacle from the controller's pairs within R
