@@ -420,20 +420,13 @@ class Simulation:
             known_level[:] = True
 
         def outcomes(need, width):
-            """Obstacle-rule outcomes of agents ``need`` at their next ``width`` levels (a
-            number, or one per agent) not known yet."""
             if floor is None or not need.size:
                 return
             first = np.minimum(halvings[need], 31)
-            span = np.arange(32)
-            hh = first[:, None] + span[None, :]
-            ok = (hh < 32) & (span[None, :] < np.reshape(width, (-1, 1)))
-            ii = np.broadcast_to(need[:, None], hh.shape)[ok]
-            hh = hh[ok]
-            ok = ~known_level[ii, hh]  # an outcome once known stays known
+            ii = np.repeat(need, width)
+            hh = (first[:, None] + np.arange(width)[None, :]).reshape(-1)
+            ok = hh < 32
             ii, hh = ii[ok], hh[ok]
-            if not ii.size:
-                return
             cand = move(ii, levels[ii, hh])
             if lb is not None:
                 far = np.linalg.norm(cand - base[ii], axis=1) < lb[ii]
@@ -449,11 +442,7 @@ class Simulation:
             obstacle_bad[ii, hh] = bad
             known_level[ii, hh] = True
 
-        # With the distance bound, the levels of an agent outside r that still need a query are
-        # its first few (a step shorter than the bound needs none): all of them in this one
-        # query.  An agent within r may need them all, and is asked one level at a time.
-        first = np.flatnonzero(~known_level[:, 0])
-        outcomes(first, 1 if lb is None else np.where(lb[first] > 0, 32, 1))
+        outcomes(np.flatnonzero(~known_level[:, 0]), 1)
         # agents in no collision pair do not interact: each takes its first level that keeps the
         # obstacle rule, which is where halving one level at a time would stop it
         free = np.ones(N, dtype=bool)

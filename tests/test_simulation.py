@@ -217,9 +217,8 @@ def test_animation_of_a_detection_run_shows_detection_growing(tmp_path):
 @pytest.mark.parametrize("name", ["fig3.yaml", "fig3_unicycle.yaml", "mesh_room.yaml"])
 def test_guard_skips_the_query_of_candidates_the_pairs_show_far_and_decides_the_same(name):
     """With the controller's pairs at hand the guard answers a candidate no farther from its
-    agent than the agent's distance bound minus r without a range query, and asks for the
-    other levels of an agent outside r at once: the same steps as with every candidate
-    queried level by level (static 2-D and 3-D obstacles, unicycles), in fewer queries."""
+    agent than the agent's distance bound minus r without a range query: the same steps as
+    with every candidate queried (static 2-D and 3-D obstacles, unicycles), and fewer queries."""
     root = Path(__file__).resolve().parents[1]
     sim = Simulation(load_map(root / "maps" / name, {"simulation.steps": 5}))
     sc = sim.scenario
@@ -252,7 +251,7 @@ def test_guard_skips_the_query_of_candidates_the_pairs_show_far_and_decides_the_
             before = sim.guard_interventions
             out[with_pairs] = (sim._guard(v, copy.deepcopy(body), pairs if with_pairs else None),
                                sim.guard_interventions - before)
-            queried[with_pairs] += len(calls)
+            queried[with_pairs] += sum(calls)
         np.testing.assert_array_equal(out[True][0], out[False][0])
         assert out[True][1] == out[False][1]
     assert queried[True] < queried[False]
