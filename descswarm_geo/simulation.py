@@ -267,6 +267,9 @@ class Simulation:
         return self.controller.obstacles
 
     def _evaluate(self, changed=None):
+        # the obstacles these terms were evaluated with: the guard trusts their pairs only while
+        # the controller still holds the same ones (set_obstacles between steps replaces them)
+        self._terms_known = self.controller.obstacles
         return self._path.evaluate(self.state, changed)
 
     # -------------------------------------------------------------- guard
@@ -513,7 +516,8 @@ class Simulation:
         u, body = self.kinematics.apply(self.state, self._cap(terms.u))
         self._check_step(u, reach=1e150)  # the guard's distance queries square these
         # the controller's pairs within R at this state (when they are: terms of this state)
-        pairs = terms.pairs if terms is self._terms else None
+        fresh = terms is self._terms and self.controller.obstacles is self._terms_known
+        pairs = terms.pairs if fresh else None
         u = self._guard(u, body, pairs)
         self._applied = (u, body)
         return u

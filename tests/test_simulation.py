@@ -257,6 +257,30 @@ def test_guard_skips_the_query_of_candidates_the_pairs_show_far_and_decides_the_
     assert queried[True] < queried[False]
 
 
+def test_guard_trusts_the_pairs_only_of_the_obstacles_they_were_evaluated_with():
+    """Obstacles replaced between steps (``controller.set_obstacles`` from Python) make the
+    last evaluation's pairs stale: the guard then queries the new set itself."""
+    root = Path(__file__).resolve().parents[1]
+    sim = Simulation(load_map(root / "maps" / "fig3.yaml", {"simulation.steps": 5}))
+    seen = []
+    real = sim._guard
+
+    def spy(u, body=None, pairs=None):
+        seen.append(pairs)
+        return real(u, body, pairs)
+
+    sim._guard = spy
+    sim.applied_velocity()
+    assert seen[-1] is not None
+    known = sim.controller.obstacles
+    sim.controller.set_obstacles(known.subset(np.arange(len(known))))
+    sim.applied_velocity()
+    assert seen[-1] is None
+    sim.step()  # evaluated with the new set: its pairs are trusted again
+    sim.applied_velocity()
+    assert seen[-1] is not None
+
+
 @pytest.mark.parametrize("name", ["fig3.yaml", "corridor_crossing.yaml", "mesh_room.yaml"])
 def test_guard_floor_from_the_controllers_pairs_is_the_floor_of_its_own_query(name):
     """The guard takes the agents within r of an obstacle from the controller's pairs within R
