@@ -17,7 +17,6 @@ from __future__ import annotations
 import math
 
 import numba as nb
-import numpy as np
 from llvmlite import ir
 from numba import types
 from numba.extending import intrinsic
@@ -29,7 +28,8 @@ __all__ = ["sigmoid_row"]
 
 # exp(x) = 2^n exp(r), n = round(x / ln 2), r = x - n ln 2 in [-ln 2 / 2, ln 2 / 2] (Cody and
 # Waite: ln 2 split so that n * _LN2_HI is exact), exp(r) by its Taylor polynomial of degree
-# 13 (remainder below 5e-18 relative)
+# 13 (remainder below 5e-18 relative), evaluated by Estrin's scheme (within 4.3e-16 of
+# math.exp on [-40, 0], tests/test_sigmoid_kernels.py)
 _LOG2E = 1.4426950408889634
 _LN2_HI = 6.93147180369123816490e-01
 _LN2_LO = 1.90821492927058770002e-10
@@ -43,15 +43,24 @@ _ATAN_Q = (2.485846490142306297962e1, 1.650270098316988542046e2, 4.3288106049129
 _PIO2_LO = 6.123233995736765886130e-17
 
 
+#: 1.5 * 2^52: adding it to a double of magnitude below 2^51 rounds that double to an integer
+#: n, held in the low bits of the sum's mantissa
+_ROUND = 6755399441055744.0
+
+
 @intrinsic
-def _pow2(typingctx, n):
-    """``2.0 ** n`` for an integer ``-1022 <= n <= 1023``, built from its exponent bits."""
-    sig = types.float64(types.int64)
+def _pow2_of_rounded(typingctx, t):
+    """``2.0 ** n`` for ``t = n + _ROUND`` (an integer ``-1022 <= n <= 1023``), from the bits
+    of ``t``: no float-integer conversion, which AVX2 has no vector instruction for."""
+    sig = types.float64(types.float64)
 
     def codegen(context, builder, signature, args):
         i64 = ir.IntType(64)
-        bits = builder.shl(builder.add(args[0], ir.Constant(i64, 1023)), ir.Constant(i64, 52))
-        return builder.bitcast(bits, ir.DoubleType())
+        bits = builder.bitcast(args[0], i64)
+        # bits(t) = bits(_ROUND) + n; (n + 1023) << 52 is the double 2^n
+        off = ir.Constant(i64, 1023 - 0x4338000000000000)
+        return builder.bitcast(builder.shl(builder.add(bits, off), ir.Constant(i64, 52)),
+                               ir.DoubleType())
 
     return sig, codegen
 
@@ -60,24 +69,27 @@ def _pow2(typingctx, n):
 def _exp_neg(x):
     """``exp(x)`` for ``x <= 0`` (0 below -708, where exp(x) < 2.3e-308)."""
     xc = max(x, -708.0)
-    n = math.floor(xc * _LOG2E + 0.5)
+    t = xc * _LOG2E + _ROUND
+    n = t - _ROUND
     r = (xc - n * _LN2_HI) - n * _LN2_LO
+    # the polynomial by Estrin's scheme: depth 4 multiply-adds instead of Horner's 13, so
+    # that the chains of neighbouring cells overlap in the pipeline
     c = _EXP_C
-    p = c[13]
-    p = p * r + c[12]
-    p = p * r + c[11]
-    p = p * r + c[10]
-    p = p * r + c[9]
-    p = p * r + c[8]
-    p = p * r + c[7]
-    p = p * r + c[6]
-    p = p * r + c[5]
-    p = p * r + c[4]
-    p = p * r + c[3]
-    p = p * r + c[2]
-    p = p * r + c[1]
-    p = p * r + c[0]
-    v = p * _pow2(np.int64(n))
+    r2 = r * r
+    r4 = r2 * r2
+    r8 = r4 * r4
+    a0 = c[0] + c[1] * r
+    a1 = c[2] + c[3] * r
+    a2 = c[4] + c[5] * r
+    a3 = c[6] + c[7] * r
+    a4 = c[8] + c[9] * r
+    a5 = c[10] + c[11] * r
+    a6 = c[12] + c[13] * r
+    b0 = a0 + a1 * r2
+    b1 = a2 + a3 * r2
+    b2 = a4 + a5 * r2
+    p = (b0 + b1 * r4) + (b2 + a6 * r4) * r8
+    v = p * _pow2_of_rounded(t)
     return v if x >= -708.0 else 0.0
 
 
@@ -100,7 +112,8 @@ def _angle(a, b):
     den = a if swap else bb
     big = num > 0.66 * den
     # x = t, or (t - 1) / (t + 1) for t = num / den > 0.66 (atan t = pi/4 + atan x)
-    x = (num - den) / (num + den) if big else num / max(den, 1e-300)
+    # one division: the operands chosen first
+    x = ((num - den) if big else num) / ((num + den) if big else max(den, 1e-300))
     z = x * x
     P, Q = _ATAN_P, _ATAN_Q
     p = (((P[0] * z + P[1]) * z + P[2]) * z + P[3]) * z + P[4]
@@ -185,7 +198,17 @@ def _fov_row2(v, g1, g2, gh, b0, par, st, q1, lo2, step2):
     sh = math.sin(st[3])
     d1 = q1 - st[1]
     y = st[2]
-    for c in range(v.shape[0]):
+    # the row's two halves side by side: a cell's chain (arctangent, then the angular
+    # exponential, then its division) is long, and two independent chains per iteration
+    # keep the pipeline fuller (12.2 against 17.7 ns a cell with one, issue 16)
+    n = v.shape[0]
+    m = n // 2
+    for c in range(m):
+        d2 = (lo2 + (b0 + c + 0.5) * step2) - y
+        e2 = (lo2 + (b0 + c + m + 0.5) * step2) - y
+        v[c], g1[c], g2[c], gh[c] = _fov_cell(A, k, Rs, kt, half, ch, sh, d1, d2)
+        v[c + m], g1[c + m], g2[c + m], gh[c + m] = _fov_cell(A, k, Rs, kt, half, ch, sh, d1, e2)
+    for c in range(2 * m, n):
         d2 = (lo2 + (b0 + c + 0.5) * step2) - y
         v[c], g1[c], g2[c], gh[c] = _fov_cell(A, k, Rs, kt, half, ch, sh, d1, d2)
     # the few cells on the axis again, with the reference's angle (a second loop: the

@@ -1,0 +1,59 @@
+"""The sigmoid kernels' own arithmetic (``_sigmoid_kernels``): the inline exponential and
+arctangent against NumPy's, and a field-of-view row, whose two halves are evaluated side by
+side, against the reference formula at every one of its cells."""
+
+import math
+from collections import namedtuple
+
+import numpy as np
+import pytest
+
+from descswarm_geo import _sigmoid_kernels as sk
+
+_Par = namedtuple("_Par", "peak steepness range angular_steepness fov")
+
+
+def test_inline_exponential_is_numpys_within_two_ulp():
+    rng = np.random.default_rng(3)
+    x = np.concatenate([
+        -40.0 * rng.random(5000),
+        -1e-3 * rng.random(500),
+        -np.arange(120) * math.log(2.0) / 2.0,  # the reduction's rounding ties and their sides
+        np.nextafter(-np.arange(1, 60) * math.log(2.0) / 2.0, 0.0),
+        [0.0, -0.0, -5e-324, -707.9, -708.0],
+    ])
+    got = np.array([sk._exp_neg(v) for v in x])
+    assert np.all(np.abs(got - np.exp(x)) <= 4.5e-16 * np.exp(x))
+    assert sk._exp_neg(0.0) == 1.0
+    # below -708 (exp < 2.3e-308): 0
+    assert [sk._exp_neg(v) for v in (-708.5, -745.2, -1e6, -math.inf)] == [0.0] * 4
+
+
+def test_inline_angle_is_arctan2_within_two_ulp():
+    rng = np.random.default_rng(4)
+    a = np.abs(rng.normal(size=5000)) * 10.0 ** rng.integers(-6, 6, 5000)
+    b = rng.normal(size=5000) * 10.0 ** rng.integers(-6, 6, 5000)
+    a = np.concatenate([a, [0.0, 0.0, 1.0, 1.0, 1.0, 0.66, 2.0]])
+    b = np.concatenate([b, [1.0, -1.0, 0.0, 1.0, -1.0, 1.0, 2.0 / 0.66]])
+    got = np.array([sk._angle(p, q) for p, q in zip(a, b)])
+    assert np.all(np.abs(got - np.arctan2(a, b)) <= 4.5e-16)
+    assert sk._angle(0.0, 0.0) == 0.0
+
+
+@pytest.mark.parametrize("n", [0, 1, 2, 3, 4, 7, 8, 9, 61, 540])
+@pytest.mark.parametrize("theta", [0.3, -2.0, math.pi / 2])
+def test_fov_row_is_the_reference_at_every_cell(n, theta):
+    """Every cell of the row is written (the halves and the odd cell at the end), with the
+    reference formula's value and gradient (``atan2`` and ``exp``) to rounding."""
+    par = _Par(1.3, 4.0, 2.0, 8.0, math.radians(90))
+    st = np.array([0.0, 5.0, 5.0, theta])
+    lo2, step2, b0 = -3.0, 0.03, 17
+    A, k, Rs, kt, half = 1.3, 4.0, 2.0, 8.0, 0.5 * math.radians(90)
+    for q1 in (5.0 + 0.013, 3.2, 6.91):
+        out = [np.full(n, np.nan) for _ in range(4)]
+        sk._fov_row2(*out, b0, par, st, q1, lo2, step2)
+        for c in range(n):
+            d2 = (lo2 + (b0 + c + 0.5) * step2) - st[2]
+            ref = sk._fov_cell_reference(A, k, Rs, kt, half, theta, q1 - st[1], d2)
+            for got, want in zip(out, ref):
+                assert abs(got[c] - want) <= 1e-14 * max(1.0, abs(want)), (c, got[c], want)
