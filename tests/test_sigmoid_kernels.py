@@ -3,14 +3,11 @@ arctangent against NumPy's, and a field-of-view row, whose two halves are evalua
 side, against the reference formula at every one of its cells."""
 
 import math
-from collections import namedtuple
-
 import numpy as np
 import pytest
 
 from descswarm_geo import _sigmoid_kernels as sk
-
-_Par = namedtuple("_Par", "peak steepness range angular_steepness fov")
+from descswarm_geo.descriptors import KERNEL_PARAMS, SigmoidFOV
 
 
 def test_inline_exponential_is_numpys_within_two_ulp():
@@ -45,7 +42,14 @@ def test_inline_angle_is_arctan2_within_two_ulp():
 def test_fov_row_is_the_reference_at_every_cell(n, theta):
     """Every cell of the row is written (the halves and the odd cell at the end), with the
     reference formula's value and gradient (``atan2`` and ``exp``) to rounding."""
-    par = _Par(1.3, 4.0, 2.0, 8.0, math.radians(90))
+    # the record type window_pass passes (a type of the test's own would be compiled and
+    # cached beside it, and its pickle then names this module in the cache index)
+    desc = SigmoidFOV(peak=1.3, range=2.0, steepness=4.0, fov=math.radians(90),
+                      angular_steepness=8.0)
+    params = np.zeros(1, dtype=KERNEL_PARAMS)
+    for name, value in desc.kernel_params().items():
+        params[0][name] = value
+    par = params[0]
     st = np.array([0.0, 5.0, 5.0, theta])
     lo2, step2, b0 = -3.0, 0.03, 17
     A, k, Rs, kt, half = 1.3, 4.0, 2.0, 8.0, 0.5 * math.radians(90)
