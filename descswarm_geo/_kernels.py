@@ -51,7 +51,7 @@ from ._sigmoid_kernels import sigmoid_row
 #: numba keys a cached kernel on the text of its own file only: a change there must change
 #: this file too, or processes would load a window_pass built from the old callees
 #: (tests/test_kernel_cache.py checks it)
-SIGMOID_KERNELS_SHA256 = "57085ac41e482a53"
+SIGMOID_KERNELS_SHA256 = "a5efb48b57a8b39f"
 from .descriptors import KIND_FOV, KIND_GAUSSIAN, KIND_SIGMOID
 
 __all__ = [

@@ -212,8 +212,21 @@ def _fov_row2(v, g1, g2, gh, b0, par, st, q1, lo2, step2):
         d2 = (lo2 + (b0 + c + 0.5) * step2) - y
         v[c], g1[c], g2[c], gh[c] = _fov_cell(A, k, Rs, kt, half, ch, sh, d1, d2)
     # the few cells on the axis again, with the reference's angle (a second loop: the
-    # first one has no branch and vectorises)
-    for c in range(v.shape[0]):
+    # first one has no branch and vectorises); cross = d2 ch - d1 sh is 0 at d2 = d1 sh / ch,
+    # so only the cells within w of that offset can pass the test (w: its tolerance and the
+    # rounding of cross, over |d1| + |d2| <= 2 D), and only those are tested
+    c_lo, c_hi = 0, n
+    if n > 0 and ch != 0.0:
+        dmax = max(abs(d1), abs((lo2 + (b0 + 0.5) * step2) - y),
+                   abs((lo2 + (b0 + n - 0.5) * step2) - y))
+        w = (_AXIS + 1e-15) * 2.0 * dmax / abs(ch) / step2 + 2.0  # in cells, 2 to spare
+        mid = ((d1 * sh / ch + y) - lo2) / step2 - b0 - 0.5  # the cell index of that offset
+        if mid + w < 0.0 or mid - w > n:
+            c_hi = 0
+        elif w < n:
+            c_lo = max(0, math.floor(mid - w))
+            c_hi = min(n, math.ceil(mid + w) + 1)
+    for c in range(c_lo, c_hi):
         d2 = (lo2 + (b0 + c + 0.5) * step2) - y
         if abs(d2 * ch - d1 * sh) <= _AXIS * (abs(d1) + abs(d2)):
             v[c], g1[c], g2[c], gh[c] = _fov_cell_reference(A, k, Rs, kt, half, st[3], d1, d2)
