@@ -45,13 +45,13 @@ from ._field_kernels import (
     runs_reset,
 )
 from ._kernel_args import _PARALLEL, _SERIAL
-from ._sigmoid_kernels import sigmoid_row
+from ._sigmoid_kernels import exp_neg, sigmoid_row
 
 #: sha256 (first 16 hex digits) of _sigmoid_kernels.py, whose functions window_pass inlines.
 #: numba keys a cached kernel on the text of its own file only: a change there must change
 #: this file too, or processes would load a window_pass built from the old callees
 #: (tests/test_kernel_cache.py checks it)
-SIGMOID_KERNELS_SHA256 = "a5efb48b57a8b39f"
+SIGMOID_KERNELS_SHA256 = "13be2cc1da98931f"
 from .descriptors import KIND_FOV, KIND_GAUSSIAN, KIND_SIGMOID
 
 __all__ = [
@@ -60,7 +60,7 @@ __all__ = [
     "KIND_SIGMOID",
     "build_rows",
     "cost_sum",
-    "gaussian_args",
+    "gaussian_tables",
     "mask_weights",
     "obstacle_exact",
     "obstacle_update",
@@ -78,14 +78,14 @@ __all__ = [
 ROW_BLOCK = 32
 
 @nb.njit(**_SERIAL)
-def gaussian_args(agents, states, lo, hi, table_offset, layout, arg, dtab):
-    """Per-axis tables of the separable Gaussian windows, before the exponential.
+def gaussian_tables(agents, states, lo, hi, table_offset, layout, tab, dtab):
+    """Per-axis tables of the separable Gaussian windows.
 
     For Gaussian agent i (state ``states[i]``, box ``[lo[i], hi[i])``) and
     axis a, at ``table_offset[i, a] + k - lo[i, a]`` for k in the window:
-    ``dtab = q_a(k) - p_a`` and ``arg = -dtab^2 / (2 sigma^2)``, so that
-    ``exp(arg)`` is the axis table (the window value is ``A * t0 * t1 * t2``);
-    the dummy axis of a 2-D grid gets ``arg = 0`` and ``dtab = 0``.
+    ``dtab = q_a(k) - p_a`` and ``tab = exp(-dtab^2 / (2 sigma^2))`` (the window value is
+    ``A * t0 * t1 * t2``; the exponential is ``exp_neg``, which vectorises, within 2 ulp of
+    NumPy's); the dummy axis of a 2-D grid gets ``tab = 1`` and ``dtab = 0``.
     """
     kind, par = agents.kind, agents.params
     st, off = states, table_offset
@@ -99,13 +99,19 @@ def gaussian_args(agents, states, lo, hi, table_offset, layout, arg, dtab):
             o = off[i, a] - lo[i, a]
             if a == 0 and dim == 2:
                 if hi[i, 0] > lo[i, 0]:
-                    arg[o + lo[i, 0]] = 0.0
+                    tab[o + lo[i, 0]] = 1.0
                     dtab[o + lo[i, 0]] = 0.0
                 continue
-            for k in range(lo[i, a], hi[i, a]):
-                d = lo3[a] + (k + 0.5) * step3[a] - st[i, a]
-                arg[o + k] = -0.5 * (d * d) / s2
-                dtab[o + k] = d
+            # slices from 0 (a loop indexing tab[o + k] keeps numba's wrap-around test of
+            # negative indices, which stops vectorisation)
+            k0, n = lo[i, a], hi[i, a] - lo[i, a]
+            t = tab[off[i, a]:off[i, a] + n]
+            dt = dtab[off[i, a]:off[i, a] + n]
+            q0, h, p = lo3[a], step3[a], st[i, a]
+            for j in range(n):
+                d = q0 + (k0 + j + 0.5) * h - p
+                t[j] = exp_neg(-0.5 * (d * d) / s2)
+                dt[j] = d
 
 
 # ------------------------------------------------------------------ rows

@@ -24,7 +24,7 @@ from numba.extending import intrinsic
 from ._kernel_args import _SERIAL
 from .descriptors import KIND_FOV, KIND_SIGMOID
 
-__all__ = ["sigmoid_row"]
+__all__ = ["exp_neg", "sigmoid_row"]
 
 # exp(x) = 2^n exp(r), n = round(x / ln 2), r = x - n ln 2 in [-ln 2 / 2, ln 2 / 2] (Cody and
 # Waite: ln 2 split so that n * _LN2_HI is exact), exp(r) by its Taylor polynomial of degree
@@ -66,7 +66,7 @@ def _pow2_of_rounded(typingctx, t):
 
 
 @nb.njit(inline="always", **_SERIAL)
-def _exp_neg(x):
+def exp_neg(x):
     """``exp(x)`` for ``x <= 0`` (0 below -708, where exp(x) < 2.3e-308)."""
     xc = max(x, -708.0)
     t = xc * _LOG2E + _ROUND
@@ -96,7 +96,7 @@ def _exp_neg(x):
 @nb.njit(inline="always", **_SERIAL)
 def _expit_pair(z):
     """``(sig(z), sig(-z))`` from one exponential, without overflow (no branch)."""
-    ez = _exp_neg(-abs(z))
+    ez = exp_neg(-abs(z))
     inv = 1.0 / (1.0 + ez)
     small = ez * inv
     pos = z >= 0.0

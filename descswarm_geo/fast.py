@@ -260,8 +260,7 @@ class FastController(Controller):
         total = int(lengths.sum())
         tab = np.empty(total)
         dtab = np.empty(total)
-        self._k.gaussian_args(self._agents, st3, lo, hi, off, self._layout, tab, dtab)
-        np.exp(tab, out=tab)
+        self._k.gaussian_tables(self._agents, st3, lo, hi, off, self._layout, tab, dtab)
         return tab, dtab, off
 
     def _value_boxes(self, lo, hi):

@@ -20,11 +20,11 @@ def test_inline_exponential_is_numpys_within_two_ulp():
         np.nextafter(-np.arange(1, 60) * math.log(2.0) / 2.0, 0.0),
         [0.0, -0.0, -5e-324, -707.9, -708.0],
     ])
-    got = np.array([sk._exp_neg(v) for v in x])
+    got = np.array([sk.exp_neg(v) for v in x])
     assert np.all(np.abs(got - np.exp(x)) <= 4.5e-16 * np.exp(x))
-    assert sk._exp_neg(0.0) == 1.0
+    assert sk.exp_neg(0.0) == 1.0
     # below -708 (exp < 2.3e-308): 0
-    assert [sk._exp_neg(v) for v in (-708.5, -745.2, -1e6, -math.inf)] == [0.0] * 4
+    assert [sk.exp_neg(v) for v in (-708.5, -745.2, -1e6, -math.inf)] == [0.0] * 4
 
 
 def test_inline_angle_is_arctan2_within_two_ulp():
