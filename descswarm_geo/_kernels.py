@@ -664,8 +664,10 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
                     # sigmoid kinds: the old values are those the previous call stored
                     if ino and not skip[s]:
                         vo = ovoff[s] + _box_row(olo, ohi, s, a0, a1)
-                        for c in range(ob0, ob1):
-                            buf[c] -= ovals[vo + c]
+                        bo = buf[ob0:ob1]  # slices from 0: the loop vectorises
+                        vs = ovals[vo + ob0 : vo + ob1]
+                        for c in range(ob1 - ob0):
+                            bo[c] -= vs[c]
                     if inn:
                         vn = nvoff[s] + _box_row(nlo, nhi, s, a0, a1)
                         sigmoid_row(buf, nvals, vn, grads[u], nb0, nb1, not skip[s], kind[i],
