@@ -228,6 +228,7 @@ class Simulation:
         self.t = 0.0
         self.k = 0
         self.guard_interventions = 0
+        self._pressed = np.zeros(0, dtype=bool)  # agents the last guard call found stuck
         self.unavoidable_contacts = 0
         self._max_speed_seen = 0.0
         self._still_steps = 0
@@ -423,13 +424,21 @@ class Simulation:
             known_level[:] = True
 
         def outcomes(need, width):
+            """Outcomes of the agents ``need`` at ``width`` (int or per agent) levels from their
+            current one, the levels not known yet, in one query."""
             if floor is None or not need.size:
                 return
+            width = np.broadcast_to(width, need.shape)
             first = np.minimum(halvings[need], 31)
             ii = np.repeat(need, width)
-            hh = (first[:, None] + np.arange(width)[None, :]).reshape(-1)
+            start = np.cumsum(width) - width
+            hh = np.repeat(first - start, width) + np.arange(ii.size)
             ok = hh < 32
             ii, hh = ii[ok], hh[ok]
+            ok = ~known_level[ii, hh]
+            ii, hh = ii[ok], hh[ok]
+            if not ii.size:
+                return
             cand = move(ii, levels[ii, hh])
             if lb is not None:
                 far = np.linalg.norm(cand - base[ii], axis=1) < lb[ii]
@@ -445,7 +454,11 @@ class Simulation:
             obstacle_bad[ii, hh] = bad
             known_level[ii, hh] = True
 
-        outcomes(np.flatnonzero(~known_level[:, 0]), 1)
+        # an agent its last guard call found stuck against an obstacle (level 0 broke the
+        # rule) most likely is again: its 32 levels go in the first query, not in a second one
+        need = np.flatnonzero(~known_level[:, 0])
+        pressed = self._pressed if self._pressed.shape == (N,) else np.zeros(N, dtype=bool)
+        outcomes(need, np.where(pressed[need], 32, 1))
         # agents in no collision pair do not interact: each takes its first level that keeps the
         # obstacle rule, which is where halving one level at a time would stop it
         free = np.ones(N, dtype=bool)
@@ -475,6 +488,7 @@ class Simulation:
             scale[bad] = np.where(halvings[bad] > 30, 0.0, scale[bad] * 0.5)
         else:  # pragma: no cover - at 31 halvings every step is 0, which breaks no rule
             raise RuntimeError("guard did not converge")
+        self._pressed = obstacle_bad[:, 0] & known_level[:, 0]
         changed = scale < 1.0
         self.guard_interventions += int(np.count_nonzero(changed))
         out = u.copy()

@@ -490,6 +490,51 @@ def test_guard_decides_exactly_as_one_query_per_halving(name):
     assert n_checked > 0  # the guard did shorten steps
 
 
+@pytest.mark.parametrize("name", ["grid1024", "mesh3d"])
+def test_guard_asks_all_levels_of_an_agent_it_found_stuck_in_one_query(name):
+    """An agent the last guard call found stuck against an obstacle gets all its levels in
+    the first query: the same velocities as without that hint (and as the reference loop),
+    and fewer queries, step after step of an agent driven into an obstacle."""
+    from descswarm_geo.bench import build
+    from descswarm_geo.simulation import Simulation
+
+    sim = Simulation(build(name, quick=True))
+    m, r = sim.m, sim.scenario.obstacle_term.r
+    known = sim.controller.obstacles
+    state = sim.state.copy()
+    near = known.nearest(state[:1, :m], within=np.inf)
+    c = near.point[np.argmin(near.distance)]
+    out = (state[0, :m] - c) / np.linalg.norm(state[0, :m] - c)
+    state[0, :m] = c + 3.0 * r * out  # agent 0 at 3 r from its nearest obstacle
+    sim.state = state
+    calls = []
+    real = sim._obstacle_violations
+
+    def counted(pos, *a, **k):
+        calls.append(pos.shape[0])
+        return real(pos, *a, **k)
+
+    sim._obstacle_violations = counted
+    queries = {True: 0, False: 0}
+    pressed = 0
+    for step in range(8):
+        u = np.zeros_like(sim.state)
+        u[0, :m] = -out * r / sim.settings.dt  # a full step of r straight at the obstacle
+        hint = sim._pressed.copy()
+        got = {}
+        for with_hint in (False, True):
+            sim._pressed = hint if with_hint else np.zeros(0, dtype=bool)
+            calls.clear()
+            got[with_hint] = sim._guard(u)
+            queries[with_hint] += len(calls)
+        pressed += bool(hint.any())
+        np.testing.assert_array_equal(got[True], got[False])
+        np.testing.assert_array_equal(got[True], _reference_guard(sim, u))
+        sim.state[:, :m] += sim.settings.dt * got[True][:, :m]
+    assert pressed >= 4  # the agent was stuck in most steps
+    assert queries[True] < queries[False]
+
+
 @pytest.mark.parametrize("name", ["grid1024", "agents1000"])
 def test_guard_with_agents_already_within_r(name):
     """Agents within r of an obstacle or of each other (a start the loader did not check, an
