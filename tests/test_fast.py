@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from discs import Discs
+from guard_spy import count_obstacle_queries
 
 from descswarm_geo import ConfigError, Grid
 from descswarm_geo.controller import CollisionTerm, Controller, ObstacleTerm, Weight
@@ -507,14 +508,7 @@ def test_guard_asks_all_levels_of_an_agent_it_found_stuck_in_one_query(name):
     out = (state[0, :m] - c) / np.linalg.norm(state[0, :m] - c)
     state[0, :m] = c + 3.0 * r * out  # agent 0 at 3 r from its nearest obstacle
     sim.state = state
-    calls = []
-    real = sim._obstacle_violations
-
-    def counted(pos, *a, **k):
-        calls.append(pos.shape[0])
-        return real(pos, *a, **k)
-
-    sim._obstacle_violations = counted
+    calls = count_obstacle_queries(sim)
     queries = {True: 0, False: 0}
     pressed = 0
     for step in range(8):

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from guard_spy import count_obstacle_queries
 from test_mapfile import BASE
 
 from descswarm_geo.fileio import atomic_write
@@ -226,14 +227,7 @@ def test_guard_skips_the_query_of_candidates_the_pairs_show_far_and_decides_the_
     m = sim.m
     rng = np.random.default_rng(7)
     box = known.bounds()
-    calls = []
-    real = sim._obstacle_violations
-
-    def counted(pos, *a, **k):
-        calls.append(pos.shape[0])
-        return real(pos, *a, **k)
-
-    sim._obstacle_violations = counted
+    calls = count_obstacle_queries(sim)
     queried = {True: 0, False: 0}
     for trial in range(6):
         k = rng.integers(0, len(box), sim.state.shape[0])
