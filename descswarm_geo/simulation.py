@@ -488,7 +488,7 @@ class Simulation:
             scale[bad] = np.where(halvings[bad] > 30, 0.0, scale[bad] * 0.5)
         else:  # pragma: no cover - at 31 halvings every step is 0, which breaks no rule
             raise RuntimeError("guard did not converge")
-        self._pressed = obstacle_bad[:, 0] & known_level[:, 0]
+        self._pressed = obstacle_bad[:, 0].copy()  # set only where its level is known
         changed = scale < 1.0
         self.guard_interventions += int(np.count_nonzero(changed))
         out = u.copy()
