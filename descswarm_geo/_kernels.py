@@ -288,13 +288,14 @@ LANES = 4
 ACCUMULATORS = 2
 
 
-def _vector_sums(builder, arrays, products):
+def _vector_sums(builder, arrays, products, shifts=None):
     """IR of ``sum_c prod_k arrays[k][c]`` for each ``products`` entry (tuples of array indices
     into ``arrays``, the first factor ``arrays[0]`` shared), with the cell ``c`` in lane ``c mod
     (LANES * ACCUMULATORS)`` of a vector accumulator, the lanes added in a fixed tree, then the
     cells beyond the last whole group one by one: a fixed order of IEEE operations, so the
     same bits however LLVM schedules them (fast-math's reassociation is not needed to vectorise
-    a sum written this way)."""
+    a sum written this way).  ``shifts`` ``{k: y}`` (a float64 IR value) makes factor ``k``
+    ``arrays[k][c] - y``."""
     dbl = ir.DoubleType()
     vec = ir.VectorType(dbl, LANES)
     n = builder.extract_value(arrays[0].shape, 0)
@@ -303,6 +304,13 @@ def _vector_sums(builder, arrays, products):
     vfma = cgutils.get_or_insert_function(
         builder.module, ir.FunctionType(vec, [vec, vec, vec]), f"llvm.fma.v{LANES}f64")
     zero = ir.Constant(vec, [0.0] * LANES)
+    shifts = shifts or {}
+    splat = {}
+    for k, y in shifts.items():
+        v = ir.Constant(vec, ir.Undefined)
+        for lane in range(LANES):
+            v = builder.insert_element(v, y, ir.Constant(ir.IntType(32), lane))
+        splat[k] = v
     accs = [[cgutils.alloca_once_value(builder, zero) for _ in range(ACCUMULATORS)]
             for _ in products]
     tails = [cgutils.alloca_once_value(builder, ir.Constant(dbl, 0.0)) for _ in products]
@@ -327,6 +335,8 @@ def _vector_sums(builder, arrays, products):
                 if k not in cache:
                     ptr = builder.bitcast(builder.gep(arrays[k].data, [c]), vec.as_pointer())
                     cache[k] = builder.load(ptr, align=8)
+                    if k in splat:
+                        cache[k] = builder.fsub(cache[k], splat[k])
                 return cache[k]
 
             for q, factors in enumerate(products):
@@ -341,6 +351,8 @@ def _vector_sums(builder, arrays, products):
         def load1(k, c=c, cache=cache):
             if k not in cache:
                 cache[k] = builder.load(builder.gep(arrays[k].data, [c]))
+                if k in shifts:
+                    cache[k] = builder.fsub(cache[k], shifts[k])
             return cache[k]
 
         for q, factors in enumerate(products):
@@ -363,16 +375,17 @@ def _contiguous_rows(*args):
 
 
 @intrinsic
-def _vdot2(typingctx, w, tab, dtab):
-    """``(sum w tab, sum w tab dtab)`` over three equally long contiguous float64 rows, as
-    :func:`_vector_sums` orders it."""
-    if not _contiguous_rows(w, tab, dtab):
+def _vdot2(typingctx, w, tab, x, y):
+    """``(sum w tab, sum w tab (x - y))`` over three equally long contiguous float64 rows and a
+    float ``y``, as :func:`_vector_sums` orders it."""
+    if not (_contiguous_rows(w, tab, x) and isinstance(y, types.Float)):
         return None
-    sig = types.UniTuple(types.float64, 2)(w, tab, dtab)
+    sig = types.UniTuple(types.float64, 2)(w, tab, x, types.float64)
 
     def codegen(context, builder, signature, args):
-        arrays = [context.make_array(t)(context, builder, v) for t, v in zip(signature.args, args)]
-        sums = _vector_sums(builder, arrays, [(0, 1), (0, 1, 2)])
+        arrays = [context.make_array(t)(context, builder, v)
+                  for t, v in zip(signature.args[:3], args[:3])]
+        sums = _vector_sums(builder, arrays, [(0, 1), (0, 1, 2)], {2: args[3]})
         return context.make_tuple(builder, signature.return_type, sums)
 
     return sig, codegen
@@ -594,6 +607,13 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
         # change of sum f sigma per column (axis 2), over this chunk's rows in order; summed
         # over the columns [clo, chi) it touched at the end
         jcol = np.zeros(n2)
+        # the cell centres along axis 2: the task term's offsets q - p are computed from them,
+        # as gaussian_tables computes dtab (the same operations, the same bits), rather than
+        # read from dtab: with many agents a row's tables do not fit in L2, and one table
+        # fewer to stream per entry is 6-12 % of agents1000's window pass (issue 16)
+        xs = np.empty(n2)
+        for c in range(n2):
+            xs[c] = lo2 + (c + 0.5) * step2
         clo = n2
         chi = 0
         mine = (nblocks - ch + nchunk - 1) // nchunk if ch < nblocks else 0
@@ -699,8 +719,8 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
                     k0 = noff[s, 0] + a0 - nlo[s, 0]
                     k1 = noff[s, 1] + a1 - nlo[s, 1]
                     o = noff[s, 2] + b0 - nlo[s, 2]
-                    # sum_c w t2 and sum_c w t2 d2 on the run (t2, d2: the axis-2 table and d)
-                    s0, s1 = _vdot2(buf[b0:b1], tab_new[o : o + b1 - b0], dtab_new[o : o + b1 - b0])
+                    # sum_c w t2 and sum_c w t2 d2 on the run (t2: the axis-2 table; d2 = q2 - p2)
+                    s0, s1 = _vdot2(buf[b0:b1], tab_new[o : o + b1 - b0], xs[b0:b1], nst[s, 2])
                     pre = par[i].peak * par[i].inv_sigma2 * tab_new[k0] * tab_new[k1]
                     if dim == 3:
                         U[ch, i, 0] += pre * dtab_new[k0] * s0
