@@ -18,7 +18,6 @@ weight's clip levels those of :func:`descswarm_geo.controller.clip_levels`.
 
 from __future__ import annotations
 
-import math
 import os
 
 # Worker threads that sleep between parallel regions instead of spinning.  On a
@@ -30,10 +29,7 @@ os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 import numba as nb
 import numpy as np
-from llvmlite import ir
-from numba import prange, types
-from numba.core import cgutils
-from numba.extending import intrinsic
+from numba import prange
 
 from ._field_kernels import (
     cost_sum,
@@ -45,13 +41,25 @@ from ._field_kernels import (
     runs_reset,
 )
 from ._kernel_args import _PARALLEL, _SERIAL
+from ._row_kernels import (
+    _box_row,
+    _entry_span,
+    _gauss_move,
+    _row_update,
+    _sort_merge,
+    _vdot,
+    _vdot2,
+    _vdot3,
+)
 from ._sigmoid_kernels import exp_neg, sigmoid_row
 
-#: sha256 (first 16 hex digits) of _sigmoid_kernels.py, whose functions window_pass inlines.
+#: sha256 (first 16 hex digits) of _sigmoid_kernels.py and _row_kernels.py, whose functions
+#: window_pass inlines.
 #: numba keys a cached kernel on the text of its own file only: a change there must change
 #: this file too, or processes would load a window_pass built from the old callees
 #: (tests/test_kernel_cache.py checks it)
 SIGMOID_KERNELS_SHA256 = "13be2cc1da98931f"
+ROW_KERNELS_SHA256 = "b9fd15989ae79c1b"
 from .descriptors import KIND_FOV, KIND_GAUSSIAN, KIND_SIGMOID
 
 __all__ = [
@@ -205,31 +213,6 @@ def build_rows(olo, ohi, nlo, nhi, order, n0, n1):
     return rows, ptr, seg, maxcount
 
 
-@nb.njit(inline="always", **_SERIAL)
-def _sort_merge(sp0, sp1, ns):
-    """Sort runs ``[sp0, sp1)`` by start (insertion sort: the lists come nearly sorted), merge
-    them."""
-    for i in range(1, ns):
-        a = sp0[i]
-        b = sp1[i]
-        j = i - 1
-        while j >= 0 and sp0[j] > a:
-            sp0[j + 1] = sp0[j]
-            sp1[j + 1] = sp1[j]
-            j -= 1
-        sp0[j + 1] = a
-        sp1[j + 1] = b
-    m = 0
-    for i in range(ns):
-        if m > 0 and sp0[i] <= sp1[m - 1]:
-            sp1[m - 1] = max(sp1[m - 1], sp1[i])
-        else:
-            sp0[m] = sp0[i]
-            sp1[m] = sp1[i]
-            m += 1
-    return m
-
-
 @nb.njit(**_SERIAL)
 def rows_to_runs(rows, ptr, seg, lo, hi, n2):
     """Disjoint sorted runs ``[start, stop)`` of flat indices covered by the boxes ``[lo, hi)``.
@@ -257,280 +240,6 @@ def rows_to_runs(rows, ptr, seg, lo, hi, n2):
 
 
 # ------------------------------------------------------------ window pass
-@intrinsic
-def _fma(typingctx, a, b, c):
-    """``a * b + c`` rounded once (``llvm.fma``): an IEEE operation, not a fast-math licence, so it
-    gives the same bits however the kernel is optimised (one instruction where the CPU has FMA)."""
-    sig = types.float64(types.float64, types.float64, types.float64)
-
-    def codegen(context, builder, signature, args):
-        return builder.fma(*args)
-
-    return sig, codegen
-
-
-# The inner loops run over slices from index 0: numba then knows that the
-# indices are non-negative (no wrap-around test), and LLVM vectorises them.
-@nb.njit(inline="always", **_SERIAL)
-def _axpy(buf, tab, a):
-    for c in range(buf.shape[0]):
-        buf[c] = _fma(a, tab[c], buf[c])
-
-
-@nb.njit(inline="always", **_SERIAL)
-def _axpy2(buf, tn, an, to, ao):
-    for c in range(buf.shape[0]):
-        buf[c] = _fma(an, tn[c], _fma(-ao, to[c], buf[c]))
-
-
-#: lanes of the vector sums (<4 x double>, one AVX register) and independent accumulators
-LANES = 4
-ACCUMULATORS = 2
-
-
-def _vector_sums(builder, arrays, products, shifts=None):
-    """IR of ``sum_c prod_k arrays[k][c]`` for each ``products`` entry (tuples of array indices
-    into ``arrays``, the first factor ``arrays[0]`` shared), with the cell ``c`` in lane ``c mod
-    (LANES * ACCUMULATORS)`` of a vector accumulator, the lanes added in a fixed tree, then the
-    cells beyond the last whole group one by one: a fixed order of IEEE operations, so the
-    same bits however LLVM schedules them (fast-math's reassociation is not needed to vectorise
-    a sum written this way).  ``shifts`` ``{k: y}`` (a float64 IR value) makes factor ``k``
-    ``arrays[k][c] - y``."""
-    dbl = ir.DoubleType()
-    vec = ir.VectorType(dbl, LANES)
-    n = builder.extract_value(arrays[0].shape, 0)
-    intp = n.type
-    group = LANES * ACCUMULATORS
-    vfma = cgutils.get_or_insert_function(
-        builder.module, ir.FunctionType(vec, [vec, vec, vec]), f"llvm.fma.v{LANES}f64")
-    zero = ir.Constant(vec, [0.0] * LANES)
-    shifts = shifts or {}
-    splat = {}
-    for k, y in shifts.items():
-        v = ir.Constant(vec, ir.Undefined)
-        for lane in range(LANES):
-            v = builder.insert_element(v, y, ir.Constant(ir.IntType(32), lane))
-        splat[k] = v
-    accs = [[cgutils.alloca_once_value(builder, zero) for _ in range(ACCUMULATORS)]
-            for _ in products]
-    tails = [cgutils.alloca_once_value(builder, ir.Constant(dbl, 0.0)) for _ in products]
-    ngroups = builder.udiv(n, ir.Constant(intp, group))
-
-    def term(load, acc, factors, fma):
-        """``acc + prod factors`` (the last product as one fused multiply-add)."""
-        x = load(factors[0])
-        for k in factors[1:-1]:
-            x = builder.fmul(x, load(k))
-        if len(factors) == 1:
-            return builder.fadd(builder.load(acc), x)
-        return fma(x, load(factors[-1]), builder.load(acc))
-
-    with cgutils.for_range(builder, ngroups) as loop:
-        first = builder.mul(loop.index, ir.Constant(intp, group))
-        for u in range(ACCUMULATORS):
-            c = builder.add(first, ir.Constant(intp, LANES * u))
-            cache = {}
-
-            def load(k, c=c, cache=cache):
-                if k not in cache:
-                    ptr = builder.bitcast(builder.gep(arrays[k].data, [c]), vec.as_pointer())
-                    cache[k] = builder.load(ptr, align=8)
-                    if k in splat:
-                        cache[k] = builder.fsub(cache[k], splat[k])
-                return cache[k]
-
-            for q, factors in enumerate(products):
-                builder.store(
-                    term(load, accs[q][u], factors, lambda x, y, z: builder.call(vfma, [x, y, z])),
-                    accs[q][u])
-    start = builder.mul(ngroups, ir.Constant(intp, group))
-    with cgutils.for_range(builder, builder.sub(n, start)) as loop:
-        c = builder.add(start, loop.index)
-        cache = {}
-
-        def load1(k, c=c, cache=cache):
-            if k not in cache:
-                cache[k] = builder.load(builder.gep(arrays[k].data, [c]))
-                if k in shifts:
-                    cache[k] = builder.fsub(cache[k], shifts[k])
-            return cache[k]
-
-        for q, factors in enumerate(products):
-            builder.store(term(load1, tails[q], factors, builder.fma), tails[q])
-    out = []
-    for q in range(len(products)):
-        v = builder.load(accs[q][0])
-        for u in range(1, ACCUMULATORS):
-            v = builder.fadd(v, builder.load(accs[q][u]))
-        lanes = [builder.extract_element(v, ir.Constant(ir.IntType(32), k)) for k in range(LANES)]
-        while len(lanes) > 1:
-            lanes = [builder.fadd(lanes[k], lanes[k + 1]) for k in range(0, len(lanes), 2)]
-        out.append(builder.fadd(lanes[0], builder.load(tails[q])))
-    return out
-
-
-def _contiguous_rows(*args):
-    return all(isinstance(a, types.Array) and a.ndim == 1 and a.layout == "C"
-               and a.dtype == types.float64 for a in args)
-
-
-@intrinsic
-def _vdot2(typingctx, w, tab, x, y):
-    """``(sum w tab, sum w tab (x - y))`` over three equally long contiguous float64 rows and a
-    float ``y``, as :func:`_vector_sums` orders it."""
-    if not (_contiguous_rows(w, tab, x) and isinstance(y, types.Float)):
-        return None
-    sig = types.UniTuple(types.float64, 2)(w, tab, x, types.float64)
-
-    def codegen(context, builder, signature, args):
-        arrays = [context.make_array(t)(context, builder, v)
-                  for t, v in zip(signature.args[:3], args[:3])]
-        sums = _vector_sums(builder, arrays, [(0, 1), (0, 1, 2)], {2: args[3]})
-        return context.make_tuple(builder, signature.return_type, sums)
-
-    return sig, codegen
-
-
-@intrinsic
-def _vdot3(typingctx, w, a, b, c):
-    """``(sum w a, sum w b, sum w c)`` over four equally long contiguous float64 rows, as
-    :func:`_vector_sums` orders it."""
-    if not _contiguous_rows(w, a, b, c):
-        return None
-    sig = types.UniTuple(types.float64, 3)(w, a, b, c)
-
-    def codegen(context, builder, signature, args):
-        arrays = [context.make_array(t)(context, builder, v) for t, v in zip(signature.args, args)]
-        sums = _vector_sums(builder, arrays, [(0, 1), (0, 2), (0, 3)])
-        return context.make_tuple(builder, signature.return_type, sums)
-
-    return sig, codegen
-
-
-@intrinsic
-def _vdot(typingctx, w, a):
-    """``sum w a`` over two equally long contiguous float64 rows, as :func:`_vector_sums`
-    orders it."""
-    if not _contiguous_rows(w, a):
-        return None
-    sig = types.float64(w, a)
-
-    def codegen(context, builder, signature, args):
-        arrays = [context.make_array(t)(context, builder, v) for t, v in zip(signature.args, args)]
-        return _vector_sums(builder, arrays, [(0, 1)])[0]
-
-    return sig, codegen
-
-
-@nb.njit(inline="always", **_SERIAL)
-def _row_update(e, obst, imp, has_imp, gfree, gobs, buf, jcol):
-    """``e -= dv`` on one run (slices, ``dv = buf``); add the change of f*sigma to ``jcol``
-    cell by cell
-    (no sum across cells, so the loop vectorises without reassociation), leave w in buf."""
-    if has_imp:
-        for c in range(buf.shape[0]):
-            ee = e[c]
-            g = gobs if obst[c] else gfree
-            fo = max(g, ee)
-            ee -= buf[c]
-            pos = ee > g
-            fn = ee if pos else g
-            e[c] = ee
-            iv = imp[c]
-            jcol[c] += (fn * fn - fo * fo) * iv
-            buf[c] = (2.0 * ee if pos else 0.0) * iv
-    else:
-        for c in range(buf.shape[0]):
-            ee = e[c]
-            g = gobs if obst[c] else gfree
-            fo = max(g, ee)
-            ee -= buf[c]
-            pos = ee > g
-            fn = ee if pos else g
-            e[c] = ee
-            jcol[c] += fn * fn - fo * fo
-            buf[c] = 2.0 * ee if pos else 0.0
-
-
-@nb.njit(inline="always", **_SERIAL)
-def _box_row(lo, hi, s, a0, a1):
-    """Offset of row ``(a0, a1)``'s cell 0 in entry ``s``'s box ``[lo, hi)``, C order."""
-    return ((a0 - lo[s, 0]) * (hi[s, 1] - lo[s, 1]) + (a1 - lo[s, 1])) * (hi[s, 2] - lo[s, 2]) - lo[
-        s, 2
-    ]
-
-
-@nb.njit(inline="always", **_SERIAL)
-def _in_rows(lo, hi, s, a0, a1):
-    return hi[s, 2] > lo[s, 2] and lo[s, 0] <= a0 < hi[s, 0] and lo[s, 1] <= a1 < hi[s, 1]
-
-
-# no fastmath here: the same arithmetic, rounded the same way, as grid._ball_mask, so that
-# the exact controller and the kernels use the same cells.  fastmath=False must be explicit:
-# a jitted function that leaves it unset inherits the flags of the kernel whose compilation
-# first calls it (numba's Flags.inherit_if_not_set), and with window_pass's "contract"
-# r^2 - d^2 became one fused multiply-add that drops cells exactly on the circle
-@nb.njit(cache=True, fastmath=False, error_model="numpy", nogil=True)
-def _span(st, r, a0, a1, b0, b1, lo3, step3, dim):
-    """Cells ``[c0, c1)`` of row ``(a0, a1)`` within ``r`` of the agent at ``st``, inside
-    ``[b0, b1)``."""
-    rem = r * r
-    if dim == 3:
-        d = (lo3[0] + (a0 + 0.5) * step3[0]) - st[0]
-        rem = rem - d * d
-    d = (lo3[1] + (a1 + 0.5) * step3[1]) - st[1]
-    rem = rem - d * d
-    if not rem >= 0.0:
-        return b0, b0
-    hw = math.sqrt(rem)
-    first = math.ceil((st[2] - hw - lo3[2]) / step3[2] - 0.5 - 1e-9)
-    last = math.floor((st[2] + hw - lo3[2]) / step3[2] - 0.5 + 1e-9)
-    c0 = b0
-    c1 = b1
-    if first > c0:
-        c0 = int(first)
-    if last + 1.0 < c1:
-        c1 = int(last) + 1
-    return c0, max(c1, c0)
-
-
-@nb.njit(inline="always", **_SERIAL)
-def _entry_span(lo, hi, st, s, r, a0, a1, lo3, step3, dim, sp0, sp1, ns):
-    """Run ``(c0, c1)`` of entry ``s``'s box ``[lo, hi)`` on row ``(a0, a1)`` (``(0, 0)`` if none),
-    appended to the row's runs ``sp0, sp1`` (``ns`` of them so far) when not empty."""
-    if not _in_rows(lo, hi, s, a0, a1):
-        return 0, 0, ns
-    c0, c1 = _span(st[s], r, a0, a1, lo[s, 2], hi[s, 2], lo3, step3, dim)
-    if c1 > c0:
-        sp0[ns] = c0
-        sp1[ns] = c1
-        ns += 1
-    return c0, c1, ns
-
-
-@nb.njit(inline="always", **_SERIAL)
-def _gauss_move(buf, tab_old, oo, ob0, ob1, po, tab_new, no, nb0, nb1, pn):
-    """``buf += pn t_new - po t_old`` on the old span ``[ob0, ob1)`` and the new one (either
-    may be empty)."""
-    c0 = max(ob0, nb0)
-    c1 = min(ob1, nb1)
-    if ob1 > ob0 and nb1 > nb0 and c0 < c1:
-        _axpy2(buf[c0:c1], tab_new[no + c0 : no + c1], pn, tab_old[oo + c0 : oo + c1], po)
-        if ob0 < c0:
-            _axpy(buf[ob0:c0], tab_old[oo + ob0 : oo + c0], -po)
-        if nb0 < c0:
-            _axpy(buf[nb0:c0], tab_new[no + nb0 : no + c0], pn)
-        if ob1 > c1:
-            _axpy(buf[c1:ob1], tab_old[oo + c1 : oo + ob1], -po)
-        if nb1 > c1:
-            _axpy(buf[c1:nb1], tab_new[no + c1 : no + nb1], pn)
-    else:
-        if ob1 > ob0:
-            _axpy(buf[ob0:ob1], tab_old[oo + ob0 : oo + ob1], -po)
-        if nb1 > nb0:
-            _axpy(buf[nb0:nb1], tab_new[no + nb0 : no + nb1], pn)
-
-
 @nb.njit(**_PARALLEL)
 def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, nchunk, sigmoid):
     """Move every agent's descriptor from its old to its new window, in one pass per row.

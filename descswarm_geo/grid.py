@@ -281,7 +281,7 @@ class Grid:
         distance across the row) selects the cells whose last coordinate lies
         in ``center +- w``, with the same rounding rule as
         :meth:`index_range`.  The fast controller's kernels compute the same
-        runs with the same arithmetic (``descswarm_geo._kernels._span``), so
+        runs with the same arithmetic (``descswarm_geo._row_kernels._span``), so
         both paths use the same cells; ``tests/test_fast.py`` checks the two
         rules against each other cell for cell, circle-edge cases included.
         An infinite radius gives the whole grid.

@@ -361,9 +361,9 @@ def _ball_cases(grid, rng):
 def test_kernel_window_rule_is_grid_ball_cell_for_cell(dim):
     """The two declarations of the window rule agree on every cell: the kernels' boxes
     (FastController._boxes) are Grid.window's, on every row of the box the kernels' run
-    (_kernels._span) holds exactly the cells Grid.ball keeps (Controller.windows), and the
+    (_row_kernels._span) holds exactly the cells Grid.ball keeps (Controller.windows), and the
     fused pass covers exactly those cells."""
-    from descswarm_geo import _kernels
+    from descswarm_geo import _row_kernels
 
     grid = GRID2 if dim == 2 else GRID3
     fast = FastController(grid, [Gaussian()])
@@ -390,7 +390,8 @@ def test_kernel_window_rule_is_grid_ball_cell_for_cell(dim):
         )
         for a0 in range(lo3[0, 0], hi3[0, 0]):
             for a1 in range(lo3[0, 1], hi3[0, 1]):
-                c0, c1 = _kernels._span(st, r, a0, a1, lo3[0, 2], hi3[0, 2], lay.lo, lay.step, dim)
+                c0, c1 = _row_kernels._span(st, r, a0, a1, lo3[0, 2], hi3[0, 2], lay.lo,
+                                            lay.step, dim)
                 mine = multi3[(multi3[:, 0] == a0) & (multi3[:, 1] == a1), 2]
                 assert mine.tolist() == list(range(c0, c1)), (c.tolist(), r, a0, a1)
                 checked += 1

@@ -1,4 +1,4 @@
-"""The window pass's row sums (``_kernels._vdot``, ``_vdot2``, ``_vdot3``): explicit vector code
+"""The window pass's row sums (``_row_kernels._vdot``, ``_vdot2``, ``_vdot3``): explicit vector code
 in a fixed lane order, so they must equal the plain sums to rounding for every length (whole
 groups of 8 cells and the tail alike), on slices at any offset, and give the same bits for the
 same numbers wherever they sit in memory.  ``_vdot2``'s offsets ``x - y`` are the Gaussian
@@ -8,7 +8,7 @@ import numba as nb
 import numpy as np
 import pytest
 
-from descswarm_geo._kernels import _vdot, _vdot2, _vdot3
+from descswarm_geo._row_kernels import _vdot, _vdot2, _vdot3
 
 
 @nb.njit(cache=False)
