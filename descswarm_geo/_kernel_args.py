@@ -29,8 +29,9 @@ Cells = namedtuple("Cells", "error on_obstacle importance has_importance clip_fr
 #: ``lo + step / 2`` per axis (3,), ``dim`` the grid's own dimension (2 or 3)
 Layout = namedtuple("Layout", "n1 n2 lo step dim")
 #: :func:`build_rows`' output: the rows crossed (increasing flat row indices), per row the
-#: entries crossing it (``entries[ptr[j]:ptr[j + 1]]``), the largest count of a row
-RowLists = namedtuple("RowLists", "rows ptr entries maxcount")
+#: entries crossing it (``entries[ptr[j]:ptr[j + 1]]``), the largest count of a row; and each
+#: entry's position in the order the lists follow (``rank``, (E,))
+RowLists = namedtuple("RowLists", "rows ptr entries maxcount rank")
 #: one side (old or new) of every entry: boxes ``[lo, hi)`` (E, 3), the offsets of their
 #: per-axis Gaussian tables (E, 3), the agent states (E, 4), and the tables themselves
 #: (``table``: exp(-d^2 / (2 sigma^2)), ``dtable``: d; only the new side's dtable is read);

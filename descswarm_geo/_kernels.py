@@ -241,7 +241,8 @@ def rows_to_runs(rows, ptr, seg, lo, hi, n2):
 
 # ------------------------------------------------------------ window pass
 @nb.njit(**_PARALLEL)
-def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, nchunk, sigmoid):
+def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, nchunk, sigmoid,
+                block):
     """Move every agent's descriptor from its old to its new window, in one pass per row.
 
     ``cells`` (its error updated in place), ``layout``, ``row_lists`` (from
@@ -264,6 +265,14 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
     compiled kernel: numba prunes a branch on an argument that is None at compile time, so
     a Gaussian-only mission compiles about half as much), else True.
 
+    ``block``: None (row by row), or B: rows in sub-blocks of B rows, steps (1) and (3) entry by
+    entry over a sub-block's rows, so that an entry's axis-2 tables are read once for B rows
+    (``row_lists.rank`` orders the merged lists); for Gaussian-only swarms (``sigmoid`` None)
+    with more tables per row than the caches hold (:data:`descswarm_geo.fast.BLOCK_MIN_BYTES`).
+    Each row gets its entries in its own order and each agent its rows in row order, so the
+    bits are those of the row-by-row pass (one entry per agent). Like ``sigmoid``, each value
+    type is its own compiled kernel, holding only its own path.
+
     Returns
     -------
     dJ : (nchunk,) change of sum f sigma per chunk
@@ -276,6 +285,9 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
     n1, n2, lo3, step3, dim = layout.n1, layout.n2, layout.lo, layout.step, layout.dim
     # seg: the entries crossing each row
     rows, ptr, seg, maxcount = row_lists.rows, row_lists.ptr, row_lists.entries, row_lists.maxcount
+    rank = row_lists.rank
+    if block is not None and sigmoid is not None:
+        raise ValueError("window_pass: sub-blocks are for Gaussian-only swarms (sigmoid None)")
     eag = entry_agent
     # o*: old side, n*: new side (lo, hi boxes; off table offsets; st states; tab tables;
     # voff, vals: the sigmoid entries' values on their boxes)
@@ -303,16 +315,6 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
         if kind[eag[s]] != KIND_GAUSSIAN:
             wsig = max(wsig, nhi[s, 2] - nlo[s, 2])
     for ch in prange(nchunk):
-        buf = np.empty(n2)
-        mc = max(maxcount, 1)
-        sp0 = np.empty(2 * mc, np.int64)
-        sp1 = np.empty(2 * mc, np.int64)
-        os0 = np.empty(mc, np.int64)
-        os1 = np.empty(mc, np.int64)
-        ns0 = np.empty(mc, np.int64)
-        ns1 = np.empty(mc, np.int64)
-        # per entry of the row (sigmoid kinds), the gradient on its new run
-        grads = np.empty((mc if wsig > 0 else 1, 4, max(wsig, 1)))
         # change of sum f sigma per column (axis 2), over this chunk's rows in order; summed
         # over the columns [clo, chi) it touched at the end
         jcol = np.zeros(n2)
@@ -326,129 +328,300 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
         clo = n2
         chi = 0
         mine = (nblocks - ch + nchunk - 1) // nchunk if ch < nblocks else 0
-        for jj in range(mine * ROW_BLOCK):
-            j = (ch + (jj // ROW_BLOCK) * nchunk) * ROW_BLOCK + jj % ROW_BLOCK
-            if j >= nrows:
-                continue
-            r = rows[j]
-            a0 = r // n1
-            a1 = r - a0 * n1
-            q0 = lo3[0] + (a0 + 0.5) * step3[0]
-            q1 = lo3[1] + (a1 + 0.5) * step3[1]
-            base = r * n2
-            p0 = ptr[j]
-            # (0) each entry's old and new runs on this row, and their union
-            ns = 0
-            for t in range(p0, ptr[j + 1]):
-                s = seg[t]
-                u = t - p0
-                i = eag[s]
-                os0[u], os1[u], ns = _entry_span(
-                    olo, ohi, ost, s, rad[i], a0, a1, lo3, step3, dim, sp0, sp1, ns
-                )
-                ns0[u], ns1[u], ns = _entry_span(
-                    nlo, nhi, nst, s, rad[i], a0, a1, lo3, step3, dim, sp0, sp1, ns
-                )
-            ns = _sort_merge(sp0, sp1, ns)
-            if ns > 0:
-                clo = min(clo, sp0[0])
-                chi = max(chi, sp1[ns - 1])
-            for k in range(ns):
-                buf[sp0[k] : sp1[k]] = 0.0
-            # (1) coverage change
-            for t in range(p0, ptr[j + 1]):
-                s = seg[t]
-                u = t - p0
-                i = eag[s]
-                if skip[s] and kind[i] == KIND_GAUSSIAN:
+        mc = max(maxcount, 1)
+        if block is None:
+            buf = np.empty(n2)
+            sp0 = np.empty(2 * mc, np.int64)
+            sp1 = np.empty(2 * mc, np.int64)
+            os0 = np.empty(mc, np.int64)
+            os1 = np.empty(mc, np.int64)
+            ns0 = np.empty(mc, np.int64)
+            ns1 = np.empty(mc, np.int64)
+            # per entry of the row (sigmoid kinds), the gradient on its new run
+            grads = np.empty((mc if wsig > 0 else 1, 4, max(wsig, 1)))
+            for jj in range(mine * ROW_BLOCK):
+                j = (ch + (jj // ROW_BLOCK) * nchunk) * ROW_BLOCK + jj % ROW_BLOCK
+                if j >= nrows:
                     continue
-                ob0 = os0[u]
-                ob1 = os1[u]
-                nb0 = ns0[u]
-                nb1 = ns1[u]
-                ino = ob1 > ob0
-                inn = nb1 > nb0
-                if not (ino or inn):
-                    continue
-                if kind[i] == KIND_GAUSSIAN:
-                    A = par[i].peak
-                    po = 0.0
-                    pn = 0.0
-                    if ino:
-                        po = (
-                            A
-                            * tab_old[ooff[s, 0] + a0 - olo[s, 0]]
-                            * tab_old[ooff[s, 1] + a1 - olo[s, 1]]
-                        )
-                    if inn:
-                        pn = (
-                            A
-                            * tab_new[noff[s, 0] + a0 - nlo[s, 0]]
-                            * tab_new[noff[s, 1] + a1 - nlo[s, 1]]
-                        )
-                    oo = ooff[s, 2] - olo[s, 2]  # old table index of cell c: oo + c
-                    no = noff[s, 2] - nlo[s, 2]
-                    _gauss_move(buf, tab_old, oo, ob0, ob1, po, tab_new, no, nb0, nb1, pn)
-                elif sigmoid is not None:
-                    # sigmoid kinds: the old values are those the previous call stored
-                    if ino and not skip[s]:
-                        vo = ovoff[s] + _box_row(olo, ohi, s, a0, a1)
-                        bo = buf[ob0:ob1]  # slices from 0: the loop vectorises
-                        vs = ovals[vo + ob0 : vo + ob1]
-                        for c in range(ob1 - ob0):
-                            bo[c] -= vs[c]
-                    if inn:
-                        vn = nvoff[s] + _box_row(nlo, nhi, s, a0, a1)
-                        sigmoid_row(buf, nvals, vn, grads[u], nb0, nb1, not skip[s], kind[i],
-                                    par[i], nst[s], q0, q1, lo2, step2, dim)
-            # (2) D, e, J and w on the union
-            for k in range(ns):
-                c0 = base + sp0[k]
-                c1 = base + sp1[k]
-                _row_update(
-                    e[c0:c1],
-                    obst[c0:c1],
-                    imp[c0:c1] if has_imp else imp,
-                    has_imp,
-                    gfree,
-                    gobs,
-                    buf[sp0[k] : sp1[k]],
-                    jcol[sp0[k] : sp1[k]],
-                )
-            # (3) task term of the agents whose new window crosses the row
-            for t in range(p0, ptr[j + 1]):
-                u = t - p0
-                b0 = ns0[u]
-                b1 = ns1[u]
-                if b1 <= b0:
-                    continue
-                s = seg[t]
-                i = eag[s]
-                if kind[i] == KIND_GAUSSIAN:
-                    k0 = noff[s, 0] + a0 - nlo[s, 0]
-                    k1 = noff[s, 1] + a1 - nlo[s, 1]
-                    o = noff[s, 2] + b0 - nlo[s, 2]
-                    # sum_c w t2 and sum_c w t2 d2 on the run (t2: the axis-2 table; d2 = q2 - p2)
-                    s0, s1 = _vdot2(buf[b0:b1], tab_new[o : o + b1 - b0], xs[b0:b1], nst[s, 2])
-                    pre = par[i].peak * par[i].inv_sigma2 * tab_new[k0] * tab_new[k1]
-                    if dim == 3:
-                        U[ch, i, 0] += pre * dtab_new[k0] * s0
-                        U[ch, i, 1] += pre * dtab_new[k1] * s0
-                        U[ch, i, 2] += pre * s1
-                    else:
-                        U[ch, i, 0] += pre * dtab_new[k1] * s0
-                        U[ch, i, 1] += pre * s1
-                elif sigmoid is not None:
-                    gu = grads[u]
-                    ws = buf[b0:b1]
-                    nc = ws.shape[0]
-                    if dim == 3:
-                        U[ch, i, 0] += _vdot(ws, gu[0][:nc])
-                    g1, g2, gh = _vdot3(ws, gu[1][:nc], gu[2][:nc], gu[3][:nc])
-                    a = 1 if dim == 3 else 0  # state index of axis 1
-                    U[ch, i, a] += g1
-                    U[ch, i, a + 1] += g2
-                    U[ch, i, a + 2] += gh
+                r = rows[j]
+                a0 = r // n1
+                a1 = r - a0 * n1
+                q0 = lo3[0] + (a0 + 0.5) * step3[0]
+                q1 = lo3[1] + (a1 + 0.5) * step3[1]
+                base = r * n2
+                p0 = ptr[j]
+                # (0) each entry's old and new runs on this row, and their union
+                ns = 0
+                for t in range(p0, ptr[j + 1]):
+                    s = seg[t]
+                    u = t - p0
+                    i = eag[s]
+                    os0[u], os1[u], ns = _entry_span(
+                        olo, ohi, ost, s, rad[i], a0, a1, lo3, step3, dim, sp0, sp1, ns
+                    )
+                    ns0[u], ns1[u], ns = _entry_span(
+                        nlo, nhi, nst, s, rad[i], a0, a1, lo3, step3, dim, sp0, sp1, ns
+                    )
+                ns = _sort_merge(sp0, sp1, ns)
+                if ns > 0:
+                    clo = min(clo, sp0[0])
+                    chi = max(chi, sp1[ns - 1])
+                for k in range(ns):
+                    buf[sp0[k] : sp1[k]] = 0.0
+                # (1) coverage change
+                for t in range(p0, ptr[j + 1]):
+                    s = seg[t]
+                    u = t - p0
+                    i = eag[s]
+                    if skip[s] and kind[i] == KIND_GAUSSIAN:
+                        continue
+                    ob0 = os0[u]
+                    ob1 = os1[u]
+                    nb0 = ns0[u]
+                    nb1 = ns1[u]
+                    ino = ob1 > ob0
+                    inn = nb1 > nb0
+                    if not (ino or inn):
+                        continue
+                    if kind[i] == KIND_GAUSSIAN:
+                        A = par[i].peak
+                        po = 0.0
+                        pn = 0.0
+                        if ino:
+                            po = (
+                                A
+                                * tab_old[ooff[s, 0] + a0 - olo[s, 0]]
+                                * tab_old[ooff[s, 1] + a1 - olo[s, 1]]
+                            )
+                        if inn:
+                            pn = (
+                                A
+                                * tab_new[noff[s, 0] + a0 - nlo[s, 0]]
+                                * tab_new[noff[s, 1] + a1 - nlo[s, 1]]
+                            )
+                        oo = ooff[s, 2] - olo[s, 2]  # old table index of cell c: oo + c
+                        no = noff[s, 2] - nlo[s, 2]
+                        _gauss_move(buf, tab_old, oo, ob0, ob1, po, tab_new, no, nb0, nb1, pn)
+                    elif sigmoid is not None:
+                        # sigmoid kinds: the old values are those the previous call stored
+                        if ino and not skip[s]:
+                            vo = ovoff[s] + _box_row(olo, ohi, s, a0, a1)
+                            bo = buf[ob0:ob1]  # slices from 0: the loop vectorises
+                            vs = ovals[vo + ob0 : vo + ob1]
+                            for c in range(ob1 - ob0):
+                                bo[c] -= vs[c]
+                        if inn:
+                            vn = nvoff[s] + _box_row(nlo, nhi, s, a0, a1)
+                            sigmoid_row(buf, nvals, vn, grads[u], nb0, nb1, not skip[s], kind[i],
+                                        par[i], nst[s], q0, q1, lo2, step2, dim)
+                # (2) D, e, J and w on the union
+                for k in range(ns):
+                    c0 = base + sp0[k]
+                    c1 = base + sp1[k]
+                    _row_update(
+                        e[c0:c1],
+                        obst[c0:c1],
+                        imp[c0:c1] if has_imp else imp,
+                        has_imp,
+                        gfree,
+                        gobs,
+                        buf[sp0[k] : sp1[k]],
+                        jcol[sp0[k] : sp1[k]],
+                    )
+                # (3) task term of the agents whose new window crosses the row
+                for t in range(p0, ptr[j + 1]):
+                    u = t - p0
+                    b0 = ns0[u]
+                    b1 = ns1[u]
+                    if b1 <= b0:
+                        continue
+                    s = seg[t]
+                    i = eag[s]
+                    if kind[i] == KIND_GAUSSIAN:
+                        k0 = noff[s, 0] + a0 - nlo[s, 0]
+                        k1 = noff[s, 1] + a1 - nlo[s, 1]
+                        o = noff[s, 2] + b0 - nlo[s, 2]
+                        # sum_c w t2 and sum_c w t2 d2 on the run (t2: axis-2 table; d2 = q2 - p2)
+                        s0, s1 = _vdot2(buf[b0:b1], tab_new[o : o + b1 - b0], xs[b0:b1], nst[s, 2])
+                        pre = par[i].peak * par[i].inv_sigma2 * tab_new[k0] * tab_new[k1]
+                        if dim == 3:
+                            U[ch, i, 0] += pre * dtab_new[k0] * s0
+                            U[ch, i, 1] += pre * dtab_new[k1] * s0
+                            U[ch, i, 2] += pre * s1
+                        else:
+                            U[ch, i, 0] += pre * dtab_new[k1] * s0
+                            U[ch, i, 1] += pre * s1
+                    elif sigmoid is not None:
+                        gu = grads[u]
+                        ws = buf[b0:b1]
+                        nc = ws.shape[0]
+                        if dim == 3:
+                            U[ch, i, 0] += _vdot(ws, gu[0][:nc])
+                        g1, g2, gh = _vdot3(ws, gu[1][:nc], gu[2][:nc], gu[3][:nc])
+                        a = 1 if dim == 3 else 0  # state index of axis 1
+                        U[ch, i, a] += g1
+                        U[ch, i, a + 1] += g2
+                        U[ch, i, a + 2] += gh
+        else:
+            # sub-blocks of `block` rows, entry by entry (Gaussian entries only): an entry's
+            # axis-2 tables are read once for all its rows of the sub-block, not once a row;
+            # each row still receives its entries in its own order, and each agent its rows in
+            # row order, so the result has the same bits as row by row (docs/fast-path.md,
+            # "Sub-blocks")
+            bufs = np.empty((block, n2))
+            sp0s = np.empty((block, 2 * mc), np.int64)
+            sp1s = np.empty((block, 2 * mc), np.int64)
+            os0s = np.empty((block, mc), np.int64)
+            os1s = np.empty((block, mc), np.int64)
+            ns0s = np.empty((block, mc), np.int64)
+            ns1s = np.empty((block, mc), np.int64)
+            nsb = np.empty(block, np.int64)
+            cur = np.empty(block, np.int64)
+            # the sub-block's entries (ment, in the rows' common order) and for each its
+            # (row, position in the row's list) pairs mb, mu[mstart[m]:mstart[m + 1]]
+            ment = np.empty(block * mc, np.int64)
+            mstart = np.empty(block * mc + 1, np.int64)
+            mb = np.empty(block * mc, np.int64)
+            mu = np.empty(block * mc, np.int64)
+            for blk in range(mine):
+                jb = (ch + blk * nchunk) * ROW_BLOCK
+                je = min(jb + ROW_BLOCK, nrows)
+                for j0 in range(jb, je, block):
+                    nbr = min(block, je - j0)
+                    # (0) per row: each entry's old and new runs, their union, cleared
+                    for b in range(nbr):
+                        j = j0 + b
+                        r = rows[j]
+                        a0 = r // n1
+                        a1 = r - a0 * n1
+                        p0 = ptr[j]
+                        ns = 0
+                        s0r = sp0s[b]
+                        s1r = sp1s[b]
+                        for t in range(p0, ptr[j + 1]):
+                            s = seg[t]
+                            u = t - p0
+                            i = eag[s]
+                            os0s[b, u], os1s[b, u], ns = _entry_span(
+                                olo, ohi, ost, s, rad[i], a0, a1, lo3, step3, dim, s0r, s1r, ns
+                            )
+                            ns0s[b, u], ns1s[b, u], ns = _entry_span(
+                                nlo, nhi, nst, s, rad[i], a0, a1, lo3, step3, dim, s0r, s1r, ns
+                            )
+                        ns = _sort_merge(s0r, s1r, ns)
+                        nsb[b] = ns
+                        if ns > 0:
+                            clo = min(clo, s0r[0])
+                            chi = max(chi, s1r[ns - 1])
+                        bb = bufs[b]
+                        for k in range(ns):
+                            bb[s0r[k] : s1r[k]] = 0.0
+                        cur[b] = p0
+                    # merge the rows' lists (each in build_rows' order, rank) into one
+                    nm = 0
+                    q = 0
+                    while True:
+                        best = -1
+                        for b in range(nbr):
+                            if cur[b] < ptr[j0 + b + 1]:
+                                rk = rank[seg[cur[b]]]
+                                if best < 0 or rk < best:
+                                    best = rk
+                        if best < 0:
+                            break
+                        mstart[nm] = q
+                        for b in range(nbr):
+                            if cur[b] < ptr[j0 + b + 1] and rank[seg[cur[b]]] == best:
+                                ment[nm] = seg[cur[b]]
+                                mb[q] = b
+                                mu[q] = cur[b] - ptr[j0 + b]
+                                q += 1
+                                cur[b] += 1
+                        nm += 1
+                    mstart[nm] = q
+                    # (1) coverage change, entry by entry over its rows
+                    for m in range(nm):
+                        s = ment[m]
+                        i = eag[s]
+                        if skip[s]:
+                            continue
+                        A = par[i].peak
+                        oo = ooff[s, 2] - olo[s, 2]
+                        no = noff[s, 2] - nlo[s, 2]
+                        for qq in range(mstart[m], mstart[m + 1]):
+                            b = mb[qq]
+                            u = mu[qq]
+                            r = rows[j0 + b]
+                            a0 = r // n1
+                            a1 = r - a0 * n1
+                            ob0 = os0s[b, u]
+                            ob1 = os1s[b, u]
+                            nb0 = ns0s[b, u]
+                            nb1 = ns1s[b, u]
+                            ino = ob1 > ob0
+                            inn = nb1 > nb0
+                            if not (ino or inn):
+                                continue
+                            po = 0.0
+                            pn = 0.0
+                            if ino:
+                                po = (
+                                    A
+                                    * tab_old[ooff[s, 0] + a0 - olo[s, 0]]
+                                    * tab_old[ooff[s, 1] + a1 - olo[s, 1]]
+                                )
+                            if inn:
+                                pn = (
+                                    A
+                                    * tab_new[noff[s, 0] + a0 - nlo[s, 0]]
+                                    * tab_new[noff[s, 1] + a1 - nlo[s, 1]]
+                                )
+                            _gauss_move(bufs[b], tab_old, oo, ob0, ob1, po, tab_new, no, nb0, nb1,
+                                        pn)
+                    # (2) D, e, J and w on each row's union
+                    for b in range(nbr):
+                        base = rows[j0 + b] * n2
+                        bb = bufs[b]
+                        for k in range(nsb[b]):
+                            c0 = sp0s[b, k]
+                            c1 = sp1s[b, k]
+                            _row_update(
+                                e[base + c0 : base + c1],
+                                obst[base + c0 : base + c1],
+                                imp[base + c0 : base + c1] if has_imp else imp,
+                                has_imp,
+                                gfree,
+                                gobs,
+                                bb[c0:c1],
+                                jcol[c0:c1],
+                            )
+                    # (3) task term, entry by entry over its rows (in row order)
+                    for m in range(nm):
+                        s = ment[m]
+                        i = eag[s]
+                        y = nst[s, 2]
+                        for qq in range(mstart[m], mstart[m + 1]):
+                            b = mb[qq]
+                            u = mu[qq]
+                            b0 = ns0s[b, u]
+                            b1 = ns1s[b, u]
+                            if b1 <= b0:
+                                continue
+                            r = rows[j0 + b]
+                            a0 = r // n1
+                            a1 = r - a0 * n1
+                            k0 = noff[s, 0] + a0 - nlo[s, 0]
+                            k1 = noff[s, 1] + a1 - nlo[s, 1]
+                            o = noff[s, 2] + b0 - nlo[s, 2]
+                            s0, s1 = _vdot2(bufs[b][b0:b1], tab_new[o : o + b1 - b0], xs[b0:b1], y)
+                            pre = par[i].peak * par[i].inv_sigma2 * tab_new[k0] * tab_new[k1]
+                            if dim == 3:
+                                U[ch, i, 0] += pre * dtab_new[k0] * s0
+                                U[ch, i, 1] += pre * dtab_new[k1] * s0
+                                U[ch, i, 2] += pre * s1
+                            else:
+                                U[ch, i, 0] += pre * dtab_new[k1] * s0
+                                U[ch, i, 1] += pre * s1
         jacc = 0.0
         for c in range(clo, chi):
             jacc += jcol[c]

@@ -55,6 +55,24 @@ def _kernels():
     return k
 
 
+#: a Gaussian-only swarm's window pass goes through its rows in sub-blocks of BLOCK_ROWS rows,
+#: entry by entry, when the axis-2 tables a row reads average more than BLOCK_MIN_BYTES: then
+#: they no longer stay in the core's caches from one row to the next, and reading each once a
+#: sub-block pays (same bits either way; docs/fast-path.md, "Sub-blocks")
+BLOCK_ROWS = 8
+BLOCK_MIN_BYTES = 128 * 1024
+
+
+def table_bytes_per_row(old, new, nrows):
+    """Bytes of axis-2 Gaussian tables the window pass reads per row it visits, on average,
+    for the entries' windows ``old`` and ``new`` (Windows) over ``nrows`` rows."""
+    total = 0
+    for w in (old, new):
+        ext = np.maximum(w.hi - w.lo, 0)
+        total += int((ext[:, 0] * ext[:, 1] * ext[:, 2]).sum())
+    return 8.0 * total / max(nrows, 1)
+
+
 def _readonly(a):
     v = a.view()
     v.flags.writeable = False
@@ -128,6 +146,7 @@ class FastController(Controller):
         self._valid = False
         super().__init__(grid, descriptors, **kw)
         self._k = _kernels()
+        self._block_bytes = BLOCK_MIN_BYTES  # tests and warm_up set 0 (always) or inf (never)
         N = len(self.descriptors)
         kind = np.zeros(N, dtype=np.int64)
         params = np.zeros(N, dtype=KERNEL_PARAMS)
@@ -280,11 +299,17 @@ class FastController(Controller):
         key = np.where(empty_o, new.lo[:, 2],
                        np.where(empty_n, old.lo[:, 2], np.minimum(old.lo[:, 2], new.lo[:, 2])))
         order = np.argsort(key, kind="stable").astype(np.int64)
-        row_lists = RowLists(*k.build_rows(old.lo, old.hi, new.lo, new.hi, order, n0, n1))
+        rank = np.empty_like(order)
+        rank[order] = np.arange(order.size)
+        row_lists = RowLists(*k.build_rows(old.lo, old.hi, new.lo, new.hi, order, n0, n1), rank)
         # None: a Gaussian-only swarm, whose kernel is compiled without the sigmoid rows
-        sigmoid = None if self._gauss.all() else True
+        gauss_only = bool(self._gauss.all())
+        sigmoid = None if gauss_only else True
+        block = None
+        if gauss_only and table_bytes_per_row(old, new, row_lists.rows.size) > self._block_bytes:
+            block = BLOCK_ROWS
         dJ, U = k.window_pass(self._cells(), self._layout, row_lists, entry_agent, old, new, skip,
-                              self._agents, NCHUNK, sigmoid)
+                              self._agents, NCHUNK, sigmoid, block)
         return float(dJ.sum()), U.sum(axis=0)
 
     def _dstar_update(self, dstar, region):

@@ -180,7 +180,7 @@ def test_a_gaussian_swarm_gets_the_same_bits_from_the_kernel_without_the_sigmoid
         if force:  # the same kernel module, window_pass always given the sigmoid code
             k = ctl._k
             ctl._k = SimpleNamespace(**{n: getattr(k, n) for n in k.__all__})
-            ctl._k.window_pass = lambda *a, _k=k: _k.window_pass(*a[:-1], True)
+            ctl._k.window_pass = lambda *a, _k=k: _k.window_pass(*a[:-2], True, None)
         q, out = p.copy(), []
         for _ in range(4):
             t = ctl.evaluate(q, np.ones(grid.size), changed=())
@@ -189,6 +189,85 @@ def test_a_gaussian_swarm_gets_the_same_bits_from_the_kernel_without_the_sigmoid
         runs.append(out)
     for (ua, Ja, ea), (ub, Jb, eb) in zip(*runs):
         assert ua.tobytes() == ub.tobytes() and Ja == Jb and ea.tobytes() == eb.tobytes()
+
+
+@pytest.mark.parametrize("rows", [3, 8])
+@pytest.mark.parametrize("dim", [2, 3])
+def test_sub_blocks_give_the_bits_of_the_row_by_row_pass(dim, rows, monkeypatch):
+    """A Gaussian swarm's window pass in sub-blocks of rows (entry by entry over a sub-block,
+    for swarms whose tables overflow the caches) gives the bits of the row-by-row pass:
+    overlapping windows, varying importance, known obstacles, agents that do not move
+    (entries that only add their task term), sub-blocks cut short by a block's end."""
+    from descswarm_geo import fast
+
+    monkeypatch.setattr(fast, "BLOCK_ROWS", rows)
+    grid, _, _, kw = setup(dim, importance=varying_importance)
+    rng = np.random.default_rng(11 + dim)
+    N = 14
+    lo, hi = 0.1 * grid.hi, 0.9 * grid.hi
+    p = np.column_stack([rng.uniform(lo[a], hi[a], N) for a in range(dim)]
+                        + [rng.uniform(-3, 3, N)])
+    gauss = [Gaussian(peak=1.0 + 0.05 * i, sigma=0.4 + 0.03 * i) for i in range(N)]
+    runs, blocks = [], []
+    for limit in (math.inf, 0):
+        ctl = FastController(grid, gauss, resync=10**6, **kw)
+        ctl._block_bytes = limit
+        k = ctl._k
+        seen = []
+
+        def spy(*a, _k=k, _seen=seen):
+            _seen.append(a[-1])
+            return _k.window_pass(*a)
+
+        ctl._k = type("K", (), {n: staticmethod(getattr(k, n)) for n in k.__all__})
+        ctl._k.window_pass = staticmethod(spy)
+        q, out = p.copy(), []
+        for step in range(5):
+            t = ctl.evaluate(q, np.ones(grid.size), changed=())
+            out.append((t.u.copy(), t.J, np.asarray(t.e).copy()))
+            q2 = moving(q, t)
+            q2[: 3 + step % 2] = q[: 3 + step % 2]  # these agents stay where they are
+            q = q2
+        runs.append(out)
+        blocks.append(seen)
+    assert set(blocks[0]) == {None} and set(blocks[1]) == {rows}
+    for (ua, Ja, ea), (ub, Jb, eb) in zip(*runs):
+        assert ua.tobytes() == ub.tobytes() and Ja == Jb and ea.tobytes() == eb.tobytes()
+
+
+def test_sub_blocks_are_chosen_by_the_tables_a_row_reads():
+    """table_bytes_per_row: the axis-2 table bytes of both sides over the rows visited; a
+    dense Gaussian swarm's pass goes to sub-blocks, a sparse one or a swarm with a sigmoid
+    agent row by row."""
+    from descswarm_geo._kernel_args import Windows
+    from descswarm_geo.fast import BLOCK_MIN_BYTES, table_bytes_per_row
+
+    def windows(lo, hi):
+        lo, hi = np.array(lo, np.int64), np.array(hi, np.int64)
+        return Windows(lo, hi, None, None, None, None, None, None)
+
+    old = windows([[0, 0, 0], [0, 5, 5]], [[1, 10, 20], [0, 6, 6]])  # 200 cells, an empty box
+    new = windows([[0, 2, 0], [0, 5, 5]], [[1, 12, 30], [1, 6, 6]])  # 300 cells, 1 cell
+    assert table_bytes_per_row(old, new, 12) == 8.0 * 501 / 12
+    assert table_bytes_per_row(old, new, 0) == 8.0 * 501
+
+    def block_of(descs, n):
+        grid = Grid.from_bounds([[0, 0], [60, 60]], 0.1)
+        rng = np.random.default_rng(2)
+        p = np.column_stack([rng.uniform(5, 55, (n * len(descs), 2)), np.zeros(n * len(descs))])
+        ctl = FastController(grid, descs * n)
+        k, seen = ctl._k, []
+        ctl._k = type("K", (), {n: staticmethod(getattr(k, n)) for n in k.__all__})
+        ctl._k.window_pass = staticmethod(lambda *a: seen.append(a[-1]) or k.window_pass(*a))
+        ctl.evaluate(p, np.ones(grid.size))
+        ctl.evaluate(p + 0.01, np.ones(grid.size))  # an incremental step: old and new windows
+        return seen[-1]
+
+    # sigma 2 m at 0.1 m cells: windows of ~280 cells, ~2.2 KB of tables a side and row
+    assert block_of([Gaussian(sigma=2.0)], 4) is None
+    assert block_of([Gaussian(sigma=2.0)], 80) == 8
+    assert block_of([Gaussian(sigma=2.0), SigmoidFOV(range=1.0)], 80) is None
+    assert BLOCK_MIN_BYTES > 0
 
 
 @pytest.mark.parametrize("tol", [None, 1e-7])
