@@ -69,6 +69,7 @@ __all__ = [
     "build_rows",
     "cost_sum",
     "gaussian_tables",
+    "gaussian_tables_parallel",
     "mask_weights",
     "obstacle_exact",
     "obstacle_update",
@@ -85,6 +86,34 @@ __all__ = [
 #: reads); blocks are dealt to the chunks in turn (load balance)
 ROW_BLOCK = 32
 
+@nb.njit(inline="always", **_SERIAL)
+def _agent_tables(i, agents, states, lo, hi, table_offset, layout, tab, dtab):
+    """:func:`gaussian_tables` of agent ``i``."""
+    kind, par = agents.kind, agents.params
+    st, off = states, table_offset
+    lo3, step3, dim = layout.lo, layout.step, layout.dim
+    if kind[i] != KIND_GAUSSIAN:
+        return
+    s2 = par[i].sigma2
+    for a in range(3):
+        o = off[i, a] - lo[i, a]
+        if a == 0 and dim == 2:
+            if hi[i, 0] > lo[i, 0]:
+                tab[o + lo[i, 0]] = 1.0
+                dtab[o + lo[i, 0]] = 0.0
+            continue
+        # slices from 0 (a loop indexing tab[o + k] keeps numba's wrap-around test of
+        # negative indices, which stops vectorisation)
+        k0, n = lo[i, a], hi[i, a] - lo[i, a]
+        t = tab[off[i, a]:off[i, a] + n]
+        dt = dtab[off[i, a]:off[i, a] + n]
+        q0, h, p = lo3[a], step3[a], st[i, a]
+        for j in range(n):
+            d = q0 + (k0 + j + 0.5) * h - p
+            t[j] = exp_neg(-0.5 * (d * d) / s2)
+            dt[j] = d
+
+
 @nb.njit(**_SERIAL)
 def gaussian_tables(agents, states, lo, hi, table_offset, layout, tab, dtab):
     """Per-axis tables of the separable Gaussian windows.
@@ -95,31 +124,17 @@ def gaussian_tables(agents, states, lo, hi, table_offset, layout, tab, dtab):
     ``A * t0 * t1 * t2``; the exponential is ``exp_neg``, which vectorises, within 2 ulp of
     NumPy's); the dummy axis of a 2-D grid gets ``tab = 1`` and ``dtab = 0``.
     """
-    kind, par = agents.kind, agents.params
-    st, off = states, table_offset
-    lo3, step3, dim = layout.lo, layout.step, layout.dim
-    N = kind.shape[0]
-    for i in range(N):
-        if kind[i] != KIND_GAUSSIAN:
-            continue
-        s2 = par[i].sigma2
-        for a in range(3):
-            o = off[i, a] - lo[i, a]
-            if a == 0 and dim == 2:
-                if hi[i, 0] > lo[i, 0]:
-                    tab[o + lo[i, 0]] = 1.0
-                    dtab[o + lo[i, 0]] = 0.0
-                continue
-            # slices from 0 (a loop indexing tab[o + k] keeps numba's wrap-around test of
-            # negative indices, which stops vectorisation)
-            k0, n = lo[i, a], hi[i, a] - lo[i, a]
-            t = tab[off[i, a]:off[i, a] + n]
-            dt = dtab[off[i, a]:off[i, a] + n]
-            q0, h, p = lo3[a], step3[a], st[i, a]
-            for j in range(n):
-                d = q0 + (k0 + j + 0.5) * h - p
-                t[j] = exp_neg(-0.5 * (d * d) / s2)
-                dt[j] = d
+    for i in range(agents.kind.shape[0]):
+        _agent_tables(i, agents, states, lo, hi, table_offset, layout, tab, dtab)
+
+
+@nb.njit(**_PARALLEL)
+def gaussian_tables_parallel(agents, states, lo, hi, table_offset, layout, tab, dtab):
+    """:func:`gaussian_tables`, the agents in parallel (the same numbers: each agent's tables
+    are its own), for swarms with enough table cells to pay for a parallel region
+    (:data:`descswarm_geo.fast.PARALLEL_TABLES_MIN`)."""
+    for i in prange(agents.kind.shape[0]):
+        _agent_tables(i, agents, states, lo, hi, table_offset, layout, tab, dtab)
 
 
 # ------------------------------------------------------------------ rows

@@ -152,8 +152,9 @@ def warm_up():
     gauss = FastController(g, [descs[0], descs[0]], weight=Weight("quadratic"))
     for k in range(2):
         gauss.evaluate(p[:2] + 0.05 * k, target.dstar)
-    # and its sub-block version (a swarm of many Gaussian agents)
+    # and what a swarm of many Gaussian agents adds: the sub-block pass, the parallel tables
     gauss._block_bytes = 0
+    gauss._parallel_tables = 0
     gauss.evaluate(p[:2] + 0.1, target.dstar)
     # the moving 2-D masks' kernels
     from .geometry._footprint_kernels import warm_up as warm_up_footprints

@@ -61,6 +61,10 @@ def _kernels():
 #: sub-block pays (same bits either way; docs/fast-path.md, "Sub-blocks")
 BLOCK_ROWS = 8
 BLOCK_MIN_BYTES = 128 * 1024
+#: Gaussian table cells from which the tables are computed on all threads, where that pays for
+#: the parallel region (grid1024's 18 k cells take 72 us on one thread; agents1000's 570 k,
+#: 2.3 ms on one and 1.5 ms on two)
+PARALLEL_TABLES_MIN = 100_000
 
 
 def table_bytes_per_row(old, new, nrows):
@@ -146,7 +150,9 @@ class FastController(Controller):
         self._valid = False
         super().__init__(grid, descriptors, **kw)
         self._k = _kernels()
-        self._block_bytes = BLOCK_MIN_BYTES  # tests and warm_up set 0 (always) or inf (never)
+        # tests and warm_up set these to 0 (always) or inf (never)
+        self._block_bytes = BLOCK_MIN_BYTES
+        self._parallel_tables = PARALLEL_TABLES_MIN
         N = len(self.descriptors)
         kind = np.zeros(N, dtype=np.int64)
         params = np.zeros(N, dtype=KERNEL_PARAMS)
@@ -279,7 +285,9 @@ class FastController(Controller):
         total = int(lengths.sum())
         tab = np.empty(total)
         dtab = np.empty(total)
-        self._k.gaussian_tables(self._agents, st3, lo, hi, off, self._layout, tab, dtab)
+        k = self._k
+        tables = k.gaussian_tables_parallel if total >= self._parallel_tables else k.gaussian_tables
+        tables(self._agents, st3, lo, hi, off, self._layout, tab, dtab)
         return tab, dtab, off
 
     def _value_boxes(self, lo, hi):

@@ -85,6 +85,19 @@ def test_an_exact_path_run_never_imports_numba(quick_map, tmp_path):
     assert out[-2:] == ["0", "False"]
 
 
+def test_warm_up_builds_every_window_pass_a_mission_can_take():
+    """warm_up (``descswarm warm-up``) leaves nothing for a mission to compile in the window
+    pass: the builds with and without the sigmoid rows, the sub-block build of dense Gaussian
+    swarms, and the tables of both (serial and on all threads)."""
+    from descswarm_geo import _kernels as k
+    from descswarm_geo import bench
+
+    bench.warm_up()
+    builds = {tuple(str(t) for t in sig[-2:]) for sig in k.window_pass.signatures}
+    assert {("none", "none"), ("bool", "none"), ("none", "int64")} <= builds
+    assert k.gaussian_tables.signatures and k.gaussian_tables_parallel.signatures
+
+
 @pytest.mark.parametrize("cached", [False, True])
 def test_warm_up_compiles_or_loads_the_kernels_and_says_which(cached, capsys, monkeypatch):
     from descswarm_geo import bench, fast

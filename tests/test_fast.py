@@ -195,7 +195,8 @@ def test_a_gaussian_swarm_gets_the_same_bits_from_the_kernel_without_the_sigmoid
 @pytest.mark.parametrize("dim", [2, 3])
 def test_sub_blocks_give_the_bits_of_the_row_by_row_pass(dim, rows, monkeypatch):
     """A Gaussian swarm's window pass in sub-blocks of rows (entry by entry over a sub-block,
-    for swarms whose tables overflow the caches) gives the bits of the row-by-row pass:
+    for swarms whose tables overflow the caches), with its tables computed on all threads,
+    gives the bits of the row-by-row pass with serial tables:
     overlapping windows, varying importance, known obstacles, agents that do not move
     (entries that only add their task term), sub-blocks cut short by a block's end."""
     from descswarm_geo import fast
@@ -212,6 +213,7 @@ def test_sub_blocks_give_the_bits_of_the_row_by_row_pass(dim, rows, monkeypatch)
     for limit in (math.inf, 0):
         ctl = FastController(grid, gauss, resync=10**6, **kw)
         ctl._block_bytes = limit
+        ctl._parallel_tables = limit  # and the tables on all threads, or on one
         k = ctl._k
         seen = []
 

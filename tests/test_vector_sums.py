@@ -44,7 +44,7 @@ def test_offsets_from_cell_centres_are_the_gaussian_tables_offsets():
     ``dtab``; both must be the same numbers, bit for bit, or the task term would depend on
     which one a path uses."""
     from descswarm_geo._kernel_args import Agents, Layout
-    from descswarm_geo._kernels import gaussian_tables
+    from descswarm_geo._kernels import gaussian_tables, gaussian_tables_parallel
     from descswarm_geo.descriptors import KERNEL_PARAMS, KIND_GAUSSIAN, Gaussian
 
     rng = np.random.default_rng(3)
@@ -65,6 +65,10 @@ def test_offsets_from_cell_centres_are_the_gaussian_tables_offsets():
         params[k] = v
     agents = Agents(np.full(N, 5.0), np.full(N, KIND_GAUSSIAN, np.int64), params)
     gaussian_tables(agents, st, lo, hi, off, layout, tab, dtab)
+    # the agents on all threads: the same numbers
+    tab2, dtab2 = np.full_like(tab, np.nan), np.full_like(dtab, np.nan)
+    gaussian_tables_parallel(agents, st, lo, hi, off, layout, tab2, dtab2)
+    assert tab2.tobytes() == tab.tobytes() and dtab2.tobytes() == dtab.tobytes()
     for i in range(N):
         k = np.arange(lo[i, 2], hi[i, 2])
         x = lo3[2] + (k + 0.5) * step3[2]
