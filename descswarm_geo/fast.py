@@ -307,15 +307,17 @@ class FastController(Controller):
         key = np.where(empty_o, new.lo[:, 2],
                        np.where(empty_n, old.lo[:, 2], np.minimum(old.lo[:, 2], new.lo[:, 2])))
         order = np.argsort(key, kind="stable").astype(np.int64)
-        rank = np.empty_like(order)
-        rank[order] = np.arange(order.size)
-        row_lists = RowLists(*k.build_rows(old.lo, old.hi, new.lo, new.hi, order, n0, n1), rank)
+        rows, ptr, seg, maxcount = k.build_rows(old.lo, old.hi, new.lo, new.hi, order, n0, n1)
         # None: a Gaussian-only swarm, whose kernel is compiled without the sigmoid rows
         gauss_only = bool(self._gauss.all())
         sigmoid = None if gauss_only else True
         block = None
-        if gauss_only and table_bytes_per_row(old, new, row_lists.rows.size) > self._block_bytes:
+        rank = order[:0]  # each entry's place in order: read by the sub-block pass only
+        if gauss_only and table_bytes_per_row(old, new, rows.size) > self._block_bytes:
             block = BLOCK_ROWS
+            rank = np.empty_like(order)
+            rank[order] = np.arange(order.size)
+        row_lists = RowLists(rows, ptr, seg, maxcount, rank)
         dJ, U = k.window_pass(self._cells(), self._layout, row_lists, entry_agent, old, new, skip,
                               self._agents, NCHUNK, sigmoid, block)
         return float(dJ.sum()), U.sum(axis=0)
