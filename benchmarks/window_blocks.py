@@ -76,7 +76,7 @@ def main(argv=None):
     base = (args[0], args[1], rl) + tuple(args[3:10])
     per_row = rl.entries.shape[0] / max(rl.rows.shape[0], 1)
     print(f"{a.scenario}: {old.lo.shape[0]} entries, {per_row:.1f} a row, "
-          f"{table_bytes_per_row(old, new, rl.rows.size) / 1024:.0f} KB of tables a row")
+          f"{table_bytes_per_row(new, rl.rows.size) / 1024:.0f} KB of tables a row")
     variants = {"row by row": None}
     variants.update({f"blocks of {b}": b for b in map(int, a.blocks.split(","))})
 

@@ -67,14 +67,14 @@ BLOCK_MIN_BYTES = 128 * 1024
 PARALLEL_TABLES_MIN = 100_000
 
 
-def table_bytes_per_row(old, new, nrows):
-    """Bytes of axis-2 Gaussian tables the window pass reads per row it visits, on average,
-    for the entries' windows ``old`` and ``new`` (Windows) over ``nrows`` rows."""
-    total = 0
-    for w in (old, new):
-        ext = np.maximum(w.hi - w.lo, 0)
-        total += int((ext[:, 0] * ext[:, 1] * ext[:, 2]).sum())
-    return 8.0 * total / max(nrows, 1)
+def table_bytes_per_row(windows, nrows):
+    """Bytes of axis-2 Gaussian tables a window pass reads per row it visits, on average, over
+    ``nrows`` rows: those of the entries' new ``windows`` (Windows), counted twice for the old
+    and the new side of a step.  The new windows stand for the old ones (a step moves them
+    little), so that a first pass, which has no old windows, takes the same path as the steps
+    after it and a mission compiles one build of the kernel."""
+    ext = np.maximum(windows.hi - windows.lo, 0)
+    return 16.0 * int((ext[:, 0] * ext[:, 1] * ext[:, 2]).sum()) / max(nrows, 1)
 
 
 def _readonly(a):
@@ -313,7 +313,7 @@ class FastController(Controller):
         sigmoid = None if gauss_only else True
         block = None
         rank = order[:0]  # each entry's place in order: read by the sub-block pass only
-        if gauss_only and table_bytes_per_row(old, new, rows.size) > self._block_bytes:
+        if gauss_only and table_bytes_per_row(new, rows.size) > self._block_bytes:
             block = BLOCK_ROWS
             rank = np.empty_like(order)
             rank[order] = np.arange(order.size)

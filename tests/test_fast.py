@@ -238,9 +238,9 @@ def test_sub_blocks_give_the_bits_of_the_row_by_row_pass(dim, rows, monkeypatch)
 
 
 def test_sub_blocks_are_chosen_by_the_tables_a_row_reads():
-    """table_bytes_per_row: the axis-2 table bytes of both sides over the rows visited; a
-    dense Gaussian swarm's pass goes to sub-blocks, a sparse one or a swarm with a sigmoid
-    agent row by row."""
+    """table_bytes_per_row: the new windows' axis-2 table bytes, twice (old and new side),
+    over the rows visited; a dense Gaussian swarm's pass goes to sub-blocks from its first
+    pass on (one build compiled), a sparse one or a swarm with a sigmoid agent row by row."""
     from descswarm_geo._kernel_args import Windows
     from descswarm_geo.fast import BLOCK_MIN_BYTES, table_bytes_per_row
 
@@ -248,10 +248,9 @@ def test_sub_blocks_are_chosen_by_the_tables_a_row_reads():
         lo, hi = np.array(lo, np.int64), np.array(hi, np.int64)
         return Windows(lo, hi, None, None, None, None, None, None)
 
-    old = windows([[0, 0, 0], [0, 5, 5]], [[1, 10, 20], [0, 6, 6]])  # 200 cells, an empty box
-    new = windows([[0, 2, 0], [0, 5, 5]], [[1, 12, 30], [1, 6, 6]])  # 300 cells, 1 cell
-    assert table_bytes_per_row(old, new, 12) == 8.0 * 501 / 12
-    assert table_bytes_per_row(old, new, 0) == 8.0 * 501
+    new = windows([[0, 2, 0], [0, 5, 5], [0, 1, 1]], [[1, 12, 30], [1, 6, 6], [0, 9, 9]])
+    assert table_bytes_per_row(new, 12) == 16.0 * 301 / 12  # 300 + 1 cells, an empty box
+    assert table_bytes_per_row(new, 0) == 16.0 * 301
 
     def block_of(descs, n):
         grid = Grid.from_bounds([[0, 0], [60, 60]], 0.1)
@@ -261,8 +260,9 @@ def test_sub_blocks_are_chosen_by_the_tables_a_row_reads():
         k, seen = ctl._k, []
         ctl._k = type("K", (), {n: staticmethod(getattr(k, n)) for n in k.__all__})
         ctl._k.window_pass = staticmethod(lambda *a: seen.append(a[-1]) or k.window_pass(*a))
-        ctl.evaluate(p, np.ones(grid.size))
-        ctl.evaluate(p + 0.01, np.ones(grid.size))  # an incremental step: old and new windows
+        ctl.evaluate(p, np.ones(grid.size))  # the first pass: no old windows
+        ctl.evaluate(p + 0.01, np.ones(grid.size))  # an incremental step
+        assert len(set(seen)) == 1
         return seen[-1]
 
     # sigma 2 m at 0.1 m cells: windows of ~280 cells, ~2.2 KB of tables a side and row
