@@ -45,10 +45,11 @@ from ._row_kernels import (
     _box_row,
     _entry_span,
     _gauss_move,
+    _gauss_peaks,
+    _gauss_task,
     _row_update,
     _sort_merge,
     _vdot,
-    _vdot2,
     _vdot3,
 )
 from ._sigmoid_kernels import exp_neg, sigmoid_row
@@ -59,7 +60,7 @@ from ._sigmoid_kernels import exp_neg, sigmoid_row
 #: this file too, or processes would load a window_pass built from the old callees
 #: (tests/test_kernel_cache.py checks it)
 SIGMOID_KERNELS_SHA256 = "13be2cc1da98931f"
-ROW_KERNELS_SHA256 = "b9fd15989ae79c1b"
+ROW_KERNELS_SHA256 = "66a64a6a9a72204d"
 from .descriptors import KIND_FOV, KIND_GAUSSIAN, KIND_SIGMOID
 
 __all__ = [
@@ -399,21 +400,8 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
                     if not (ino or inn):
                         continue
                     if kind[i] == KIND_GAUSSIAN:
-                        A = par[i].peak
-                        po = 0.0
-                        pn = 0.0
-                        if ino:
-                            po = (
-                                A
-                                * tab_old[ooff[s, 0] + a0 - olo[s, 0]]
-                                * tab_old[ooff[s, 1] + a1 - olo[s, 1]]
-                            )
-                        if inn:
-                            pn = (
-                                A
-                                * tab_new[noff[s, 0] + a0 - nlo[s, 0]]
-                                * tab_new[noff[s, 1] + a1 - nlo[s, 1]]
-                            )
+                        po, pn = _gauss_peaks(par[i].peak, s, a0, a1, ino, inn, tab_old, ooff,
+                                              olo, tab_new, noff, nlo)
                         oo = ooff[s, 2] - olo[s, 2]  # old table index of cell c: oo + c
                         no = noff[s, 2] - nlo[s, 2]
                         _gauss_move(buf, tab_old, oo, ob0, ob1, po, tab_new, no, nb0, nb1, pn)
@@ -453,19 +441,9 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
                     s = seg[t]
                     i = eag[s]
                     if kind[i] == KIND_GAUSSIAN:
-                        k0 = noff[s, 0] + a0 - nlo[s, 0]
-                        k1 = noff[s, 1] + a1 - nlo[s, 1]
-                        o = noff[s, 2] + b0 - nlo[s, 2]
-                        # sum_c w t2 and sum_c w t2 d2 on the run (t2: axis-2 table; d2 = q2 - p2)
-                        s0, s1 = _vdot2(buf[b0:b1], tab_new[o : o + b1 - b0], xs[b0:b1], nst[s, 2])
-                        pre = par[i].peak * par[i].inv_sigma2 * tab_new[k0] * tab_new[k1]
-                        if dim == 3:
-                            U[ch, i, 0] += pre * dtab_new[k0] * s0
-                            U[ch, i, 1] += pre * dtab_new[k1] * s0
-                            U[ch, i, 2] += pre * s1
-                        else:
-                            U[ch, i, 0] += pre * dtab_new[k1] * s0
-                            U[ch, i, 1] += pre * s1
+                        _gauss_task(U, ch, i, s, a0, a1, b0, b1, buf, par[i].peak,
+                                    par[i].inv_sigma2, nst[s, 2], tab_new, dtab_new, noff, nlo,
+                                    xs, dim)
                     elif sigmoid is not None:
                         gu = grads[u]
                         ws = buf[b0:b1]
@@ -577,20 +555,8 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
                             inn = nb1 > nb0
                             if not (ino or inn):
                                 continue
-                            po = 0.0
-                            pn = 0.0
-                            if ino:
-                                po = (
-                                    A
-                                    * tab_old[ooff[s, 0] + a0 - olo[s, 0]]
-                                    * tab_old[ooff[s, 1] + a1 - olo[s, 1]]
-                                )
-                            if inn:
-                                pn = (
-                                    A
-                                    * tab_new[noff[s, 0] + a0 - nlo[s, 0]]
-                                    * tab_new[noff[s, 1] + a1 - nlo[s, 1]]
-                                )
+                            po, pn = _gauss_peaks(A, s, a0, a1, ino, inn, tab_old, ooff, olo,
+                                                  tab_new, noff, nlo)
                             _gauss_move(bufs[b], tab_old, oo, ob0, ob1, po, tab_new, no, nb0, nb1,
                                         pn)
                     # (2) D, e, J and w on each row's union
@@ -624,19 +590,9 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
                                 continue
                             r = rows[j0 + b]
                             a0 = r // n1
-                            a1 = r - a0 * n1
-                            k0 = noff[s, 0] + a0 - nlo[s, 0]
-                            k1 = noff[s, 1] + a1 - nlo[s, 1]
-                            o = noff[s, 2] + b0 - nlo[s, 2]
-                            s0, s1 = _vdot2(bufs[b][b0:b1], tab_new[o : o + b1 - b0], xs[b0:b1], y)
-                            pre = par[i].peak * par[i].inv_sigma2 * tab_new[k0] * tab_new[k1]
-                            if dim == 3:
-                                U[ch, i, 0] += pre * dtab_new[k0] * s0
-                                U[ch, i, 1] += pre * dtab_new[k1] * s0
-                                U[ch, i, 2] += pre * s1
-                            else:
-                                U[ch, i, 0] += pre * dtab_new[k1] * s0
-                                U[ch, i, 1] += pre * s1
+                            _gauss_task(U, ch, i, s, a0, r - a0 * n1, b0, b1, bufs[b],
+                                        par[i].peak, par[i].inv_sigma2, y, tab_new, dtab_new,
+                                        noff, nlo, xs, dim)
         jacc = 0.0
         for c in range(clo, chi):
             jacc += jcol[c]

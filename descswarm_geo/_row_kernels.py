@@ -321,3 +321,38 @@ def _gauss_move(buf, tab_old, oo, ob0, ob1, po, tab_new, no, nb0, nb1, pn):
             _axpy(buf[ob0:ob1], tab_old[oo + ob0 : oo + ob1], -po)
         if nb1 > nb0:
             _axpy(buf[nb0:nb1], tab_new[no + nb0 : no + nb1], pn)
+
+
+@nb.njit(inline="always", **_SERIAL)
+def _gauss_peaks(A, s, a0, a1, ino, inn, tab_old, ooff, olo, tab_new, noff, nlo):
+    """``(po, pn)``: the value factors ``A t0 t1`` of entry ``s``'s old and new Gaussian windows
+    on row ``(a0, a1)``, from their axis-0 and axis-1 tables (0 for a side not on the row)."""
+    po = 0.0
+    pn = 0.0
+    if ino:
+        po = A * tab_old[ooff[s, 0] + a0 - olo[s, 0]] * tab_old[ooff[s, 1] + a1 - olo[s, 1]]
+    if inn:
+        pn = A * tab_new[noff[s, 0] + a0 - nlo[s, 0]] * tab_new[noff[s, 1] + a1 - nlo[s, 1]]
+    return po, pn
+
+
+@nb.njit(inline="always", **_SERIAL)
+def _gauss_task(U, ch, i, s, a0, a1, b0, b1, w, A, inv_s2, y, tab_new, dtab_new, noff, nlo, xs,
+                dim):
+    """Add to ``U[ch, i]`` the task term of entry ``s`` (agent ``i``, a Gaussian of peak ``A``,
+    ``inv_s2 = 1 / sigma^2``, at ``y`` on axis 2) on the run ``[b0, b1)`` of row ``(a0, a1)``,
+    ``w`` the row's weights: ``sum_c w t2`` and ``sum_c w t2 d2`` (t2: its axis-2 table, d2 =
+    q2 - y from the cell centres ``xs``) times the row's factors, in the state layout (2-D:
+    x, y)."""
+    k0 = noff[s, 0] + a0 - nlo[s, 0]
+    k1 = noff[s, 1] + a1 - nlo[s, 1]
+    o = noff[s, 2] + b0 - nlo[s, 2]
+    s0, s1 = _vdot2(w[b0:b1], tab_new[o : o + b1 - b0], xs[b0:b1], y)
+    pre = A * inv_s2 * tab_new[k0] * tab_new[k1]
+    if dim == 3:
+        U[ch, i, 0] += pre * dtab_new[k0] * s0
+        U[ch, i, 1] += pre * dtab_new[k1] * s0
+        U[ch, i, 2] += pre * s1
+    else:
+        U[ch, i, 0] += pre * dtab_new[k1] * s0
+        U[ch, i, 1] += pre * s1
