@@ -85,7 +85,7 @@ print(json.dumps({"cpu_ms": cpu, "wall_ms": wall}))
 
 def _run(python, code, steps, blocks):
     out = subprocess.run([python, "-c", code, str(steps), str(blocks)], capture_output=True,
-                         text=True)
+                         text=True, check=False)
     if out.returncode != 0:
         raise SystemExit(f"{python}: the worker failed:\n{out.stderr.strip()[-2000:]}")
     return json.loads(out.stdout.strip().splitlines()[-1])
