@@ -53,13 +53,11 @@ if sys.argv[6] != "mission":  # every agent Gaussian, or every agent the mission
 sim = Simulation(sc, fast=True)
 for _ in range(5):
     sim.step()
-cpu, wall = [], []
-for _ in range(blocks):
-    c, t = time.process_time(), time.perf_counter()
-    for _ in range(steps):
-        sim.step()
-    cpu.append(1e3 * (time.process_time() - c) / steps)
-    wall.append(1e3 * (time.perf_counter() - t) / steps)
+import importlib.util as _u
+_spec = _u.spec_from_file_location("_timing", sys.argv[-1])
+_timing = _u.module_from_spec(_spec)
+_spec.loader.exec_module(_timing)
+cpu, wall = _timing.block_ms(sim.step, steps, blocks)
 print(json.dumps({"tree": descswarm_geo.__file__, "cpu_ms": cpu, "wall_ms": wall}))
 """
 
@@ -68,7 +66,8 @@ def _run(tree, a, scenario):
     env = dict(os.environ, PYTHONPATH=str(tree))
     source = "own" if a.own_bench else str(HERE / "descswarm_geo" / "bench.py")
     cmd = [sys.executable, "-c", WORKER, source, scenario,
-           str(a.steps), str(a.blocks), str(a.realmap), a.descriptors]
+           str(a.steps), str(a.blocks), str(a.realmap), a.descriptors,
+           str(Path(__file__).resolve().parent / "_timing.py")]
     # cwd = the tree: ``python -c`` puts the working directory first on sys.path
     out = subprocess.run(cmd, env=env, cwd=str(tree), check=True, capture_output=True,
                          text=True).stdout

@@ -26,6 +26,7 @@ import json
 import statistics
 import subprocess
 import sys
+from pathlib import Path
 
 CC_WORKER = r"""
 import json, sys, time, types
@@ -53,13 +54,11 @@ def step():
 
 for _ in range(5):
     step()
-cpu, wall = [], []
-for _ in range(blocks):
-    c, t = time.process_time(), time.perf_counter()
-    for _ in range(steps):
-        step()
-    cpu.append(1e3 * (time.process_time() - c) / steps)
-    wall.append(1e3 * (time.perf_counter() - t) / steps)
+import importlib.util as _u
+_spec = _u.spec_from_file_location("_timing", sys.argv[-1])
+_timing = _u.module_from_spec(_spec)
+_spec.loader.exec_module(_timing)
+cpu, wall = _timing.block_ms(step, steps, blocks)
 print(json.dumps({"cpu_ms": cpu, "wall_ms": wall}))
 """
 
@@ -72,20 +71,19 @@ warm_up()
 sim = Simulation(build("grid1024"), fast=True)
 for _ in range(5):
     sim.step()
-cpu, wall = [], []
-for _ in range(blocks):
-    c, t = time.process_time(), time.perf_counter()
-    for _ in range(steps):
-        sim.step()
-    cpu.append(1e3 * (time.process_time() - c) / steps)
-    wall.append(1e3 * (time.perf_counter() - t) / steps)
+import importlib.util as _u
+_spec = _u.spec_from_file_location("_timing", sys.argv[-1])
+_timing = _u.module_from_spec(_spec)
+_spec.loader.exec_module(_timing)
+cpu, wall = _timing.block_ms(sim.step, steps, blocks)
 print(json.dumps({"cpu_ms": cpu, "wall_ms": wall}))
 """
 
 
 def _run(python, code, steps, blocks):
-    out = subprocess.run([python, "-c", code, str(steps), str(blocks)], capture_output=True,
-                         text=True, check=False)
+    timing = str(Path(__file__).resolve().parent / "_timing.py")
+    out = subprocess.run([python, "-c", code, str(steps), str(blocks), timing],
+                         capture_output=True, text=True, check=False)
     if out.returncode != 0:
         raise SystemExit(f"{python}: the worker failed:\n{out.stderr.strip()[-2000:]}")
     return json.loads(out.stdout.strip().splitlines()[-1])
