@@ -53,11 +53,8 @@ if sys.argv[6] != "mission":  # every agent Gaussian, or every agent the mission
 sim = Simulation(sc, fast=True)
 for _ in range(5):
     sim.step()
-import importlib.util as _u
-_spec = _u.spec_from_file_location("_timing", sys.argv[-1])
-_timing = _u.module_from_spec(_spec)
-_spec.loader.exec_module(_timing)
-cpu, wall = _timing.block_ms(sim.step, steps, blocks)
+block_ms = __import__("runpy").run_path(sys.argv[-1])["block_ms"]  # _timing.py
+cpu, wall = block_ms(sim.step, steps, blocks)
 print(json.dumps({"tree": descswarm_geo.__file__, "cpu_ms": cpu, "wall_ms": wall}))
 """
 

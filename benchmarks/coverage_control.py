@@ -54,11 +54,8 @@ def step():
 
 for _ in range(5):
     step()
-import importlib.util as _u
-_spec = _u.spec_from_file_location("_timing", sys.argv[-1])
-_timing = _u.module_from_spec(_spec)
-_spec.loader.exec_module(_timing)
-cpu, wall = _timing.block_ms(step, steps, blocks)
+block_ms = __import__("runpy").run_path(sys.argv[-1])["block_ms"]  # _timing.py
+cpu, wall = block_ms(step, steps, blocks)
 print(json.dumps({"cpu_ms": cpu, "wall_ms": wall}))
 """
 
@@ -71,11 +68,8 @@ warm_up()
 sim = Simulation(build("grid1024"), fast=True)
 for _ in range(5):
     sim.step()
-import importlib.util as _u
-_spec = _u.spec_from_file_location("_timing", sys.argv[-1])
-_timing = _u.module_from_spec(_spec)
-_spec.loader.exec_module(_timing)
-cpu, wall = _timing.block_ms(sim.step, steps, blocks)
+block_ms = __import__("runpy").run_path(sys.argv[-1])["block_ms"]  # _timing.py
+cpu, wall = block_ms(sim.step, steps, blocks)
 print(json.dumps({"cpu_ms": cpu, "wall_ms": wall}))
 """
 
