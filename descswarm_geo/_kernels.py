@@ -286,8 +286,9 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
     (``row_lists.rank`` orders the merged lists); for Gaussian-only swarms (``sigmoid`` None)
     with more tables per row than the caches hold (:data:`descswarm_geo.fast.BLOCK_MIN_BYTES`).
     Each row gets its entries in its own order and each agent its rows in row order, so the
-    bits are those of the row-by-row pass (one entry per agent). Like ``sigmoid``, each value
-    type is its own compiled kernel, holding only its own path.
+    bits are those of the row-by-row pass (an agent's task term comes from one entry: the
+    old-only entry of a far jump has no new runs). Like ``sigmoid``, each value type is its own
+    compiled kernel, holding only its own path.
 
     Returns
     -------
