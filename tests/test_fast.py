@@ -198,7 +198,8 @@ def test_sub_blocks_give_the_bits_of_the_row_by_row_pass(dim, rows, monkeypatch)
     for swarms whose tables overflow the caches), with its tables computed on all threads,
     gives the bits of the row-by-row pass with serial tables:
     overlapping windows, varying importance, known obstacles, agents that do not move
-    (entries that only add their task term), sub-blocks cut short by a block's end."""
+    (entries that only add their task term), a far jump (an agent with two entries),
+    sub-blocks cut short by a block's end."""
     from descswarm_geo import fast
 
     monkeypatch.setattr(fast, "BLOCK_ROWS", rows)
@@ -209,16 +210,18 @@ def test_sub_blocks_give_the_bits_of_the_row_by_row_pass(dim, rows, monkeypatch)
     p = np.column_stack([rng.uniform(lo[a], hi[a], N) for a in range(dim)]
                         + [rng.uniform(-3, 3, N)])
     gauss = [Gaussian(peak=1.0 + 0.05 * i, sigma=0.4 + 0.03 * i) for i in range(N)]
+    gauss[5] = Gaussian(peak=1.2, sigma=0.15)  # a narrow window, for the far jump below
     runs, blocks = [], []
     for limit in (math.inf, 0):
         ctl = FastController(grid, gauss, resync=10**6, **kw)
         ctl._block_bytes = limit
         ctl._parallel_tables = limit  # and the tables on all threads, or on one
         k = ctl._k
-        seen = []
+        seen, entries = [], []
 
-        def spy(*a, _k=k, _seen=seen):
+        def spy(*a, _k=k, _seen=seen, _entries=entries):
             _seen.append(a[-1])
+            _entries.append(len(a[3]))
             return _k.window_pass(*a)
 
         ctl._k = type("K", (), {n: staticmethod(getattr(k, n)) for n in k.__all__})
@@ -229,10 +232,14 @@ def test_sub_blocks_give_the_bits_of_the_row_by_row_pass(dim, rows, monkeypatch)
             out.append((t.u.copy(), t.J, np.asarray(t.e).copy()))
             q2 = moving(q, t)
             q2[: 3 + step % 2] = q[: 3 + step % 2]  # these agents stay where they are
+            if step == 2:  # a far jump: the old and the new window do not meet (two entries)
+                far = np.where(q2[5, :dim] > 0.5 * (grid.lo + grid.hi)[:dim], 0.1, 0.9)
+                q2[5, :dim] = grid.lo[:dim] + far * (grid.hi - grid.lo)[:dim]
             q = q2
         runs.append(out)
         blocks.append(seen)
     assert set(blocks[0]) == {None} and set(blocks[1]) == {rows}
+    assert max(entries) > N  # the far jump was one
     for (ua, Ja, ea), (ub, Jb, eb) in zip(*runs):
         assert ua.tobytes() == ub.tobytes() and Ja == Jb and ea.tobytes() == eb.tobytes()
 
