@@ -477,3 +477,33 @@ def test_deadlock_study_example(client2, geometry, capsys):
     assert {"runs", "ok", "deadlocks", "deadlock_rate"} <= set(table.columns)
     assert (table["runs"] == 2).all() and (table["ok"] == 2).all()
     assert "deadlocks over 2 random starts" in capsys.readouterr().out
+
+
+def test_the_sync_cancel_race_of_distributed_is_not_shown_and_nothing_else_is_hidden():
+    """distributed's ``sync``, interrupted before its coroutine started, logs a NameError from
+    its ``cancel`` callback through tornado (a traceback on a clean SIGTERM of a sweep). The
+    sweep's filter drops exactly that record: a NameError raised elsewhere, another error from
+    that ``cancel``, or a record without an exception still pass."""
+    import logging
+
+    from descswarm_geo.sweep.driver import _SyncCancelFilter
+
+    def record_of(source, filename):
+        ns = {}
+        # a function compiled under that file name, as the traceback's last frame
+        exec(compile(source, filename, "exec"), ns)  # noqa: S102
+        try:
+            ns["cancel"]()
+        except Exception:  # noqa: BLE001 - whatever the snippet raises is the record's
+            exc_info = sys.exc_info()
+        return logging.LogRecord("tornado.application", logging.ERROR, filename, 1,
+                                 "Exception in callback", None, exc_info)
+
+    race = "def cancel():\n    if future is not None:\n        pass\nfuture = None\ndel future\n"
+    f = _SyncCancelFilter()
+    assert not f.filter(record_of(race, "/site-packages/distributed/utils.py"))
+    assert f.filter(record_of(race, "/site-packages/other/utils.py"))
+    assert f.filter(record_of("def cancel():\n    raise ValueError('x')\n",
+                              "/site-packages/distributed/utils.py"))
+    plain = logging.LogRecord("tornado.application", logging.ERROR, "x", 1, "no exc", None, None)
+    assert f.filter(plain)

@@ -136,6 +136,28 @@ def _say(progress, msg):
 
 
 # ------------------------------------------------------------------- sweep
+class _SyncCancelFilter(logging.Filter):
+    """Drops the one record distributed's ``sync`` logs when a signal interrupts it before its
+    coroutine has started (distributed 2026.11, ``distributed/utils.py``): its ``cancel``
+    callback reads ``future`` before anything assigned it, and tornado logs that NameError with
+    its traceback (the race pointed out in the review of dask/distributed#5722). Nothing had
+    started, so nothing needed cancelling; the sweep reports the interrupt itself."""
+
+    def filter(self, record):
+        exc = record.exc_info
+        if not exc or exc[0] is not NameError or exc[2] is None:
+            return True
+        tb = exc[2]
+        while tb.tb_next is not None:
+            tb = tb.tb_next
+        code = tb.tb_frame.f_code
+        return not (code.co_name == "cancel"
+                    and Path(code.co_filename).as_posix().endswith("distributed/utils.py"))
+
+
+_SYNC_CANCEL = _SyncCancelFilter()
+
+
 def _open_client(client, workers, progress):
     """(client, things to close) for a Client, a scheduler address or None."""
     distributed = require("dask")
@@ -333,6 +355,8 @@ def _sweep(
         distributed = require("dask")
         require("pandas")
         c, owned = _open_client(client, workers, progress)
+        # stays installed: the loop may run that callback after the sweep has returned
+        logging.getLogger("tornado.application").addFilter(_SYNC_CANCEL)
         bar = _Bar(len(todo), enabled=progress)
         futures = {}
         interrupted = False
