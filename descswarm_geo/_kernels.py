@@ -43,12 +43,12 @@ from ._field_kernels import (
 from ._kernel_args import _PARALLEL, _SERIAL
 from ._row_kernels import (
     _box_row,
-    _entry_span,
     _gauss_move,
     _gauss_peaks,
     _gauss_task,
-    _row_update,
+    _row_runs,
     _sort_merge,
+    _union_update,
     _vdot,
     _vdot3,
 )
@@ -60,7 +60,7 @@ from ._sigmoid_kernels import exp_neg, sigmoid_row
 #: this file too, or processes would load a window_pass built from the old callees
 #: (tests/test_kernel_cache.py checks it)
 SIGMOID_KERNELS_SHA256 = "13be2cc1da98931f"
-ROW_KERNELS_SHA256 = "66a64a6a9a72204d"
+ROW_KERNELS_SHA256 = "b2e447f3b5dd0473"
 from .descriptors import KIND_FOV, KIND_GAUSSIAN, KIND_SIGMOID
 
 __all__ = [
@@ -368,23 +368,11 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
                 base = r * n2
                 p0 = ptr[j]
                 # (0) each entry's old and new runs on this row, and their union
-                ns = 0
-                for t in range(p0, ptr[j + 1]):
-                    s = seg[t]
-                    u = t - p0
-                    i = eag[s]
-                    os0[u], os1[u], ns = _entry_span(
-                        olo, ohi, ost, s, rad[i], a0, a1, lo3, step3, dim, sp0, sp1, ns
-                    )
-                    ns0[u], ns1[u], ns = _entry_span(
-                        nlo, nhi, nst, s, rad[i], a0, a1, lo3, step3, dim, sp0, sp1, ns
-                    )
-                ns = _sort_merge(sp0, sp1, ns)
+                ns = _row_runs(p0, ptr[j + 1], seg, eag, rad, olo, ohi, ost, nlo, nhi, nst, a0,
+                               a1, lo3, step3, dim, os0, os1, ns0, ns1, sp0, sp1, buf)
                 if ns > 0:
                     clo = min(clo, sp0[0])
                     chi = max(chi, sp1[ns - 1])
-                for k in range(ns):
-                    buf[sp0[k] : sp1[k]] = 0.0
                 # (1) coverage change
                 for t in range(p0, ptr[j + 1]):
                     s = seg[t]
@@ -419,19 +407,7 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
                             sigmoid_row(buf, nvals, vn, grads[u], nb0, nb1, not skip[s], kind[i],
                                         par[i], nst[s], q0, q1, lo2, step2, dim)
                 # (2) D, e, J and w on the union
-                for k in range(ns):
-                    c0 = base + sp0[k]
-                    c1 = base + sp1[k]
-                    _row_update(
-                        e[c0:c1],
-                        obst[c0:c1],
-                        imp[c0:c1] if has_imp else imp,
-                        has_imp,
-                        gfree,
-                        gobs,
-                        buf[sp0[k] : sp1[k]],
-                        jcol[sp0[k] : sp1[k]],
-                    )
+                _union_update(e, obst, imp, has_imp, gfree, gobs, base, sp0, sp1, ns, buf, jcol)
                 # (3) task term of the agents whose new window crosses the row
                 for t in range(p0, ptr[j + 1]):
                     u = t - p0
@@ -489,27 +465,13 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
                         a0 = r // n1
                         a1 = r - a0 * n1
                         p0 = ptr[j]
-                        ns = 0
-                        s0r = sp0s[b]
-                        s1r = sp1s[b]
-                        for t in range(p0, ptr[j + 1]):
-                            s = seg[t]
-                            u = t - p0
-                            i = eag[s]
-                            os0s[b, u], os1s[b, u], ns = _entry_span(
-                                olo, ohi, ost, s, rad[i], a0, a1, lo3, step3, dim, s0r, s1r, ns
-                            )
-                            ns0s[b, u], ns1s[b, u], ns = _entry_span(
-                                nlo, nhi, nst, s, rad[i], a0, a1, lo3, step3, dim, s0r, s1r, ns
-                            )
-                        ns = _sort_merge(s0r, s1r, ns)
+                        ns = _row_runs(p0, ptr[j + 1], seg, eag, rad, olo, ohi, ost, nlo, nhi,
+                                       nst, a0, a1, lo3, step3, dim, os0s[b], os1s[b], ns0s[b],
+                                       ns1s[b], sp0s[b], sp1s[b], bufs[b])
                         nsb[b] = ns
                         if ns > 0:
-                            clo = min(clo, s0r[0])
-                            chi = max(chi, s1r[ns - 1])
-                        bb = bufs[b]
-                        for k in range(ns):
-                            bb[s0r[k] : s1r[k]] = 0.0
+                            clo = min(clo, sp0s[b, 0])
+                            chi = max(chi, sp1s[b, ns - 1])
                         cur[b] = p0
                     # merge the rows' lists (each in build_rows' order, rank) into one
                     nm = 0
@@ -562,21 +524,8 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
                                         pn)
                     # (2) D, e, J and w on each row's union
                     for b in range(nbr):
-                        base = rows[j0 + b] * n2
-                        bb = bufs[b]
-                        for k in range(nsb[b]):
-                            c0 = sp0s[b, k]
-                            c1 = sp1s[b, k]
-                            _row_update(
-                                e[base + c0 : base + c1],
-                                obst[base + c0 : base + c1],
-                                imp[base + c0 : base + c1] if has_imp else imp,
-                                has_imp,
-                                gfree,
-                                gobs,
-                                bb[c0:c1],
-                                jcol[c0:c1],
-                            )
+                        _union_update(e, obst, imp, has_imp, gfree, gobs, rows[j0 + b] * n2,
+                                      sp0s[b], sp1s[b], nsb[b], bufs[b], jcol)
                     # (3) task term, entry by entry over its rows (in row order)
                     for m in range(nm):
                         s = ment[m]

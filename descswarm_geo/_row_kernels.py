@@ -356,3 +356,36 @@ def _gauss_task(U, ch, i, s, a0, a1, b0, b1, w, A, inv_s2, y, tab_new, dtab_new,
     else:
         U[ch, i, 0] += pre * dtab_new[k1] * s0
         U[ch, i, 1] += pre * s1
+
+
+@nb.njit(inline="always", **_SERIAL)
+def _row_runs(p0, p1, seg, eag, rad, olo, ohi, ost, nlo, nhi, nst, a0, a1, lo3, step3, dim,
+              os0, os1, ns0, ns1, sp0, sp1, buf):
+    """Step (0) of row ``(a0, a1)``: the old and new runs of its entries ``seg[p0:p1]`` (into
+    ``os0, os1`` and ``ns0, ns1`` at their positions in the list), the union of those runs
+    (``sp0, sp1``), cleared in ``buf``; returns the union's number of runs."""
+    ns = 0
+    for t in range(p0, p1):
+        s = seg[t]
+        u = t - p0
+        i = eag[s]
+        os0[u], os1[u], ns = _entry_span(olo, ohi, ost, s, rad[i], a0, a1, lo3, step3, dim,
+                                         sp0, sp1, ns)
+        ns0[u], ns1[u], ns = _entry_span(nlo, nhi, nst, s, rad[i], a0, a1, lo3, step3, dim,
+                                         sp0, sp1, ns)
+    ns = _sort_merge(sp0, sp1, ns)
+    for k in range(ns):
+        buf[sp0[k] : sp1[k]] = 0.0
+    return ns
+
+
+@nb.njit(inline="always", **_SERIAL)
+def _union_update(e, obst, imp, has_imp, gfree, gobs, base, sp0, sp1, ns, buf, jcol):
+    """Step (2) of the row whose cell 0 is ``base``: :func:`_row_update` on each run of its
+    union ``[sp0, sp1)`` (``ns`` runs)."""
+    for k in range(ns):
+        c0 = sp0[k]
+        c1 = sp1[k]
+        _row_update(e[base + c0 : base + c1], obst[base + c0 : base + c1],
+                    imp[base + c0 : base + c1] if has_imp else imp, has_imp, gfree, gobs,
+                    buf[c0:c1], jcol[c0:c1])
