@@ -60,7 +60,7 @@ from ._sigmoid_kernels import exp_neg, sigmoid_row
 #: this file too, or processes would load a window_pass built from the old callees
 #: (tests/test_kernel_cache.py checks it)
 SIGMOID_KERNELS_SHA256 = "13be2cc1da98931f"
-ROW_KERNELS_SHA256 = "b2e447f3b5dd0473"
+ROW_KERNELS_SHA256 = "d2b41d7f0c8edca6"
 from .descriptors import KIND_FOV, KIND_GAUSSIAN, KIND_SIGMOID
 
 __all__ = [
@@ -332,9 +332,8 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
         if kind[eag[s]] != KIND_GAUSSIAN:
             wsig = max(wsig, nhi[s, 2] - nlo[s, 2])
     for ch in prange(nchunk):
-        # change of sum f sigma per column (axis 2), over this chunk's rows in order; summed
-        # over the columns [clo, chi) it touched at the end
-        jcol = np.zeros(n2)
+        # change of sum f sigma over this chunk's rows, in row order
+        jacc = 0.0
         # the cell centres along axis 2: the task term's offsets q - p are computed from them,
         # as gaussian_tables computes dtab (the same operations, the same bits), rather than
         # read from dtab: with many agents a row's tables do not fit in L2, and one table
@@ -342,8 +341,6 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
         xs = np.empty(n2)
         for c in range(n2):
             xs[c] = lo2 + (c + 0.5) * step2
-        clo = n2
-        chi = 0
         mine = (nblocks - ch + nchunk - 1) // nchunk if ch < nblocks else 0
         mc = max(maxcount, 1)
         if block is None:
@@ -370,9 +367,6 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
                 # (0) each entry's old and new runs on this row, and their union
                 ns = _row_runs(p0, ptr[j + 1], seg, eag, rad, olo, ohi, ost, nlo, nhi, nst, a0,
                                a1, lo3, step3, dim, os0, os1, ns0, ns1, sp0, sp1, buf)
-                if ns > 0:
-                    clo = min(clo, sp0[0])
-                    chi = max(chi, sp1[ns - 1])
                 # (1) coverage change
                 for t in range(p0, ptr[j + 1]):
                     s = seg[t]
@@ -407,7 +401,8 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
                             sigmoid_row(buf, nvals, vn, grads[u], nb0, nb1, not skip[s], kind[i],
                                         par[i], nst[s], q0, q1, lo2, step2, dim)
                 # (2) D, e, J and w on the union
-                _union_update(e, obst, imp, has_imp, gfree, gobs, base, sp0, sp1, ns, buf, jcol)
+                jacc += _union_update(e, obst, imp, has_imp, gfree, gobs, base, sp0, sp1, ns,
+                                      buf)
                 # (3) task term of the agents whose new window crosses the row
                 for t in range(p0, ptr[j + 1]):
                     u = t - p0
@@ -469,9 +464,6 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
                                        nst, a0, a1, lo3, step3, dim, os0s[b], os1s[b], ns0s[b],
                                        ns1s[b], sp0s[b], sp1s[b], bufs[b])
                         nsb[b] = ns
-                        if ns > 0:
-                            clo = min(clo, sp0s[b, 0])
-                            chi = max(chi, sp1s[b, ns - 1])
                         cur[b] = p0
                     # merge the rows' lists (each in build_rows' order, rank) into one
                     nm = 0
@@ -524,8 +516,9 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
                                         pn)
                     # (2) D, e, J and w on each row's union
                     for b in range(nbr):
-                        _union_update(e, obst, imp, has_imp, gfree, gobs, rows[j0 + b] * n2,
-                                      sp0s[b], sp1s[b], nsb[b], bufs[b], jcol)
+                        jacc += _union_update(e, obst, imp, has_imp, gfree, gobs,
+                                              rows[j0 + b] * n2, sp0s[b], sp1s[b], nsb[b],
+                                              bufs[b])
                     # (3) task term, entry by entry over its rows (in row order)
                     for m in range(nm):
                         s = ment[m]
@@ -543,8 +536,5 @@ def window_pass(cells, layout, row_lists, entry_agent, old, new, skip, agents, n
                             _gauss_task(U, ch, i, s, a0, r - a0 * n1, b0, b1, bufs[b],
                                         par[i].peak, par[i].inv_sigma2, y, tab_new, dtab_new,
                                         noff, nlo, xs, dim)
-        jacc = 0.0
-        for c in range(clo, chi):
-            jacc += jcol[c]
         dJ[ch] = jacc
     return dJ, U

@@ -3,7 +3,7 @@
 The window pass runs, on each row it visits, these helpers, all inlined into it: the runs of
 an entry's window on the row (:func:`_span`, the arithmetic of
 :func:`descswarm_geo.grid._ball_mask`), their union (:func:`_sort_merge`), the Gaussian
-coverage change (:func:`_gauss_move`), the error and weight update (:func:`_row_update`) and
+coverage change (:func:`_gauss_move`), the error and weight update (:func:`_vupdate`) and
 the task term's row sums, written as explicit vector code in a fixed order
 (:func:`_vector_sums`: ``_vdot``, ``_vdot2``, ``_vdot3``).  Every
 operation is plain IEEE arithmetic (no fast-math), so compiled and cached kernels give the same
@@ -214,34 +214,120 @@ def _vdot(typingctx, w, a):
     return sig, codegen
 
 
-@nb.njit(inline="always", **_SERIAL)
-def _row_update(e, obst, imp, has_imp, gfree, gobs, buf, jcol):
-    """``e -= dv`` on one run (slices, ``dv = buf``); add the change of f*sigma to ``jcol``
-    cell by cell
-    (no sum across cells, so the loop vectorises without reassociation), leave w in buf."""
-    if has_imp:
-        for c in range(buf.shape[0]):
-            ee = e[c]
-            g = gobs if obst[c] else gfree
-            fo = max(g, ee)
-            ee -= buf[c]
-            pos = ee > g
-            fn = ee if pos else g
-            e[c] = ee
-            iv = imp[c]
-            jcol[c] += (fn * fn - fo * fo) * iv
-            buf[c] = (2.0 * ee if pos else 0.0) * iv
-    else:
-        for c in range(buf.shape[0]):
-            ee = e[c]
-            g = gobs if obst[c] else gfree
-            fo = max(g, ee)
-            ee -= buf[c]
-            pos = ee > g
-            fn = ee if pos else g
-            e[c] = ee
-            jcol[c] += fn * fn - fo * fo
-            buf[c] = 2.0 * ee if pos else 0.0
+def _update_ir(context, builder, sig, args, has_imp):
+    """IR of :func:`_vupdate` (``has_imp`` False) or :func:`_vupdate_imp`."""
+    dbl = ir.DoubleType()
+    vec = ir.VectorType(dbl, LANES)
+    names = ("e", "obst", "imp", "buf") if has_imp else ("e", "obst", "buf")
+    arr = {k: context.make_array(t)(context, builder, v)
+           for k, t, v in zip(names, sig.args, args)}
+    gfree, gobs = args[len(names)], args[len(names) + 1]
+    n = builder.extract_value(arr["buf"].shape, 0)
+    intp = n.type
+    group = LANES * ACCUMULATORS
+
+    def splat(x):
+        v = ir.Constant(vec, ir.Undefined)
+        for lane in range(LANES):
+            v = builder.insert_element(v, x, ir.Constant(ir.IntType(32), lane))
+        return v
+
+    def cells(load, store, gf, go, zero, two, zb, acc):
+        """One cell (scalars) or LANES cells (vectors): update e and buf, add to acc (``zb``:
+        a zero byte or vector of bytes, ``zero``, ``two``: 0.0 and 2.0, of the same shape)."""
+        ee = load("e")
+        on = builder.icmp_unsigned("!=", load("obst"), zb)
+        g = builder.select(on, go, gf)
+        fo = builder.select(builder.fcmp_ordered(">", ee, g), ee, g)  # max(g, ee)
+        ee = builder.fsub(ee, load("buf"))
+        pos = builder.fcmp_ordered(">", ee, g)
+        fn = builder.select(pos, ee, g)
+        store("e", ee)
+        dj = builder.fsub(builder.fmul(fn, fn), builder.fmul(fo, fo))
+        w = builder.select(pos, builder.fmul(two, ee), zero)
+        if has_imp:
+            iv = load("imp")
+            dj = builder.fmul(dj, iv)
+            w = builder.fmul(w, iv)
+        store("buf", w)
+        builder.store(builder.fadd(builder.load(acc), dj), acc)
+
+    vzero = ir.Constant(vec, [0.0] * LANES)
+    accs = [cgutils.alloca_once_value(builder, vzero) for _ in range(ACCUMULATORS)]
+    tail = cgutils.alloca_once_value(builder, ir.Constant(dbl, 0.0))
+    vgf, vgo, vtwo = splat(gfree), splat(gobs), splat(ir.Constant(dbl, 2.0))
+    byte = ir.IntType(8)
+    bvec = ir.VectorType(byte, LANES)
+    ngroups = builder.udiv(n, ir.Constant(intp, group))
+    with cgutils.for_range(builder, ngroups) as loop:
+        first = builder.mul(loop.index, ir.Constant(intp, group))
+        for u in range(ACCUMULATORS):
+            c = builder.add(first, ir.Constant(intp, LANES * u))
+
+            def vptr(k, c=c):
+                ty = bvec if k == "obst" else vec
+                return builder.bitcast(builder.gep(arr[k].data, [c]), ty.as_pointer())
+
+            def vload(k, vptr=vptr):
+                return builder.load(vptr(k), align=1 if k == "obst" else 8)
+
+            def vstore(k, x, vptr=vptr):
+                builder.store(x, vptr(k), align=8)
+
+            cells(vload, vstore, vgf, vgo, vzero, vtwo, ir.Constant(bvec, [0] * LANES), accs[u])
+    start = builder.mul(ngroups, ir.Constant(intp, group))
+    with cgutils.for_range(builder, builder.sub(n, start)) as loop:
+        c = builder.add(start, loop.index)
+
+        def sload(k, c=c):
+            return builder.load(builder.gep(arr[k].data, [c]))
+
+        def sstore(k, x, c=c):
+            builder.store(x, builder.gep(arr[k].data, [c]))
+
+        cells(sload, sstore, gfree, gobs, ir.Constant(dbl, 0.0), ir.Constant(dbl, 2.0),
+              ir.Constant(byte, 0), tail)
+    v = builder.load(accs[0])
+    for u in range(1, ACCUMULATORS):
+        v = builder.fadd(v, builder.load(accs[u]))
+    lanes = [builder.extract_element(v, ir.Constant(ir.IntType(32), k)) for k in range(LANES)]
+    while len(lanes) > 1:
+        lanes = [builder.fadd(lanes[k], lanes[k + 1]) for k in range(0, len(lanes), 2)]
+    return builder.fadd(lanes[0], builder.load(tail))
+
+
+def _update_args_ok(e, obst, buf, *imp):
+    return (_contiguous_rows(e, buf, *imp) and isinstance(obst, types.Array) and obst.ndim == 1
+            and obst.layout == "C" and obst.dtype == types.boolean)
+
+
+@intrinsic
+def _vupdate(typingctx, e, obst, buf, gfree, gobs):
+    """Step (2) on one run (equally long contiguous slices; ``dv = buf``), cell by cell: ``g``
+    the clip level (``gobs`` on known-obstacle cells, else ``gfree``), ``fo = max(g, e)``,
+    ``e -= dv``, ``fn = max(g, e)``, ``buf = 2 e`` where ``e > g`` else 0 (w = f_e, dV and sigma
+    left out); returns ``sum fn^2 - fo^2`` (the change of sum f), cell ``c`` in lane ``c mod
+    (LANES * ACCUMULATORS)`` of a vector accumulator, the lanes added in a fixed tree, the
+    cells past the last whole group one by one: a fixed order of IEEE operations, vector code
+    with no store but e and buf."""
+    if not (_update_args_ok(e, obst, buf) and isinstance(gfree, types.Float)
+            and isinstance(gobs, types.Float)):
+        return None
+    sig = types.float64(e, obst, buf, types.float64, types.float64)
+    return sig, lambda context, builder, signature, args: _update_ir(
+        context, builder, signature, args, False)
+
+
+@intrinsic
+def _vupdate_imp(typingctx, e, obst, imp, buf, gfree, gobs):
+    """:func:`_vupdate` with the importance sigma: each cell's change of f and its weight
+    times ``imp``."""
+    if not (_update_args_ok(e, obst, buf, imp) and isinstance(gfree, types.Float)
+            and isinstance(gobs, types.Float)):
+        return None
+    sig = types.float64(e, obst, imp, buf, types.float64, types.float64)
+    return sig, lambda context, builder, signature, args: _update_ir(
+        context, builder, signature, args, True)
 
 
 @nb.njit(inline="always", **_SERIAL)
@@ -380,12 +466,18 @@ def _row_runs(p0, p1, seg, eag, rad, olo, ohi, ost, nlo, nhi, nst, a0, a1, lo3, 
 
 
 @nb.njit(inline="always", **_SERIAL)
-def _union_update(e, obst, imp, has_imp, gfree, gobs, base, sp0, sp1, ns, buf, jcol):
-    """Step (2) of the row whose cell 0 is ``base``: :func:`_row_update` on each run of its
-    union ``[sp0, sp1)`` (``ns`` runs)."""
+def _union_update(e, obst, imp, has_imp, gfree, gobs, base, sp0, sp1, ns, buf):
+    """Step (2) of the row whose cell 0 is ``base``: :func:`_vupdate` on each run of its union
+    ``[sp0, sp1)`` (``ns`` runs); returns the row's change of sum f sigma (the runs' sums added
+    in order)."""
+    dj = 0.0
     for k in range(ns):
         c0 = sp0[k]
         c1 = sp1[k]
-        _row_update(e[base + c0 : base + c1], obst[base + c0 : base + c1],
-                    imp[base + c0 : base + c1] if has_imp else imp, has_imp, gfree, gobs,
-                    buf[c0:c1], jcol[c0:c1])
+        if has_imp:
+            dj += _vupdate_imp(e[base + c0 : base + c1], obst[base + c0 : base + c1],
+                               imp[base + c0 : base + c1], buf[c0:c1], gfree, gobs)
+        else:
+            dj += _vupdate(e[base + c0 : base + c1], obst[base + c0 : base + c1], buf[c0:c1],
+                           gfree, gobs)
+    return dj

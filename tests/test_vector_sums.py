@@ -1,4 +1,5 @@
-"""The window pass's row sums (``_row_kernels._vdot``, ``_vdot2``, ``_vdot3``): explicit vector code
+"""The window pass's row sums (``_row_kernels._vdot``, ``_vdot2``, ``_vdot3``) and row update
+(``_vupdate``, ``_vupdate_imp``): explicit vector code
 in a fixed lane order, so they must equal the plain sums to rounding for every length (whole
 groups of 8 cells and the tail alike), on slices at any offset, and give the same bits for the
 same numbers wherever they sit in memory.  ``_vdot2``'s offsets ``x - y`` are the Gaussian
@@ -8,7 +9,7 @@ import numba as nb
 import numpy as np
 import pytest
 
-from descswarm_geo._row_kernels import _vdot, _vdot2, _vdot3
+from descswarm_geo._row_kernels import _vdot, _vdot2, _vdot3, _vupdate, _vupdate_imp
 
 
 @nb.njit(cache=False)
@@ -74,3 +75,65 @@ def test_offsets_from_cell_centres_are_the_gaussian_tables_offsets():
         x = lo3[2] + (k + 0.5) * step3[2]
         got = dtab[off[i, 2] : off[i, 2] + k.size]
         assert np.array_equal(got, x - st[i, 2])
+
+
+@nb.njit(cache=False)
+def _update(e, obst, imp, buf, gfree, gobs, lo, hi, with_imp):
+    if with_imp:
+        return _vupdate_imp(e[lo:hi], obst[lo:hi], imp[lo:hi], buf[lo:hi], gfree, gobs)
+    return _vupdate(e[lo:hi], obst[lo:hi], buf[lo:hi], gfree, gobs)
+
+
+def _update_reference(e, obst, imp, buf, gfree, gobs):
+    """Step (2) of the window pass cell by cell in Python floats, and its sum in
+    ``_vupdate``'s order: cell c in lane c mod 8 (two vectors of 4), the two vectors added,
+    their lanes as (0 + 1) + (2 + 3), then the cells past the last whole group of 8."""
+    n = e.shape[0]
+    e, buf, dj = e.copy(), buf.copy(), np.zeros(n)
+    for c in range(n):
+        g = gobs if obst[c] else gfree
+        fo = max(g, e[c])
+        ee = e[c] - buf[c]
+        fn = max(g, ee)
+        e[c] = ee
+        dj[c] = (fn * fn - fo * fo) * (1.0 if imp is None else imp[c])
+        buf[c] = (2.0 * ee if ee > g else 0.0) * (1.0 if imp is None else imp[c])
+    whole = n - n % 8
+    acc = [[0.0] * 4 for _ in range(2)]
+    for c in range(whole):
+        acc[(c % 8) // 4][c % 4] += dj[c]
+    v = [acc[0][k] + acc[1][k] for k in range(4)]
+    tail = 0.0
+    for c in range(whole, n):
+        tail += dj[c]
+    return e, buf, ((v[0] + v[1]) + (v[2] + v[3])) + tail
+
+
+@pytest.mark.parametrize("n", [0, 1, 4, 7, 8, 9, 16, 23, 100])
+@pytest.mark.parametrize("levels", [(0.0, -np.inf), (-np.inf, -np.inf), (0.25, 0.0)])
+@pytest.mark.parametrize("with_imp", [False, True])
+def test_row_update_is_the_cell_by_cell_update(n, levels, with_imp):
+    """``_vupdate`` / ``_vupdate_imp`` (step (2) of the window pass, explicit vector code): the
+    error and weights of the cell-by-cell formulas bit for bit, including cells exactly at the
+    clip level and on known obstacles, and the change of sum f in their fixed order, bit for
+    bit; on slices at any offset."""
+    gfree, gobs = levels
+    rng = np.random.default_rng(n + 7 * len(str(levels)) + with_imp)
+    off = 3
+    e = rng.normal(size=n + off + 2)
+    if np.isfinite(gfree):
+        e[::5] = gfree  # at the clip level: f_e = 0 there (the comparison is strict)
+    obst = rng.random(e.shape[0]) < 0.3
+    buf = rng.normal(size=e.shape[0])
+    buf[::7] = 0.0
+    imp = rng.uniform(0.0, 2.0, e.shape[0])
+    s = slice(off, off + n)
+    want_e, want_w, want_j = _update_reference(e[s], obst[s], imp[s] if with_imp else None,
+                                               buf[s], gfree, gobs)
+    E, B = e.copy(), buf.copy()
+    got = _update(E, obst, imp, B, gfree, gobs, off, off + n, with_imp)
+    assert np.array_equal(E[s], want_e) and np.array_equal(B[s], want_w)
+    assert got == want_j
+    # cells outside the slice untouched
+    assert np.array_equal(E[:off], e[:off]) and np.array_equal(E[off + n:], e[off + n:])
+    assert np.array_equal(B[:off], buf[:off]) and np.array_equal(B[off + n:], buf[off + n:])
