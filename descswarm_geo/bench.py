@@ -473,7 +473,7 @@ def run_scenario(name: str, *, steps=None, quick=False, window_tol=None, progres
     """
     from . import __version__
     from .fast import NaiveController
-    from .simulation import Simulation
+    from .simulation import Simulation, frozen_heap
 
     warm_up()  # kernels loaded from numba's cache (or compiled) before anything is timed
     t0 = time.perf_counter()
@@ -524,8 +524,9 @@ def run_scenario(name: str, *, steps=None, quick=False, window_tol=None, progres
     spent[0] = 0.0
     c1 = time.process_time()
     t1 = time.perf_counter()
-    for _ in range(steps):
-        sim.step()
+    with frozen_heap():  # as Simulation.run
+        for _ in range(steps):
+            sim.step()
     wall = time.perf_counter() - t1
     cpu = time.process_time() - c1
     keep()

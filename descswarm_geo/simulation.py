@@ -33,7 +33,9 @@ barrier (see ``docs/theory.md``).
 
 from __future__ import annotations
 
+import gc
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -122,6 +124,31 @@ class Result:
     @property
     def steps(self) -> int:
         return int(self.t.shape[0]) - 1
+
+
+@contextmanager
+def frozen_heap():
+    """Leave the objects alive at entry out of the cyclic garbage collector's passes until exit.
+
+    A mission allocates short-lived Python objects every step (shapely points for the range
+    queries: 1000 a step with 1000 agents), and every so many of CPython's young-generation
+    collections a full one walks the whole heap, ~125 k objects once numba, shapely and
+    scipy are loaded: ~70 ms each, 1.9 ms a step on average for agents1000.  ``gc.freeze``
+    moves the objects alive now to the permanent generation, so that those passes walk only
+    what the run allocated (0.1 ms a step); ``gc.unfreeze`` at exit puts them back (both
+    O(1)).  Reference counting frees objects as before; only an object alive at entry that
+    ends up in a garbage cycle during the run waits for a collection after exit.
+
+    Does nothing when the collector is off or objects are already frozen: the caller
+    manages the collector, and exiting would thaw its objects too."""
+    if not gc.isenabled() or gc.get_freeze_count():
+        yield
+        return
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
 
 
 def _kept(a):
@@ -617,74 +644,77 @@ class Simulation:
         switched_off = np.zeros(T, dtype=np.int64)  # (agent, obstacle) pairs clipped off, per state
         k = 0
         last_full = -1
-        try:
-            while True:
-                terms = self._terms
-                u = self.applied_velocity(terms)
-                rec["p"][k] = self.state
-                rec["u_task"][k] = terms.u_task
-                rec["u_obs"][k] = terms.u_obs
-                rec["u_ca"][k] = terms.u_ca
-                rec["u"][k] = u
-                body = self._applied[1]
-                if body is not None:
-                    speeds["v"][k], speeds["omega"][k] = body[:, 0], body[:, 1]
-                costs["J_df"][k] = terms.J_df
-                costs["J_obs"][k] = obstacle_cost(self.controller, terms)
-                costs["J_ca"][k] = terms.J_ca
-                costs["J"][k] = terms.J
-                switched_off[k] = terms.obstacle_switched_off
-                t[k] = self.t
-                if detected is not None:
-                    detected[k] = self.sensor.fractions()
-                if poses is not None:
-                    poses[k] = self.obstacles.poses()
-                speed = float(np.max(np.linalg.norm(u[:, : self.m], axis=1))) if N else 0.0
-                self._max_speed_seen = max(self._max_speed_seen, speed)
-                still_tol = self.settings.deadlock_speed
-                if still_tol is None:
-                    still_tol = (
-                        stop.speed_below
-                        if stop.speed_below is not None
-                        else 1e-3 * self._max_speed_seen
+        with frozen_heap():  # no full collections over the heap of before the run
+            try:
+                while True:
+                    terms = self._terms
+                    u = self.applied_velocity(terms)
+                    rec["p"][k] = self.state
+                    rec["u_task"][k] = terms.u_task
+                    rec["u_obs"][k] = terms.u_obs
+                    rec["u_ca"][k] = terms.u_ca
+                    rec["u"][k] = u
+                    body = self._applied[1]
+                    if body is not None:
+                        speeds["v"][k], speeds["omega"][k] = body[:, 0], body[:, 1]
+                    costs["J_df"][k] = terms.J_df
+                    costs["J_obs"][k] = obstacle_cost(self.controller, terms)
+                    costs["J_ca"][k] = terms.J_ca
+                    costs["J"][k] = terms.J
+                    switched_off[k] = terms.obstacle_switched_off
+                    t[k] = self.t
+                    if detected is not None:
+                        detected[k] = self.sensor.fractions()
+                    if poses is not None:
+                        poses[k] = self.obstacles.poses()
+                    speed = float(np.max(np.linalg.norm(u[:, : self.m], axis=1))) if N else 0.0
+                    self._max_speed_seen = max(self._max_speed_seen, speed)
+                    still_tol = self.settings.deadlock_speed
+                    if still_tol is None:
+                        still_tol = (
+                            stop.speed_below
+                            if stop.speed_below is not None
+                            else 1e-3 * self._max_speed_seen
+                        )
+                    self._still_steps = self._still_steps + 1 if speed <= still_tol else 0
+                    cost_tol = (
+                        stop.cost_below if stop.cost_below is not None else 1e-3 * costs["J"][0]
                     )
-                self._still_steps = self._still_steps + 1 if speed <= still_tol else 0
-                cost_tol = stop.cost_below if stop.cost_below is not None else 1e-3 * costs["J"][0]
-                if (
-                    not deadlock
-                    and k > 0
-                    and self._still_steps >= stop.patience
-                    and terms.J > cost_tol
-                ):
-                    deadlock = True
-                    deadlock_step = k - stop.patience + 1
-                last_full = k
-                bar.update(k, J=terms.J)
-                if k >= steps:
-                    break
-                if stop.cost_below is not None and terms.J < stop.cost_below:
-                    stopped = "cost_below"
-                    break
-                if stop.speed_below is not None and self._still_steps >= stop.patience:
-                    stopped = "speed_below"
-                    break
-                if requested is not None and requested():
-                    interrupted = True
-                    stopped = "interrupted"
-                    break
-                self.step(u)
-                k += 1
-        except KeyboardInterrupt:
-            interrupted = True
-            stopped = "interrupted"
-            # keep only the fully recorded states
-            k = max(last_full, 0)
-        except DivergenceError as exc:  # the caller saves exc.result, then reports exc
-            diverged = exc
-            stopped = "diverged"
-            if last_full < 0:  # diverged at once: the initial positions are all there is
-                rec["p"][0] = self.state
-            k = max(last_full, 0)
+                    if (
+                        not deadlock
+                        and k > 0
+                        and self._still_steps >= stop.patience
+                        and terms.J > cost_tol
+                    ):
+                        deadlock = True
+                        deadlock_step = k - stop.patience + 1
+                    last_full = k
+                    bar.update(k, J=terms.J)
+                    if k >= steps:
+                        break
+                    if stop.cost_below is not None and terms.J < stop.cost_below:
+                        stopped = "cost_below"
+                        break
+                    if stop.speed_below is not None and self._still_steps >= stop.patience:
+                        stopped = "speed_below"
+                        break
+                    if requested is not None and requested():
+                        interrupted = True
+                        stopped = "interrupted"
+                        break
+                    self.step(u)
+                    k += 1
+            except KeyboardInterrupt:
+                interrupted = True
+                stopped = "interrupted"
+                # keep only the fully recorded states
+                k = max(last_full, 0)
+            except DivergenceError as exc:  # the caller saves exc.result, then reports exc
+                diverged = exc
+                stopped = "diverged"
+                if last_full < 0:  # diverged at once: the initial positions are all there is
+                    rec["p"][0] = self.state
+                k = max(last_full, 0)
         wall = time.perf_counter() - wall0
         bar.close(k, J=float(costs["J"][k]))
         T = k + 1

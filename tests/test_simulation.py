@@ -1,6 +1,7 @@
 """Mission runner: recording, guard, speed cap, early stop, deadlock, interrupts, run files."""
 
 import copy
+import gc
 import json
 from pathlib import Path
 
@@ -10,10 +11,11 @@ import yaml
 from guard_spy import count_obstacle_queries
 from test_mapfile import BASE
 
+from descswarm_geo.errors import DivergenceError
 from descswarm_geo.fileio import atomic_write
 from descswarm_geo.mapfile import apply_overrides, load_map
 from descswarm_geo.rundir import load_run, save_run
-from descswarm_geo.simulation import Simulation
+from descswarm_geo.simulation import Simulation, frozen_heap
 
 QUICK = apply_overrides(
     BASE, {"simulation.steps": 30, "simulation.dt": 0.05, "domain.resolution": 0.25}
@@ -149,6 +151,61 @@ def test_keyboard_interrupt_keeps_what_was_simulated(tmp_path, monkeypatch):
     save_run(res, out, plots=False)
     run = load_run(out)
     assert run.arrays["p"].shape[0] == 7 and run.metrics["interrupted"] is True
+
+
+def test_frozen_heap_freezes_what_is_alive_and_thaws_only_its_own_freeze():
+    """Objects alive at entry are out of the collector's passes inside, back after; a heap
+    the caller froze stays frozen, and a disabled collector is left alone."""
+    assert gc.get_freeze_count() == 0
+    with frozen_heap():
+        assert gc.get_freeze_count() > 0
+        gc.collect()  # collects young objects only; what was alive at entry stays frozen
+        assert gc.get_freeze_count() > 0
+    assert gc.get_freeze_count() == 0
+    with pytest.raises(RuntimeError), frozen_heap():  # an exception thaws too
+        raise RuntimeError
+    assert gc.get_freeze_count() == 0
+    gc.freeze()
+    try:
+        before = gc.get_freeze_count()
+        with frozen_heap():
+            pass
+        assert gc.get_freeze_count() == before  # the caller's freeze is its own
+    finally:
+        gc.unfreeze()
+    gc.disable()
+    try:
+        with frozen_heap():
+            assert gc.get_freeze_count() == 0
+    finally:
+        gc.enable()
+
+
+def test_run_steps_with_the_old_heap_frozen_and_thaws_it_however_it_ends(tmp_path, monkeypatch):
+    """Simulation.run keeps the objects alive before it out of the collector's full passes
+    (the step loop allocates shapely points every step) and thaws them when it returns, is
+    interrupted or diverges."""
+    sc = scenario(tmp_path, **{"simulation.steps": 5})
+    seen = []
+
+    def stop():
+        seen.append(gc.get_freeze_count())
+        return False
+
+    Simulation(sc).run(progress=False, stop=stop)
+    assert len(seen) == 5 and min(seen) > 0 and gc.get_freeze_count() == 0
+    sim = Simulation(sc)
+    monkeypatch.setattr(sim, "step", lambda u=None: (_ for _ in ()).throw(KeyboardInterrupt))
+    assert sim.run(progress=False).interrupted and gc.get_freeze_count() == 0
+    sim = Simulation(sc)
+
+    def diverge(u=None):
+        raise DivergenceError("test")
+
+    monkeypatch.setattr(sim, "step", diverge)
+    with pytest.raises(DivergenceError):
+        sim.run(progress=False)
+    assert gc.get_freeze_count() == 0
 
 
 def test_run_files_and_atomic_write(tmp_path):
