@@ -69,8 +69,10 @@ __all__ = [
     "KIND_SIGMOID",
     "build_rows",
     "cost_sum",
+    "entry_order",
     "gaussian_tables",
     "gaussian_tables_parallel",
+    "incremental_entries",
     "mask_weights",
     "obstacle_exact",
     "obstacle_update",
@@ -227,6 +229,99 @@ def build_rows(olo, ohi, nlo, nhi, order, n0, n1):
                     seg[where[r]] = s
                     where[r] += 1
     return rows, ptr, seg, maxcount
+
+
+@nb.njit(**_SERIAL)
+def incremental_entries(ost, olo, ohi, ooff, ovoff, nst, nlo, nhi, noff, nvoff):
+    """The entries of an incremental window pass, from every agent's previous window (``o*``:
+    state, box, table and value offsets) and new one (``n*``).
+
+    Agent i is entry i: old window removed, new one added, or its new window's task term
+    only (``skip``) when state and box are unchanged.  An agent whose new box does not meet
+    its old one (both non-empty) is two entries, i with the new box only and one more, after
+    the N agents in agent order, with the old box only.  Returns the E entries' agents and
+    skip flags, then their old sides' boxes, table offsets, states and value offsets, then
+    their new sides' (an empty side: the box 0).
+    """
+    N = ost.shape[0]
+    moved = np.empty(N, np.bool_)
+    split = np.zeros(N, np.bool_)
+    E = N
+    for i in range(N):
+        same = True
+        for a in range(ost.shape[1]):
+            if ost[i, a] != nst[i, a]:
+                same = False
+        meet = True
+        full_o = True
+        full_n = True
+        for a in range(3):
+            if olo[i, a] != nlo[i, a] or ohi[i, a] != nhi[i, a]:
+                same = False
+            if not max(olo[i, a], nlo[i, a]) < min(ohi[i, a], nhi[i, a]):
+                meet = False
+            full_o = full_o and ohi[i, a] > olo[i, a]
+            full_n = full_n and nhi[i, a] > nlo[i, a]
+        moved[i] = not same
+        if moved[i] and not meet and full_o and full_n:
+            split[i] = True
+            E += 1
+    eag = np.empty(E, np.int64)
+    skip = np.zeros(E, np.bool_)
+    olo2 = np.zeros((E, 3), np.int64)
+    ohi2 = np.zeros((E, 3), np.int64)
+    ooff2 = np.empty((E, 3), np.int64)
+    ost2 = np.empty((E, ost.shape[1]))
+    ovoff2 = np.empty(E, np.int64)
+    nlo2 = np.zeros((E, 3), np.int64)
+    nhi2 = np.zeros((E, 3), np.int64)
+    noff2 = np.empty((E, 3), np.int64)
+    nst2 = np.empty((E, nst.shape[1]))
+    nvoff2 = np.empty(E, np.int64)
+    j = N
+    for i in range(N):
+        for side in range(2 if split[i] else 1):
+            s = i if side == 0 else j
+            eag[s] = i
+            keep_old = moved[i] and (side == 1 or not split[i])
+            keep_new = side == 0
+            skip[s] = side == 0 and not moved[i]
+            for a in range(3):
+                if keep_old:
+                    olo2[s, a] = olo[i, a]
+                    ohi2[s, a] = ohi[i, a]
+                if keep_new:
+                    nlo2[s, a] = nlo[i, a]
+                    nhi2[s, a] = nhi[i, a]
+                ooff2[s, a] = ooff[i, a]
+                noff2[s, a] = noff[i, a]
+            for a in range(ost.shape[1]):
+                ost2[s, a] = ost[i, a]
+                nst2[s, a] = nst[i, a]
+            ovoff2[s] = ovoff[i]
+            nvoff2[s] = nvoff[i]
+            if side == 1:
+                j += 1
+    return eag, skip, olo2, ohi2, ooff2, ost2, ovoff2, nlo2, nhi2, noff2, nst2, nvoff2
+
+
+@nb.njit(**_SERIAL)
+def entry_order(olo, ohi, nlo, nhi):
+    """The entries by where their boxes start along axis 2 (the new box's start for an entry
+    with no old box, the old one's with no new box, else the smaller), ties in entry order:
+    each row's list of :func:`build_rows` then comes nearly sorted."""
+    E = olo.shape[0]
+    key = np.empty(E, np.int64)
+    for s in range(E):
+        empty_o = ohi[s, 0] <= olo[s, 0] or ohi[s, 1] <= olo[s, 1] or ohi[s, 2] <= olo[s, 2]
+        empty_n = nhi[s, 0] <= nlo[s, 0] or nhi[s, 1] <= nlo[s, 1] or nhi[s, 2] <= nlo[s, 2]
+        if empty_o:
+            key[s] = nlo[s, 2]
+        elif empty_n:
+            key[s] = olo[s, 2]
+        else:
+            key[s] = min(olo[s, 2], nlo[s, 2])
+    return np.argsort(key, kind="mergesort").astype(np.int64)
 
 
 @nb.njit(**_SERIAL)

@@ -302,11 +302,7 @@ class FastController(Controller):
         (Windows)."""
         k = self._k
         n0, n1, _ = self._shape3
-        empty_o = np.any(old.hi <= old.lo, axis=1)
-        empty_n = np.any(new.hi <= new.lo, axis=1)
-        key = np.where(empty_o, new.lo[:, 2],
-                       np.where(empty_n, old.lo[:, 2], np.minimum(old.lo[:, 2], new.lo[:, 2])))
-        order = np.argsort(key, kind="stable").astype(np.int64)
+        order = k.entry_order(old.lo, old.hi, new.lo, new.hi)
         rows, ptr, seg, maxcount = k.build_rows(old.lo, old.hi, new.lo, new.hi, order, n0, n1)
         # None: a Gaussian-only swarm, whose kernel is compiled without the sigmoid rows
         gauss_only = bool(self._gauss.all())
@@ -379,37 +375,14 @@ class FastController(Controller):
         if krows.size:
             dJ += k.obstacle_update(self._masks, krows, dH, self._cells(), self._dobs)
         dJ += self._dstar_update(dstar, region)
-        N = st3.shape[0]
-        olo, ohi, ooff, ost = self._lo, self._hi, self._off, self._st3
-        moved = ~(
-            np.all(st3 == ost, axis=1) & np.all(lo == olo, axis=1) & np.all(hi == ohi, axis=1)
-        )
+        voff, vals = self._value_boxes(lo, hi)
         # one entry per agent (old and new window); a move to a window that does not meet
         # the old one becomes two entries, old-only and new-only
-        meet = np.all(np.maximum(olo, lo) < np.minimum(ohi, hi), axis=1)
-        split = np.flatnonzero(moved & ~meet & np.all(ohi > olo, axis=1) & np.all(hi > lo, axis=1))
-        keep_old = moved.copy()
-        keep_old[split] = False
-        none = np.zeros((N, 3), dtype=np.int64)
-        kc = keep_old[:, None]
-        eag = np.concatenate([np.arange(N, dtype=np.int64), split])
-        old = Windows(np.concatenate([np.where(kc, olo, 0), olo[split]]),
-                        np.concatenate([np.where(kc, ohi, 0), ohi[split]]),
-                        np.concatenate([ooff, ooff[split]]), np.concatenate([ost, ost[split]]),
-                        self._tab, self._dtab, np.concatenate([self._voff, self._voff[split]]),
-                        self._vals)
-        voff, vals = self._value_boxes(lo, hi)
-        new = Windows(
-            np.concatenate([lo, none[split]]),
-            np.concatenate([hi, none[split]]),
-            np.concatenate([off, off[split]]),
-            np.concatenate([st3, st3[split]]),
-            tab,
-            dtab,
-            np.concatenate([voff, voff[split]]),
-            vals,
-        )
-        skip = np.concatenate([~moved, np.zeros(split.size, dtype=bool)])
+        eag, skip, *sides = k.incremental_entries(self._st3, self._lo, self._hi, self._off,
+                                                  self._voff, st3, lo, hi, off, voff)
+        olo, ohi, ooff, ost, ovoff, nlo, nhi, noff, nst, nvoff = sides
+        old = Windows(olo, ohi, ooff, ost, self._tab, self._dtab, ovoff, self._vals)
+        new = Windows(nlo, nhi, noff, nst, tab, dtab, nvoff, vals)
         dJw, U = self._window_pass(eag, old, new, skip)
         self._voff, self._vals = voff, vals
         self._J += dJ + dJw
