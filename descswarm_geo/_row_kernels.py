@@ -75,16 +75,34 @@ def _axpy2(buf, tn, an, to, ao):
         buf[c] = _fma(an, tn[c], _fma(-ao, to[c], buf[c]))
 
 
-#: lanes of the vector sums (<4 x double>, one AVX register) and independent accumulators
-LANES = 4
-ACCUMULATORS = 2
+#: cells per group of the vector loops: cell c goes to lane c mod GROUP of the accumulators
+GROUP = 8
+#: lanes of each vector accumulator and the number of accumulators (LANES * ACCUMULATORS =
+#: GROUP).  The order of the operations, and so the bits, depend on GROUP alone: 8 x 1 and
+#: 4 x 2 give the same numbers.  <8 x double> is one register where LLVM uses 512-bit vectors
+#: (AVX-512 on znver5: the task term's sums 0.156 -> 0.119 ns a cell against 4 x 2) and two
+#: 256-bit ones on AVX2 machines (4 x 2 as written out)
+LANES = 8
+ACCUMULATORS = 1
+
+
+def _lane_tree(builder, accs):
+    """The sum of the GROUP lanes of the accumulators ``accs`` (lane ``g = u LANES + k`` is
+    lane k of ``accs[u]``) in a fixed tree: ``h_k = g_k + g_(k+4)``, then ``(h_0 + h_1) + (h_2 +
+    h_3)``."""
+    i32 = ir.IntType(32)
+    g = [builder.extract_element(builder.load(a), ir.Constant(i32, k))
+         for a in accs for k in range(LANES)]
+    assert len(g) == GROUP == 8
+    h = [builder.fadd(g[k], g[k + 4]) for k in range(4)]
+    return builder.fadd(builder.fadd(h[0], h[1]), builder.fadd(h[2], h[3]))
 
 
 def _vector_sums(builder, arrays, products, shifts=None):
     """IR of ``sum_c prod_k arrays[k][c]`` for each ``products`` entry (tuples of array indices
     into ``arrays``, the first factor ``arrays[0]`` shared), with the cell ``c`` in lane ``c mod
-    (LANES * ACCUMULATORS)`` of a vector accumulator, the lanes added in a fixed tree, then the
-    cells beyond the last whole group one by one: a fixed order of IEEE operations, so the
+    GROUP`` of the vector accumulators, the lanes added in a fixed tree (:func:`_lane_tree`),
+    then the cells beyond the last whole group one by one: a fixed order of IEEE operations, so the
     same bits however LLVM schedules them (fast-math's reassociation is not needed to vectorise
     a sum written this way).  ``shifts`` ``{k: y}`` (a float64 IR value) makes factor ``k``
     ``arrays[k][c] - y``."""
@@ -92,7 +110,7 @@ def _vector_sums(builder, arrays, products, shifts=None):
     vec = ir.VectorType(dbl, LANES)
     n = builder.extract_value(arrays[0].shape, 0)
     intp = n.type
-    group = LANES * ACCUMULATORS
+    group = GROUP
     vfma = cgutils.get_or_insert_function(
         builder.module, ir.FunctionType(vec, [vec, vec, vec]), f"llvm.fma.v{LANES}f64")
     zero = ir.Constant(vec, [0.0] * LANES)
@@ -149,16 +167,8 @@ def _vector_sums(builder, arrays, products, shifts=None):
 
         for q, factors in enumerate(products):
             builder.store(term(load1, tails[q], factors, builder.fma), tails[q])
-    out = []
-    for q in range(len(products)):
-        v = builder.load(accs[q][0])
-        for u in range(1, ACCUMULATORS):
-            v = builder.fadd(v, builder.load(accs[q][u]))
-        lanes = [builder.extract_element(v, ir.Constant(ir.IntType(32), k)) for k in range(LANES)]
-        while len(lanes) > 1:
-            lanes = [builder.fadd(lanes[k], lanes[k + 1]) for k in range(0, len(lanes), 2)]
-        out.append(builder.fadd(lanes[0], builder.load(tails[q])))
-    return out
+    return [builder.fadd(_lane_tree(builder, accs[q]), builder.load(tails[q]))
+            for q in range(len(products))]
 
 
 def _contiguous_rows(*args):
@@ -224,7 +234,7 @@ def _update_ir(context, builder, sig, args, has_imp):
     gfree, gobs = args[len(names)], args[len(names) + 1]
     n = builder.extract_value(arr["buf"].shape, 0)
     intp = n.type
-    group = LANES * ACCUMULATORS
+    group = GROUP
 
     def splat(x):
         v = ir.Constant(vec, ir.Undefined)
@@ -287,13 +297,7 @@ def _update_ir(context, builder, sig, args, has_imp):
 
         cells(sload, sstore, gfree, gobs, ir.Constant(dbl, 0.0), ir.Constant(dbl, 2.0),
               ir.Constant(byte, 0), tail)
-    v = builder.load(accs[0])
-    for u in range(1, ACCUMULATORS):
-        v = builder.fadd(v, builder.load(accs[u]))
-    lanes = [builder.extract_element(v, ir.Constant(ir.IntType(32), k)) for k in range(LANES)]
-    while len(lanes) > 1:
-        lanes = [builder.fadd(lanes[k], lanes[k + 1]) for k in range(0, len(lanes), 2)]
-    return builder.fadd(lanes[0], builder.load(tail))
+    return builder.fadd(_lane_tree(builder, accs), builder.load(tail))
 
 
 def _update_args_ok(e, obst, buf, *imp):
@@ -307,7 +311,7 @@ def _vupdate(typingctx, e, obst, buf, gfree, gobs):
     the clip level (``gobs`` on known-obstacle cells, else ``gfree``), ``fo = max(g, e)``,
     ``e -= dv``, ``fn = max(g, e)``, ``buf = 2 e`` where ``e > g`` else 0 (w = f_e, dV and sigma
     left out); returns ``sum fn^2 - fo^2`` (the change of sum f), cell ``c`` in lane ``c mod
-    (LANES * ACCUMULATORS)`` of a vector accumulator, the lanes added in a fixed tree, the
+    GROUP`` of the vector accumulators, the lanes added in a fixed tree, the
     cells past the last whole group one by one: a fixed order of IEEE operations, vector code
     with no store but e and buf."""
     if not (_update_args_ok(e, obst, buf) and isinstance(gfree, types.Float)
