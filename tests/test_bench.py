@@ -152,3 +152,16 @@ def test_naive_check_uses_what_was_known_at_each_checked_state():
     first, last = r["known_obstacle_cells"]
     assert first < last  # detection revealed more between the two checked states
     assert r["agree"] and r["max_rel_diff"] <= 1e-6, r["agreement"]
+
+
+def test_the_held_out_fov_map_of_the_benchmarks_loads_as_described():
+    """benchmarks/house_fov.yaml (map_ab.py's held-out mission) stays loadable: 0.03 m cells,
+    4 Gaussian agents and 4 field-of-view sensors, detection on."""
+    from descswarm_geo.descriptors import Gaussian, SigmoidFOV
+    from descswarm_geo.mapfile import load_map
+
+    sc = load_map(Path(__file__).resolve().parents[1] / "benchmarks" / "house_fov.yaml")
+    assert sc.grid.shape == (667, 433) and sc.grid.step == pytest.approx([0.03, 0.03], rel=1e-3)
+    kinds = [type(d) for d in sc.descriptors]
+    assert kinds.count(Gaussian) == 4 and kinds.count(SigmoidFOV) == 4
+    assert sc.sensing is not None and sc.sensing.detection
