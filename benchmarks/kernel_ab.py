@@ -24,15 +24,16 @@ import argparse
 import json
 import os
 import statistics
-import subprocess
-import sys
 from pathlib import Path
+
+from _timing import alternate, tree_worker
 
 HERE = Path(__file__).resolve().parents[1]
 
 WORKER = r"""
 import copy, json, sys, time
 import numpy as np
+import descswarm_geo
 from descswarm_geo import bench
 from descswarm_geo.simulation import Simulation
 name, realmap = sys.argv[1], sys.argv[2] or None
@@ -81,21 +82,10 @@ for _ in range(rounds):
     for _ in range(calls):
         kern.window_pass(*x, **kw)
     per.append((time.process_time() - t) / calls * 1e3)
-print(json.dumps({"step_ms": wall, "kernels_ms": kernels, "rest_ms": wall - kernels,
-                  "window_pass_ms": float(np.median(per)), "window_pass_min_ms": min(per)}))
+print(json.dumps({"tree": descswarm_geo.__file__, "step_ms": wall, "kernels_ms": kernels,
+                  "rest_ms": wall - kernels, "window_pass_ms": float(np.median(per)),
+                  "window_pass_min_ms": min(per)}))
 """
-
-
-def _run(tree, a):
-    env = dict(os.environ, PYTHONPATH=str(tree))
-    out = subprocess.run(
-        [sys.executable, "-c", WORKER, a.scenario, a.realmap or "", str(a.warm), str(a.steps),
-         str(a.rounds), str(a.calls)],
-        env=env, capture_output=True, text=True, check=False, cwd="/",
-    )
-    if out.returncode:
-        sys.exit(f"{tree}: the worker failed:\n{out.stderr[-2000:]}")
-    return json.loads(out.stdout.strip().splitlines()[-1])
 
 
 def main(argv=None):
@@ -110,15 +100,15 @@ def main(argv=None):
     p.add_argument("--repeat", type=int, default=4)
     a = p.parse_args(argv)
     trees = {"base": Path(a.base).resolve(), "this": HERE}
-    rows = {k: [] for k in trees}
-    for _ in range(a.repeat):
-        for k, tree in trees.items():
-            r = _run(tree, a)
-            rows[k].append(r)
-            print(f"{k}: step {r['step_ms']:.3f} ms (kernels {r['kernels_ms']:.3f}, rest "
-                  f"{r['rest_ms']:.3f}); window_pass alone median {r['window_pass_ms']:.3f}, "
-                  f"min {r['window_pass_min_ms']:.3f} ms", flush=True)
-    summary = {k: {key: statistics.median(r[key] for r in v) for key in v[0]}
+
+    def show(k, r):
+        print(f"{k}: step {r['step_ms']:.3f} ms (kernels {r['kernels_ms']:.3f}, rest "
+              f"{r['rest_ms']:.3f}); window_pass alone median {r['window_pass_ms']:.3f}, "
+              f"min {r['window_pass_min_ms']:.3f} ms", flush=True)
+
+    args = [a.scenario, a.realmap or "", a.warm, a.steps, a.rounds, a.calls]
+    rows = alternate(trees, lambda tree: tree_worker(tree, WORKER, args), a.repeat, show)
+    summary = {k: {key: statistics.median(r[key] for r in v) for key in v[0] if key != "tree"}
                for k, v in rows.items()}
     for k in trees:
         summary[k]["window_pass_min_over_processes_ms"] = min(

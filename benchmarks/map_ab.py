@@ -14,14 +14,15 @@ import argparse
 import json
 import os
 import statistics
-import subprocess
-import sys
 from pathlib import Path
+
+from _timing import alternate, tree_worker
 
 HERE = Path(__file__).resolve().parents[1]
 
 WORKER = r"""
 import json, sys, time
+import descswarm_geo
 from descswarm_geo.mapfile import load_map
 from descswarm_geo.simulation import Simulation
 sc = load_map(sys.argv[1])
@@ -35,20 +36,10 @@ n = int(sys.argv[3])
 c, w = time.process_time(), time.perf_counter()
 for _ in range(n):
     sim.step()
-print(json.dumps({"cpu_ms": (time.process_time() - c) / n * 1e3,
+print(json.dumps({"tree": descswarm_geo.__file__, "cpu_ms": (time.process_time() - c) / n * 1e3,
                   "wall_ms": (time.perf_counter() - w) / n * 1e3,
                   "controller": type(sim.controller).__name__}))
 """
-
-
-def _run(tree, a):
-    env = dict(os.environ, PYTHONPATH=str(tree))
-    out = subprocess.run([sys.executable, "-c", WORKER, str(Path(a.map).resolve()), str(a.warm),
-                          str(a.steps)], env=env, capture_output=True, text=True, check=False,
-                         cwd="/")
-    if out.returncode:
-        sys.exit(f"{tree}: the worker failed:\n{out.stderr[-2000:]}")
-    return json.loads(out.stdout.strip().splitlines()[-1])
 
 
 def main(argv=None):
@@ -60,13 +51,13 @@ def main(argv=None):
     p.add_argument("--repeat", type=int, default=3)
     a = p.parse_args(argv)
     trees = {"base": Path(a.base).resolve(), "this": HERE}
-    rows = {k: [] for k in trees}
-    for _ in range(a.repeat):
-        for k, tree in trees.items():
-            r = _run(tree, a)
-            rows[k].append(r)
-            print(f"{k}: cpu {r['cpu_ms']:.2f} ms/step, wall {r['wall_ms']:.2f} "
-                  f"({r['controller']})", flush=True)
+
+    def show(k, r):
+        print(f"{k}: cpu {r['cpu_ms']:.2f} ms/step, wall {r['wall_ms']:.2f} "
+              f"({r['controller']})", flush=True)
+
+    args = [Path(a.map).resolve(), a.warm, a.steps]
+    rows = alternate(trees, lambda tree: tree_worker(tree, WORKER, args), a.repeat, show)
     med = {k: {key: statistics.median(r[key] for r in v) for key in ("cpu_ms", "wall_ms")}
            for k, v in rows.items()}
     print(json.dumps({"median": med,
