@@ -23,9 +23,10 @@ Prints medians and the ratio base / this tree::
 import argparse
 import json
 import os
-import subprocess
 import sys
 from pathlib import Path
+
+from _timing import tree_worker
 
 HERE = Path(__file__).resolve().parents[1]
 
@@ -60,18 +61,10 @@ print(json.dumps({"tree": descswarm_geo.__file__, "cpu_ms": cpu, "wall_ms": wall
 
 
 def _run(tree, a, scenario):
-    env = dict(os.environ, PYTHONPATH=str(tree))
     source = "own" if a.own_bench else str(HERE / "descswarm_geo" / "bench.py")
-    cmd = [sys.executable, "-c", WORKER, source, scenario,
-           str(a.steps), str(a.blocks), str(a.realmap), a.descriptors,
-           str(Path(__file__).resolve().parent / "_timing.py")]
-    # cwd = the tree: ``python -c`` puts the working directory first on sys.path
-    out = subprocess.run(cmd, env=env, cwd=str(tree), check=True, capture_output=True,
-                         text=True).stdout
-    res = json.loads(out.strip().splitlines()[-1])
-    if not Path(res["tree"]).resolve().is_relative_to(Path(tree).resolve()):
-        raise RuntimeError(f"expected descswarm_geo from {tree}, imported {res['tree']}")
-    return res
+    timing = Path(__file__).resolve().parent / "_timing.py"
+    return tree_worker(tree, WORKER, [source, scenario, a.steps, a.blocks, a.realmap,
+                                      a.descriptors, timing])
 
 
 def main(argv=None):

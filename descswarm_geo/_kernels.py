@@ -60,7 +60,7 @@ from ._sigmoid_kernels import exp_neg, sigmoid_row
 #: this file too, or processes would load a window_pass built from the old callees
 #: (tests/test_kernel_cache.py checks it)
 SIGMOID_KERNELS_SHA256 = "13be2cc1da98931f"
-ROW_KERNELS_SHA256 = "7aa70bda8a9f0477"
+ROW_KERNELS_SHA256 = "846b7220f80a30fc"
 from .descriptors import KIND_FOV, KIND_GAUSSIAN, KIND_SIGMOID
 
 __all__ = [

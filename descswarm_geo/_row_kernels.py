@@ -98,6 +98,14 @@ def _lane_tree(builder, accs):
     return builder.fadd(builder.fadd(h[0], h[1]), builder.fadd(h[2], h[3]))
 
 
+def _splat(builder, x):
+    """The double IR value ``x`` in every lane of a ``<LANES x double>`` vector."""
+    v = ir.Constant(ir.VectorType(ir.DoubleType(), LANES), ir.Undefined)
+    for lane in range(LANES):
+        v = builder.insert_element(v, x, ir.Constant(ir.IntType(32), lane))
+    return v
+
+
 def _vector_sums(builder, arrays, products, shifts=None):
     """IR of ``sum_c prod_k arrays[k][c]`` for each ``products`` entry (tuples of array indices
     into ``arrays``, the first factor ``arrays[0]`` shared), with the cell ``c`` in lane ``c mod
@@ -115,12 +123,7 @@ def _vector_sums(builder, arrays, products, shifts=None):
         builder.module, ir.FunctionType(vec, [vec, vec, vec]), f"llvm.fma.v{LANES}f64")
     zero = ir.Constant(vec, [0.0] * LANES)
     shifts = shifts or {}
-    splat = {}
-    for k, y in shifts.items():
-        v = ir.Constant(vec, ir.Undefined)
-        for lane in range(LANES):
-            v = builder.insert_element(v, y, ir.Constant(ir.IntType(32), lane))
-        splat[k] = v
+    splat = {k: _splat(builder, y) for k, y in shifts.items()}
     accs = [[cgutils.alloca_once_value(builder, zero) for _ in range(ACCUMULATORS)]
             for _ in products]
     tails = [cgutils.alloca_once_value(builder, ir.Constant(dbl, 0.0)) for _ in products]
@@ -236,12 +239,6 @@ def _update_ir(context, builder, sig, args, has_imp):
     intp = n.type
     group = GROUP
 
-    def splat(x):
-        v = ir.Constant(vec, ir.Undefined)
-        for lane in range(LANES):
-            v = builder.insert_element(v, x, ir.Constant(ir.IntType(32), lane))
-        return v
-
     def cells(load, store, gf, go, zero, two, zb, acc):
         """One cell (scalars) or LANES cells (vectors): update e and buf, add to acc (``zb``:
         a zero byte or vector of bytes, ``zero``, ``two``: 0.0 and 2.0, of the same shape)."""
@@ -265,7 +262,8 @@ def _update_ir(context, builder, sig, args, has_imp):
     vzero = ir.Constant(vec, [0.0] * LANES)
     accs = [cgutils.alloca_once_value(builder, vzero) for _ in range(ACCUMULATORS)]
     tail = cgutils.alloca_once_value(builder, ir.Constant(dbl, 0.0))
-    vgf, vgo, vtwo = splat(gfree), splat(gobs), splat(ir.Constant(dbl, 2.0))
+    vgf, vgo = _splat(builder, gfree), _splat(builder, gobs)
+    vtwo = _splat(builder, ir.Constant(dbl, 2.0))
     byte = ir.IntType(8)
     bvec = ir.VectorType(byte, LANES)
     ngroups = builder.udiv(n, ir.Constant(intp, group))
